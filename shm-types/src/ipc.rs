@@ -1,0 +1,308 @@
+//! Opening the stack's topics over iceoryx2 with the options in [`crate::services`].
+//!
+//! Ports are created up front (`Ipc::writer`/`Ipc::reader`), before any real-time phase: sending on
+//! them afterwards never allocates. A [`Writer`] sends a sample and then notifies the paired event
+//! service; a [`Reader`] polls, and can sleep on that event with [`Reader::wait`].
+
+use core::fmt::Debug;
+use core::time::Duration;
+
+use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+use crate::messages::Header;
+use crate::services::{self, MAX_EVENT_PORTS, MAX_NODES, Topic};
+
+/// Why a topic could not be opened. Names the service.
+#[derive(Debug)]
+pub struct IpcError {
+    /// Full service name.
+    pub service: String,
+    /// What failed, in iceoryx2's words.
+    pub reason: String,
+}
+
+impl core::fmt::Display for IpcError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "iceoryx2 service '{}': {}", self.service, self.reason)
+    }
+}
+
+impl std::error::Error for IpcError {}
+
+/// Why a send failed on the real-time path. No heap data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SendError {
+    /// No sample could be loaned (all in flight).
+    Loan,
+    /// The sample could not be delivered.
+    Deliver,
+}
+
+impl core::fmt::Display for SendError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Loan => f.write_str("no sample could be loaned"),
+            Self::Deliver => f.write_str("the sample could not be delivered"),
+        }
+    }
+}
+
+impl std::error::Error for SendError {}
+
+/// A message type with a [`Header`] the writer fills in.
+pub trait Stamped {
+    /// The header to fill.
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! stamped {
+    ($($t:ty),*) => {$(
+        impl Stamped for $t {
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
+    )*};
+}
+stamped!(crate::RobotState, crate::TorqueCommand, crate::SimTruth);
+
+/// CLOCK_MONOTONIC now, ns.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime only writes into the timespec we own; CLOCK_MONOTONIC always exists.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// One process's connection to one stack instance.
+pub struct Ipc {
+    node: Node<ipc::Service>,
+    prefix: String,
+}
+
+impl Ipc {
+    /// Creates this process's node for the stack `run_id`. `name` names the node in iceoryx2's
+    /// node list (e.g. `"sim"`), which is how a supervisor finds what a dead child left behind.
+    pub fn new(run_id: &str, name: &str) -> Result<Self, IpcError> {
+        let prefix = services::prefix(run_id);
+        let err = |reason: String| IpcError { service: prefix.clone(), reason };
+        let node_name = NodeName::new(name).map_err(|e| err(format!("node name '{name}': {e:?}")))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            // The processes handle SIGINT/SIGTERM themselves (the supervisor stops them in order).
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| err(format!("node creation failed: {e:?}")))?;
+        Ok(Self { node, prefix })
+    }
+
+    /// The underlying node.
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    /// The full service name of a topic in this stack.
+    pub fn service_name<T>(&self, topic: &Topic<T>) -> String {
+        format!("{}{}", self.prefix, topic.name)
+    }
+
+    fn open<T>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<
+        (PubSubFactory<ipc::Service, T, ()>, iceoryx2::service::port_factory::event::PortFactory<ipc::Service>),
+        IpcError,
+    >
+    where
+        T: Debug + ZeroCopySend + Copy + 'static,
+    {
+        let full = self.service_name(topic);
+        let err = |reason: String| IpcError { service: full.clone(), reason };
+        let name = ServiceName::new(&full).map_err(|e| err(format!("invalid name: {e:?}")))?;
+        let pubsub = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(topic.history)
+            .subscriber_max_buffer_size(topic.buffer)
+            .subscriber_max_borrowed_samples(2)
+            .enable_safe_overflow(true)
+            .max_publishers(topic.max_publishers)
+            .max_subscribers(topic.max_subscribers)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| err(format!("publish-subscribe open_or_create failed: {e:?}")))?;
+        let event = self
+            .node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(MAX_EVENT_PORTS)
+            .max_listeners(MAX_EVENT_PORTS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| err(format!("event open_or_create failed: {e:?}")))?;
+        Ok((pubsub, event))
+    }
+
+    /// Opens a topic for writing.
+    pub fn writer<T>(&self, topic: &Topic<T>) -> Result<Writer<T>, IpcError>
+    where
+        T: Debug + ZeroCopySend + Copy + Stamped + 'static,
+    {
+        let (pubsub, event) = self.open(topic)?;
+        let full = self.service_name(topic);
+        let publisher = pubsub
+            .publisher_builder()
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| IpcError { service: full.clone(), reason: format!("publisher: {e:?}") })?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| IpcError { service: full.clone(), reason: format!("notifier: {e:?}") })?;
+        Ok(Writer { publisher, notifier, pubsub, seq: 0 })
+    }
+
+    /// Opens a topic for reading.
+    pub fn reader<T>(&self, topic: &Topic<T>) -> Result<Reader<T>, IpcError>
+    where
+        T: Debug + ZeroCopySend + Copy + 'static,
+    {
+        let (pubsub, event) = self.open(topic)?;
+        let full = self.service_name(topic);
+        let subscriber = pubsub
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError { service: full.clone(), reason: format!("subscriber: {e:?}") })?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|e| IpcError { service: full.clone(), reason: format!("listener: {e:?}") })?;
+        Ok(Reader { subscriber, listener, pubsub })
+    }
+}
+
+/// The writing end of a topic.
+pub struct Writer<T: Debug + ZeroCopySend + Copy + 'static> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    pubsub: PubSubFactory<ipc::Service, T, ()>,
+    seq: u64,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + Stamped + 'static> Writer<T> {
+    /// Stamps the header (sequence number, CLOCK_MONOTONIC), sends and wakes sleeping readers.
+    /// Allocates nothing once the set of subscribers is stable.
+    pub fn send(&mut self, mut value: T) -> Result<(), SendError> {
+        let h = value.header_mut();
+        h.seq = self.seq;
+        h.stamp_ns = monotonic_ns();
+        self.seq += 1;
+        let sample = self.publisher.loan_uninit().map_err(|_| SendError::Loan)?;
+        sample.write_payload(value).send().map_err(|_| SendError::Deliver)?;
+        self.notifier.notify().map_err(|_| SendError::Deliver)?;
+        Ok(())
+    }
+
+    /// Subscribers currently connected to the topic (from the service's dynamic config).
+    pub fn subscriber_count(&self) -> usize {
+        self.pubsub.dynamic_config().number_of_subscribers()
+    }
+}
+
+/// The reading end of a topic.
+pub struct Reader<T: Debug + ZeroCopySend + Copy + 'static> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    pubsub: PubSubFactory<ipc::Service, T, ()>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
+    /// The next buffered message, oldest first, without waiting. A transport error reads as empty.
+    pub fn try_next(&mut self) -> Option<T> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => Some(*sample.payload()),
+            _ => None,
+        }
+    }
+
+    /// Drains the buffer and returns the newest message, if any arrived.
+    pub fn latest(&mut self) -> Option<T> {
+        let mut last = None;
+        while let Some(v) = self.try_next() {
+            last = Some(v);
+        }
+        last
+    }
+
+    /// Sleeps until a writer notifies or `timeout` passes; consumes the pending notifications.
+    /// Messages themselves are taken with [`Self::try_next`].
+    pub fn wait(&mut self, timeout: Duration) {
+        let _ = self.listener.timed_wait(|_| {}, timeout);
+    }
+
+    /// Returns the first message (draining older ones) for which `accept` holds, waiting at most
+    /// `timeout`. Messages `accept` rejects are dropped. Spins for `spin` first (cheap when the
+    /// writer answers within microseconds), then sleeps on the event.
+    pub fn wait_for(&mut self, timeout: Duration, spin: Duration, mut accept: impl FnMut(&T) -> bool) -> Option<T> {
+        let start = std::time::Instant::now();
+        loop {
+            while let Some(v) = self.try_next() {
+                if accept(&v) {
+                    return Some(v);
+                }
+            }
+            let elapsed = start.elapsed();
+            if elapsed >= timeout {
+                return None;
+            }
+            if elapsed < spin {
+                std::hint::spin_loop();
+                std::thread::yield_now();
+            } else {
+                self.wait((timeout - elapsed).min(Duration::from_millis(10)));
+            }
+        }
+    }
+
+    /// Publishers currently connected to the topic.
+    pub fn publisher_count(&self) -> usize {
+        self.pubsub.dynamic_config().number_of_publishers()
+    }
+}
+
+/// Removes what dead processes (e.g. a SIGKILLed child) left registered with iceoryx2, so their
+/// services can be opened again. Returns (cleaned, failed).
+pub fn cleanup_dead_nodes() -> (usize, usize) {
+    let mut cleaned = 0;
+    let mut failed = 0;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            match view.blocking_remove_stale_resources(Duration::from_millis(500)) {
+                Ok(()) => cleaned += 1,
+                Err(_) => failed += 1,
+            }
+        }
+        CallbackProgression::Continue
+    });
+    (cleaned, failed)
+}
+
+/// Nodes alive right now whose name is one of `names` (iceoryx2's node list).
+pub fn alive_nodes_named(names: &[&str]) -> usize {
+    let mut n = 0;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Alive(view) = state
+            && let Some(d) = view.details()
+            && names.iter().any(|w| d.name().as_str() == *w)
+        {
+            n += 1;
+        }
+        CallbackProgression::Continue
+    });
+    n
+}

@@ -1,0 +1,209 @@
+//! Payload types. Each derives `ZeroCopySend` with a stable `type_name`, so a layout change is a
+//! type mismatch at connection time rather than silent garbage; `tests/layout.rs` pins the sizes.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::{ARM_COUNT, ARM_DOF};
+
+/// Common to every message.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("avatar::Header")]
+#[repr(C)]
+pub struct Header {
+    /// Per-publisher sequence number, starting at 0 and increasing by one per message.
+    pub seq: u64,
+    /// When the message was written, CLOCK_MONOTONIC, ns. Never used for control in lockstep mode
+    /// (simulated time is carried by the tick); it exists for latency measurements and logs.
+    pub stamp_ns: u64,
+}
+
+/// What an arm is doing, as its robot reports it (after libfranka's `RobotMode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum RobotMode {
+    /// Brakes hold the arm; no control session is running. Commands start one.
+    Idle = 0,
+    /// A control session is running: the arm follows the torque commands.
+    Move = 1,
+    /// The arm stopped with a reason ([`StopReason`]); brakes hold it. Only a restart clears it.
+    Stopped = 2,
+}
+
+impl RobotMode {
+    /// Decodes the wire value; `None` for anything else.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(Self::Idle),
+            1 => Some(Self::Move),
+            2 => Some(Self::Stopped),
+            _ => None,
+        }
+    }
+}
+
+/// Why an arm stopped (after libfranka's reflex and communication errors).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum StopReason {
+    /// Not stopped.
+    None = 0,
+    /// More than the allowed number of consecutive commands were late or missing
+    /// ("communication_constraints_violation").
+    CommunicationConstraintsViolation = 1,
+    /// A command held a NaN or an infinity.
+    NonFiniteCommand = 2,
+    /// A joint moved faster than its velocity limit (REFERENCE.md section 2).
+    JointVelocityViolation = 3,
+    /// The external force at the tool exceeded the collision threshold.
+    CollisionReflex = 4,
+    /// The simulator was told to stop (end of run or shutdown).
+    Shutdown = 5,
+}
+
+impl StopReason {
+    /// Decodes the wire value; `None` for anything else.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => Self::None,
+            1 => Self::CommunicationConstraintsViolation,
+            2 => Self::NonFiniteCommand,
+            3 => Self::JointVelocityViolation,
+            4 => Self::CollisionReflex,
+            5 => Self::Shutdown,
+            _ => return None,
+        })
+    }
+
+    /// A short, stable name for logs and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::CommunicationConstraintsViolation => "communication_constraints_violation",
+            Self::NonFiniteCommand => "non_finite_command",
+            Self::JointVelocityViolation => "joint_velocity_violation",
+            Self::CollisionReflex => "collision_reflex",
+            Self::Shutdown => "shutdown",
+        }
+    }
+}
+
+/// One arm's state for one tick, as the robot interface reports it.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("avatar::ArmState")]
+#[repr(C)]
+pub struct ArmState {
+    /// Measured joint positions, rad.
+    pub q: [f64; ARM_DOF],
+    /// Measured joint velocities, rad/s.
+    pub dq: [f64; ARM_DOF],
+    /// Measured link-side joint torques, Nm: motor torque (command after rate limit and filter,
+    /// plus the robot's own gravity compensation) minus joint friction.
+    pub tau_j: [f64; ARM_DOF],
+    /// The last torque command the robot applied (after saturation, rate limit and low-pass
+    /// filter), without gravity, Nm.
+    pub tau_c: [f64; ARM_DOF],
+    /// Estimated external joint torques, Nm, with the robot's sign: the torque the robot exerts on
+    /// the environment (`tau_ext_hat = J^T o_f_ext_hat_k`). Low-pass filtered.
+    pub tau_ext_hat: [f64; ARM_DOF],
+    /// Estimated external wrench at the tool frame (pen tip or camera), expressed in the arm's
+    /// base frame, (fx fy fz N, tx ty tz Nm): the wrench the robot applies to the environment.
+    pub o_f_ext_hat_k: [f64; 6],
+    /// Share of the last 100 commands that arrived in time, 0..=1.
+    pub control_command_success_rate: f64,
+    /// Late or missing commands since the control session started.
+    pub lost_commands: u64,
+    /// Late or missing commands in a row, up to now.
+    pub consecutive_lost: u32,
+    /// [`RobotMode`] as `u32`.
+    pub mode: u32,
+    /// [`StopReason`] as `u32`.
+    pub stop_reason: u32,
+    /// Explicit padding, always 0.
+    pub _pad: u32,
+}
+
+impl Default for ArmState {
+    fn default() -> Self {
+        Self {
+            q: [0.0; ARM_DOF],
+            dq: [0.0; ARM_DOF],
+            tau_j: [0.0; ARM_DOF],
+            tau_c: [0.0; ARM_DOF],
+            tau_ext_hat: [0.0; ARM_DOF],
+            o_f_ext_hat_k: [0.0; 6],
+            control_command_success_rate: 1.0,
+            lost_commands: 0,
+            consecutive_lost: 0,
+            mode: RobotMode::Idle as u32,
+            stop_reason: StopReason::None as u32,
+            _pad: 0,
+        }
+    }
+}
+
+impl ArmState {
+    /// Decoded mode; an unknown value reads as `Stopped` (fail safe).
+    pub fn robot_mode(&self) -> RobotMode {
+        RobotMode::from_u32(self.mode).unwrap_or(RobotMode::Stopped)
+    }
+}
+
+/// Both arms' state for one 1 ms tick, published by the robot side (the simulator or the
+/// hardware bridge) at the start of the tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::RobotState")]
+#[repr(C)]
+pub struct RobotState {
+    /// Message header.
+    pub header: Header,
+    /// The tick this state belongs to; the command answering it carries the same tick.
+    pub tick: u64,
+    /// Simulated (or robot) time of this state, ns: `tick * period_ns`.
+    pub time_ns: u64,
+    /// Per arm, indexed by [`crate::DRAWING_ARM`] and [`crate::CAMERA_ARM`].
+    pub arms: [ArmState; ARM_COUNT],
+}
+
+/// The torque command answering one tick (after libfranka's `Torques`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::TorqueCommand")]
+#[repr(C)]
+pub struct TorqueCommand {
+    /// Message header.
+    pub header: Header,
+    /// The [`RobotState::tick`] this command answers.
+    pub tick: u64,
+    /// Desired joint torques per arm without gravity (the robot adds it), Nm.
+    pub tau_d: [[f64; ARM_DOF]; ARM_COUNT],
+    /// Per arm, 1 if this command drives it (starts or continues its control session), 0 if the
+    /// arm is left to its brakes.
+    pub enabled: [u32; ARM_COUNT],
+}
+
+/// What only a simulator knows: the pen/paper contact as it really is. For tests and the
+/// recorder; a controller must not read it (the hardware has no such topic).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::SimTruth")]
+#[repr(C)]
+pub struct SimTruth {
+    /// Message header.
+    pub header: Header,
+    /// The tick of the matching [`RobotState`].
+    pub tick: u64,
+    /// Pen tip (the tip as if the spring were relaxed) in the world frame, m.
+    pub p_w_pen: [f64; 3],
+    /// Pen tip in the paper frame, m (z > 0 above the paper).
+    pub p_paper_pen: [f64; 3],
+    /// Spring compression along the pen axis, m (0 when not touching).
+    pub pen_compression_m: f64,
+    /// Force of the paper on the pen in the world frame, N.
+    pub f_w_contact: [f64; 3],
+    /// Normal contact force, N (>= 0).
+    pub normal_force_n: f64,
+    /// 1 while the pen leaves ink (normal force above the ink threshold).
+    pub inking: u32,
+    /// 1 while the tip touches the paper at all.
+    pub in_contact: u32,
+    /// Canvas pixels inked so far.
+    pub inked_pixels: u64,
+}

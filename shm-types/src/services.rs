@@ -1,0 +1,59 @@
+//! Every topic of the stack: its payload type, its name below the stack's prefix, and its options.
+//!
+//! A stack instance (one run) owns the prefix `avatar/<run_id>/`, so parallel tests and two stacks on
+//! one machine never share a service. Each publish-subscribe service has an event service of the same
+//! name, notified after every send, so that a reader can sleep instead of polling.
+
+use core::marker::PhantomData;
+
+use crate::messages::{RobotState, SimTruth, TorqueCommand};
+
+/// A topic: name, payload type and the options it is created with.
+#[derive(Debug)]
+pub struct Topic<T> {
+    /// Name below the stack prefix.
+    pub name: &'static str,
+    /// Samples a late-joining subscriber receives on connection.
+    pub history: usize,
+    /// Samples a subscriber buffers before the oldest is overwritten (safe overflow is on: a slow
+    /// reader loses old data, never blocks the writer).
+    pub buffer: usize,
+    /// Publishers allowed at once.
+    pub max_publishers: usize,
+    /// Subscribers allowed at once.
+    pub max_subscribers: usize,
+    _payload: PhantomData<fn() -> T>,
+}
+
+impl<T> Topic<T> {
+    const fn new(
+        name: &'static str,
+        history: usize,
+        buffer: usize,
+        max_publishers: usize,
+        max_subscribers: usize,
+    ) -> Self {
+        Self { name, history, buffer, max_publishers, max_subscribers, _payload: PhantomData }
+    }
+}
+
+/// Robot side -> everyone: both arms' state, once per 1 ms tick.
+pub const ROBOT_STATE: Topic<RobotState> = Topic::new("robot/state", 1, 16, 1, 8);
+/// Controller -> robot side: the torque command answering a tick. One controller at a time.
+pub const TORQUE_COMMAND: Topic<TorqueCommand> = Topic::new("robot/command", 0, 16, 1, 4);
+/// Simulator -> tests and recorder: contact ground truth, once per tick.
+pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth", 1, 16, 1, 8);
+
+/// Upper bound on processes of one stack that open the same service (sim, rt-control, planner,
+/// tablet-io, supervisor/recorder, tests).
+pub const MAX_NODES: usize = 16;
+/// Notifiers/listeners per event service.
+pub const MAX_EVENT_PORTS: usize = 16;
+
+/// The service-name prefix of one stack instance.
+pub fn prefix(run_id: &str) -> String {
+    format!("avatar/{run_id}/")
+}
+
+/// The environment variable through which the supervisor hands a child its run id.
+pub const RUN_ID_ENV: &str = "AVATAR_RUN_ID";

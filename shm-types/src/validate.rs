@@ -1,0 +1,142 @@
+//! Checks a receiver runs before it uses a message: every float finite, every enum known.
+
+use crate::messages::{ArmState, RobotMode, RobotState, SimTruth, StopReason, TorqueCommand};
+
+/// Why a message was rejected. Carries no heap data, so it can be produced on the real-time path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ValidationError {
+    /// A field held a NaN or an infinity.
+    NonFinite {
+        /// The field's name, e.g. `"arms[0].q"`.
+        field: &'static str,
+        /// The element within the field.
+        index: usize,
+    },
+    /// A field is finite but outside the range the receiver accepts.
+    OutOfRange {
+        /// The field's name.
+        field: &'static str,
+        /// The element within the field.
+        index: usize,
+        /// The offending value.
+        value: f64,
+        /// The smallest accepted value.
+        min: f64,
+        /// The largest accepted value.
+        max: f64,
+    },
+    /// An enum field held a value with no meaning.
+    UnknownEnum {
+        /// The field's name.
+        field: &'static str,
+        /// The raw value.
+        value: u32,
+    },
+}
+
+impl core::fmt::Display for ValidationError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::NonFinite { field, index } => write!(f, "{field}[{index}] is not finite"),
+            Self::OutOfRange { field, index, value, min, max } => {
+                write!(f, "{field}[{index}] = {value} is outside [{min}, {max}]")
+            }
+            Self::UnknownEnum { field, value } => write!(f, "{field} = {value} is not a known value"),
+        }
+    }
+}
+
+impl std::error::Error for ValidationError {}
+
+/// A message that can check itself.
+pub trait Validate {
+    /// `Ok` when every field is usable.
+    fn validate(&self) -> Result<(), ValidationError>;
+}
+
+pub(crate) fn finite(field: &'static str, values: &[f64]) -> Result<(), ValidationError> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(ValidationError::NonFinite { field, index }),
+        None => Ok(()),
+    }
+}
+
+pub(crate) fn within(field: &'static str, values: &[f64], min: f64, max: f64) -> Result<(), ValidationError> {
+    finite(field, values)?;
+    match values.iter().position(|v| *v < min || *v > max) {
+        Some(index) => Err(ValidationError::OutOfRange { field, index, value: values[index], min, max }),
+        None => Ok(()),
+    }
+}
+
+/// Bounds that no Panda state can exceed by physics: a value beyond them is corruption, not
+/// motion. Tighter, per-joint checks belong to the receiver, which knows its robot.
+const Q_ABS_MAX_RAD: f64 = 2.0 * core::f64::consts::PI;
+const DQ_ABS_MAX_RAD_S: f64 = 20.0;
+const TAU_ABS_MAX_NM: f64 = 1000.0;
+const WRENCH_ABS_MAX: f64 = 1.0e4;
+
+fn arm(names: &[&'static str; 6], a: &ArmState) -> Result<(), ValidationError> {
+    within(names[0], &a.q, -Q_ABS_MAX_RAD, Q_ABS_MAX_RAD)?;
+    within(names[1], &a.dq, -DQ_ABS_MAX_RAD_S, DQ_ABS_MAX_RAD_S)?;
+    within(names[2], &a.tau_j, -TAU_ABS_MAX_NM, TAU_ABS_MAX_NM)?;
+    within(names[3], &a.tau_ext_hat, -TAU_ABS_MAX_NM, TAU_ABS_MAX_NM)?;
+    within(names[4], &a.o_f_ext_hat_k, -WRENCH_ABS_MAX, WRENCH_ABS_MAX)?;
+    within(names[5], &[a.control_command_success_rate], 0.0, 1.0)?;
+    if RobotMode::from_u32(a.mode).is_none() {
+        return Err(ValidationError::UnknownEnum { field: "mode", value: a.mode });
+    }
+    if StopReason::from_u32(a.stop_reason).is_none() {
+        return Err(ValidationError::UnknownEnum { field: "stop_reason", value: a.stop_reason });
+    }
+    Ok(())
+}
+
+impl Validate for RobotState {
+    fn validate(&self) -> Result<(), ValidationError> {
+        arm(
+            &[
+                "arms[0].q",
+                "arms[0].dq",
+                "arms[0].tau_j",
+                "arms[0].tau_ext_hat",
+                "arms[0].o_f_ext_hat_k",
+                "arms[0].success_rate",
+            ],
+            &self.arms[0],
+        )?;
+        arm(
+            &[
+                "arms[1].q",
+                "arms[1].dq",
+                "arms[1].tau_j",
+                "arms[1].tau_ext_hat",
+                "arms[1].o_f_ext_hat_k",
+                "arms[1].success_rate",
+            ],
+            &self.arms[1],
+        )
+    }
+}
+
+impl Validate for TorqueCommand {
+    /// Only finiteness: a finite but large torque is saturated by the robot, as the real one does.
+    fn validate(&self) -> Result<(), ValidationError> {
+        finite("tau_d[0]", &self.tau_d[0])?;
+        finite("tau_d[1]", &self.tau_d[1])?;
+        if let Some(e) = self.enabled.iter().find(|e| **e > 1) {
+            return Err(ValidationError::UnknownEnum { field: "enabled", value: *e });
+        }
+        Ok(())
+    }
+}
+
+impl Validate for SimTruth {
+    fn validate(&self) -> Result<(), ValidationError> {
+        finite("p_w_pen", &self.p_w_pen)?;
+        finite("p_paper_pen", &self.p_paper_pen)?;
+        finite("f_w_contact", &self.f_w_contact)?;
+        within("pen_compression_m", &[self.pen_compression_m], 0.0, 1.0)?;
+        within("normal_force_n", &[self.normal_force_n], 0.0, WRENCH_ABS_MAX)
+    }
+}

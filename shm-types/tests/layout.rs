@@ -1,0 +1,61 @@
+//! Pins the wire layout of every payload. A change here is a protocol change: every process of a
+//! stack must be rebuilt together, and this test must be updated on purpose.
+
+use core::mem::{align_of, offset_of, size_of};
+
+use shm_types::*;
+
+#[test]
+fn sizes_and_alignment_are_pinned() {
+    assert_eq!((size_of::<Header>(), align_of::<Header>()), (16, 8));
+    assert_eq!((size_of::<ArmState>(), align_of::<ArmState>()), (360, 8));
+    assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (752, 8));
+    assert_eq!((size_of::<TorqueCommand>(), align_of::<TorqueCommand>()), (144, 8));
+    assert_eq!((size_of::<SimTruth>(), align_of::<SimTruth>()), (128, 8));
+}
+
+#[test]
+fn field_offsets_are_pinned() {
+    assert_eq!(offset_of!(ArmState, q), 0);
+    assert_eq!(offset_of!(ArmState, o_f_ext_hat_k), 280);
+    assert_eq!(offset_of!(ArmState, control_command_success_rate), 328);
+    assert_eq!(offset_of!(ArmState, mode), 348);
+    assert_eq!(offset_of!(RobotState, tick), 16);
+    assert_eq!(offset_of!(RobotState, arms), 32);
+    assert_eq!(offset_of!(TorqueCommand, tau_d), 24);
+    assert_eq!(offset_of!(TorqueCommand, enabled), 136);
+    assert_eq!(offset_of!(SimTruth, inked_pixels), 120);
+}
+
+#[test]
+fn validation_names_the_field() {
+    let mut s = RobotState::default();
+    assert!(s.validate().is_ok());
+    s.arms[1].dq[3] = f64::NAN;
+    assert_eq!(s.validate(), Err(ValidationError::NonFinite { field: "arms[1].dq", index: 3 }));
+    let mut s = RobotState::default();
+    s.arms[0].q[6] = 9.0;
+    assert!(matches!(s.validate(), Err(ValidationError::OutOfRange { field: "arms[0].q", index: 6, .. })));
+    let mut s = RobotState::default();
+    s.arms[0].mode = 7;
+    assert_eq!(s.validate(), Err(ValidationError::UnknownEnum { field: "mode", value: 7 }));
+
+    let mut c = TorqueCommand::default();
+    assert!(c.validate().is_ok());
+    c.tau_d[0][2] = f64::INFINITY;
+    assert_eq!(c.validate(), Err(ValidationError::NonFinite { field: "tau_d[0]", index: 2 }));
+    assert_eq!(ValidationError::NonFinite { field: "tau_d[0]", index: 2 }.to_string(), "tau_d[0][2] is not finite");
+}
+
+#[test]
+fn enums_round_trip_and_unknown_values_fail_safe() {
+    for m in [RobotMode::Idle, RobotMode::Move, RobotMode::Stopped] {
+        assert_eq!(RobotMode::from_u32(m as u32), Some(m));
+    }
+    let a = ArmState { mode: 42, ..ArmState::default() };
+    assert_eq!(a.robot_mode(), RobotMode::Stopped);
+    for r in 0..6 {
+        assert_eq!(StopReason::from_u32(r).map(|r| r as u32), Some(r));
+    }
+    assert_eq!(StopReason::from_u32(6), None);
+}

@@ -26,7 +26,7 @@ mod fk;
 mod friction;
 // pub mod ik; (being written)
 mod jacobian;
-// pub mod mesh; (being written)
+pub mod mesh;
 mod model;
 mod rnea;
 mod spatial;

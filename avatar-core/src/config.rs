@@ -1,0 +1,417 @@
+//! The typed form of `config/avatar.toml`: one struct per section, every key required, unknown
+//! keys rejected, values range-checked. An error names the file and the key.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use serde::Deserialize;
+
+/// Why the configuration was rejected.
+#[derive(Debug)]
+pub enum ConfigError {
+    /// The file could not be read.
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// The OS error.
+        reason: String,
+    },
+    /// Not valid TOML, a key missing or unknown, or a value of the wrong type. The message is the
+    /// parser's and names the key and line.
+    Parse {
+        /// The file.
+        file: PathBuf,
+        /// The parser's message.
+        reason: String,
+    },
+    /// A value is well-formed but not acceptable.
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// Dotted key, e.g. `sim.pen_spring.stiffness_n_per_m`.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Read { file, reason } => write!(f, "cannot read config {}: {reason}", file.display()),
+            Self::Parse { file, reason } => write!(f, "config {}: {}", file.display(), reason.trim_end()),
+            Self::Invalid { file, key, reason } => write!(f, "config {}: key '{key}': {reason}", file.display()),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// How the robot side keeps time (DESIGN.md "Timing contract").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// The simulator advances only when the tick's command arrived: reproducible.
+    Lockstep,
+    /// The simulator ticks on its own absolute clock, as hardware does.
+    Realtime,
+}
+
+impl core::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "lockstep" => Ok(Self::Lockstep),
+            "realtime" => Ok(Self::Realtime),
+            _ => Err(format!("'{s}' is not a mode (lockstep or realtime)")),
+        }
+    }
+}
+
+/// A pose as written in the file: translation (m) and roll-pitch-yaw (rad, URDF convention
+/// `Rz(yaw) Ry(pitch) Rx(roll)`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pose {
+    /// Translation, m.
+    pub xyz: [f64; 3],
+    /// Roll, pitch, yaw, rad.
+    pub rpy: [f64; 3],
+}
+
+impl Pose {
+    /// As an isometry.
+    pub fn to_isometry(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(self.xyz[0], self.xyz[1], self.xyz[2]),
+            UnitQuaternion::from_euler_angles(self.rpy[0], self.rpy[1], self.rpy[2]),
+        )
+    }
+}
+
+/// `[run]`: timing for the whole stack.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// `lockstep` or `realtime`.
+    pub mode: Mode,
+    /// The robot's control period, us (the Panda's is 1000).
+    pub period_us: u64,
+    /// Lockstep: how long the simulator waits for a tick's command before counting it lost, ms.
+    pub lockstep_timeout_ms: u64,
+    /// Consecutive lost commands tolerated; one more stops the arm (the Panda's is 20).
+    pub max_lost_in_a_row: u32,
+}
+
+/// `[robot]`: the arm description both arms share.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// URDF file; relative paths are relative to the config file's folder.
+    pub urdf: PathBuf,
+    /// Folders in which `package://P` is `DIR/P`; relative to the config file's folder.
+    pub package_paths: Vec<PathBuf>,
+    /// The flange frame's link name.
+    pub flange_frame: String,
+}
+
+/// Where one arm stands and how it starts.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmPlacement {
+    /// `T_w_b`: the arm's base in the world.
+    pub base: Pose,
+    /// Joint positions at start-up, rad.
+    pub q_start: [f64; 7],
+}
+
+/// The paper on the table.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperConfig {
+    /// Long edge (paper x) and short edge (paper y), m. A3 is 0.42 x 0.297.
+    pub size_m: [f64; 2],
+    /// `T_w_paper` as nominally placed: origin at a corner, x along the long edge, z up out of
+    /// the paper. The controller calibrates the real one.
+    pub nominal: Pose,
+}
+
+/// The spring-loaded pen on the drawing arm's flange.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PenConfig {
+    /// Distance from the flange to the relaxed tip along the flange's z, m.
+    pub length_m: f64,
+    /// Width of the inked line, m.
+    pub width_m: f64,
+}
+
+/// The camera on the camera arm's flange.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    /// `T_flange_cam`: the optical frame (z forward) on the flange.
+    pub mount: Pose,
+}
+
+/// `[scene]`: geometry of the work cell.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneConfig {
+    /// The drawing arm (right).
+    pub drawing_arm: ArmPlacement,
+    /// The camera arm (left).
+    pub camera_arm: ArmPlacement,
+    /// Height of the table top in the world, m.
+    pub table_height_m: f64,
+    /// The paper.
+    pub paper: PaperConfig,
+    /// The pen.
+    pub pen: PenConfig,
+    /// The camera.
+    pub camera: CameraConfig,
+}
+
+/// Core and priority of one process.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessConfig {
+    /// Core to pin to (`-1`: no pinning).
+    pub core: i64,
+    /// SCHED_FIFO priority 1..=99 (`0`: SCHED_OTHER).
+    pub priority: i32,
+}
+
+impl ProcessConfig {
+    /// As a real-time request (memory locked and DMA latency held for FIFO processes).
+    pub fn rt_request(&self) -> crate::rt::RtRequest {
+        let fifo = self.priority > 0;
+        crate::rt::RtRequest {
+            core: usize::try_from(self.core).ok(),
+            fifo_priority: fifo.then_some(self.priority),
+            lock_memory: fifo,
+            dma_latency_zero: fifo,
+        }
+    }
+}
+
+/// The pen holder's spring and the paper contact.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PenSpringConfig {
+    /// Spring stiffness along the pen axis, N/m.
+    pub stiffness_n_per_m: f64,
+    /// Spring travel before the holder bottoms out, m.
+    pub travel_m: f64,
+    /// Contact damping along the paper normal, N s/m.
+    pub damping_n_s_per_m: f64,
+    /// Stiffness of the holder's end stop beyond the travel, N/m.
+    pub hard_stop_stiffness_n_per_m: f64,
+    /// Coulomb friction coefficient of the tip on paper.
+    pub friction_coefficient: f64,
+    /// Sliding speed below which friction is regularised (viscous), m/s.
+    pub friction_velocity_m_s: f64,
+    /// Normal force above which the pen leaves ink, N.
+    pub ink_threshold_n: f64,
+}
+
+/// `[sim]`: the simulator standing in for both arms and the paper.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimConfig {
+    /// Its core and priority.
+    pub process: ProcessConfig,
+    /// How the real paper differs from `scene.paper.nominal`: `T_w_paper = nominal * error`.
+    pub paper_error: Pose,
+    /// The pen spring and contact.
+    pub pen_spring: PenSpringConfig,
+    /// Canvas resolution, m per pixel.
+    pub canvas_pixel_m: f64,
+    /// Cut-off of the torque command's first-order low-pass filter, Hz (libfranka: 100).
+    pub torque_filter_cutoff_hz: f64,
+    /// Cut-off of the external-torque estimate's low-pass filter, Hz.
+    pub estimator_cutoff_hz: f64,
+    /// The robot adds gravity to the commanded torques (as a Panda does).
+    pub gravity_compensation: bool,
+    /// Joint friction after Gaz et al. 2019.
+    pub joint_friction: bool,
+    /// Joints stop inelastically at their position limits.
+    pub joint_limit_stops: bool,
+    /// The arm stops on joint velocity limit violations and collisions.
+    pub reflexes: bool,
+    /// External force at the tool above which the collision reflex stops the arm, N.
+    pub collision_force_n: f64,
+}
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// `[run]`.
+    pub run: RunConfig,
+    /// `[robot]`.
+    pub robot: RobotConfig,
+    /// `[scene]`.
+    pub scene: SceneConfig,
+    /// `[sim]`.
+    pub sim: SimConfig,
+    /// The file it was read from (not in the file).
+    #[serde(skip)]
+    pub source: PathBuf,
+}
+
+/// The Panda's joint limits (REFERENCE.md section 2), for checking start configurations.
+const Q_MIN: [f64; 7] = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973];
+const Q_MAX: [f64; 7] = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973];
+
+impl Config {
+    /// Reads, parses and checks `path`; relative paths inside are resolved against its folder.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::Read { file: path.to_path_buf(), reason: e.to_string() })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and checks `text` as if read from `path`.
+    pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
+        let mut c: Config =
+            toml::from_str(text).map_err(|e| ConfigError::Parse { file: path.to_path_buf(), reason: e.to_string() })?;
+        c.source = path.to_path_buf();
+        let dir = path.parent().unwrap_or(Path::new("."));
+        c.robot.urdf = dir.join(&c.robot.urdf);
+        for p in &mut c.robot.package_paths {
+            *p = dir.join(&*p);
+        }
+        c.check()?;
+        Ok(c)
+    }
+
+    fn check(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: String| {
+            Err(ConfigError::Invalid { file: self.source.clone(), key: key.to_string(), reason })
+        };
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 { Ok(()) } else { bad(key, format!("must be a positive number, is {v}")) }
+        };
+        let finite = |key: &str, v: &[f64]| {
+            if v.iter().all(|x| x.is_finite()) { Ok(()) } else { bad(key, "must be finite".into()) }
+        };
+        if !(100..=100_000).contains(&self.run.period_us) {
+            return bad("run.period_us", format!("{} is outside 100..=100000", self.run.period_us));
+        }
+        if self.run.lockstep_timeout_ms == 0 {
+            return bad("run.lockstep_timeout_ms", "must be at least 1".into());
+        }
+        if !self.robot.urdf.is_file() {
+            return bad("robot.urdf", format!("{} is not a file", self.robot.urdf.display()));
+        }
+        for (name, arm) in
+            [("scene.drawing_arm", &self.scene.drawing_arm), ("scene.camera_arm", &self.scene.camera_arm)]
+        {
+            finite(&format!("{name}.base.xyz"), &arm.base.xyz)?;
+            finite(&format!("{name}.base.rpy"), &arm.base.rpy)?;
+            for (i, q) in arm.q_start.iter().enumerate() {
+                if !(q.is_finite() && *q >= Q_MIN[i] && *q <= Q_MAX[i]) {
+                    return bad(
+                        &format!("{name}.q_start"),
+                        format!("joint {} = {q} is outside [{}, {}]", i + 1, Q_MIN[i], Q_MAX[i]),
+                    );
+                }
+            }
+        }
+        finite("scene.table_height_m", &[self.scene.table_height_m])?;
+        positive("scene.paper.size_m[0]", self.scene.paper.size_m[0])?;
+        positive("scene.paper.size_m[1]", self.scene.paper.size_m[1])?;
+        finite("scene.paper.nominal.xyz", &self.scene.paper.nominal.xyz)?;
+        finite("scene.paper.nominal.rpy", &self.scene.paper.nominal.rpy)?;
+        positive("scene.pen.length_m", self.scene.pen.length_m)?;
+        positive("scene.pen.width_m", self.scene.pen.width_m)?;
+        finite("scene.camera.mount.xyz", &self.scene.camera.mount.xyz)?;
+        finite("scene.camera.mount.rpy", &self.scene.camera.mount.rpy)?;
+        let s = &self.sim;
+        if s.process.priority < 0 || s.process.priority > 99 {
+            return bad("sim.process.priority", format!("{} is outside 0..=99", s.process.priority));
+        }
+        finite("sim.paper_error.xyz", &s.paper_error.xyz)?;
+        finite("sim.paper_error.rpy", &s.paper_error.rpy)?;
+        let p = &s.pen_spring;
+        positive("sim.pen_spring.stiffness_n_per_m", p.stiffness_n_per_m)?;
+        positive("sim.pen_spring.travel_m", p.travel_m)?;
+        positive("sim.pen_spring.hard_stop_stiffness_n_per_m", p.hard_stop_stiffness_n_per_m)?;
+        positive("sim.pen_spring.friction_velocity_m_s", p.friction_velocity_m_s)?;
+        positive("sim.pen_spring.ink_threshold_n", p.ink_threshold_n)?;
+        if !(p.damping_n_s_per_m.is_finite() && p.damping_n_s_per_m >= 0.0) {
+            return bad("sim.pen_spring.damping_n_s_per_m", "must be >= 0".into());
+        }
+        if !(p.friction_coefficient.is_finite() && (0.0..=2.0).contains(&p.friction_coefficient)) {
+            return bad("sim.pen_spring.friction_coefficient", format!("{} is outside [0, 2]", p.friction_coefficient));
+        }
+        positive("sim.canvas_pixel_m", s.canvas_pixel_m)?;
+        if self.scene.paper.size_m.iter().any(|l| l / s.canvas_pixel_m > 20_000.0) {
+            return bad("sim.canvas_pixel_m", "gives a canvas over 20000 pixels on a side".into());
+        }
+        positive("sim.torque_filter_cutoff_hz", s.torque_filter_cutoff_hz)?;
+        positive("sim.estimator_cutoff_hz", s.estimator_cutoff_hz)?;
+        positive("sim.collision_force_n", s.collision_force_n)?;
+        Ok(())
+    }
+
+    /// The default file of this repository (`config/avatar.toml`).
+    pub fn default_path() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/avatar.toml")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn default_text() -> String {
+        std::fs::read_to_string(Config::default_path()).unwrap()
+    }
+
+    fn parse(text: &str) -> Result<Config, ConfigError> {
+        Config::parse(text, &Config::default_path())
+    }
+
+    #[test]
+    fn the_shipped_config_loads() {
+        let c = Config::load(&Config::default_path()).unwrap();
+        assert_eq!(c.run.mode, Mode::Lockstep);
+        assert_eq!(c.run.period_us, 1000);
+        assert!(c.robot.urdf.is_file());
+    }
+
+    #[test]
+    fn a_missing_key_is_named() {
+        let text = default_text().replace("stiffness_n_per_m = 2000.0\n", "");
+        let e = parse(&text).unwrap_err().to_string();
+        assert!(e.contains("stiffness_n_per_m") && e.contains("avatar.toml"), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_key_is_named() {
+        let text = default_text().replace("[sim]\n", "[sim]\nstifness = 3\n");
+        let e = parse(&text).unwrap_err().to_string();
+        assert!(e.contains("stifness"), "{e}");
+    }
+
+    #[test]
+    fn a_bad_value_is_named_with_its_full_key() {
+        let text = default_text().replace("travel_m = 0.008", "travel_m = -0.008");
+        let e = parse(&text).unwrap_err().to_string();
+        assert!(e.contains("sim.pen_spring.travel_m"), "{e}");
+        let text = default_text().replace("mode = \"lockstep\"", "mode = \"fast\"");
+        let e = parse(&text).unwrap_err().to_string();
+        assert!(e.contains("fast"), "{e}");
+    }
+
+    #[test]
+    fn a_start_outside_the_joint_limits_is_rejected() {
+        let line = "q_start = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]";
+        assert!(default_text().contains(line));
+        let text = default_text().replacen(line, "q_start = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]", 1);
+        let e = parse(&text).unwrap_err().to_string();
+        assert!(e.contains("scene.drawing_arm.q_start") && e.contains("joint 4"), "{e}");
+    }
+}

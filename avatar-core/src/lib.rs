@@ -1,0 +1,10 @@
+//! What every avatar process shares besides messages and the robot model: the typed
+//! configuration ([`config`]), real-time set-up and absolute-time waits ([`rt`]), orderly shutdown
+//! on SIGINT/SIGTERM ([`shutdown`]), a preallocated latency histogram ([`histogram`]) and a tiny
+//! command-line reader ([`args`]).
+
+pub mod args;
+pub mod config;
+pub mod histogram;
+pub mod rt;
+pub mod shutdown;

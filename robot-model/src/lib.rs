@@ -24,7 +24,7 @@ mod data;
 mod dynamics;
 mod fk;
 mod friction;
-// pub mod ik; (being written)
+pub mod ik;
 mod jacobian;
 pub mod mesh;
 mod model;

@@ -127,3 +127,9 @@ mod tests {
         assert!(float_list("q", "1,NaN").unwrap_err().0.contains("not finite"));
     }
 }
+
+impl From<ArgError> for String {
+    fn from(e: ArgError) -> String {
+        e.0
+    }
+}

@@ -88,6 +88,7 @@ impl Ipc {
     /// Creates this process's node for the stack `run_id`. `name` names the node in iceoryx2's
     /// node list (e.g. `"sim"`), which is how a supervisor finds what a dead child left behind.
     pub fn new(run_id: &str, name: &str) -> Result<Self, IpcError> {
+        quiet_logs();
         let prefix = services::prefix(run_id);
         let err = |reason: String| IpcError { service: prefix.clone(), reason };
         let node_name = NodeName::new(name).map_err(|e| err(format!("node name '{name}': {e:?}")))?;
@@ -275,9 +276,16 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
     }
 }
 
+/// iceoryx2 warns about its missing (optional) config file on first use; keep its log to errors
+/// unless `IOX2_LOG_LEVEL` says otherwise.
+fn quiet_logs() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
+
 /// Removes what dead processes (e.g. a SIGKILLed child) left registered with iceoryx2, so their
 /// services can be opened again. Returns (cleaned, failed).
 pub fn cleanup_dead_nodes() -> (usize, usize) {
+    quiet_logs();
     let mut cleaned = 0;
     let mut failed = 0;
     let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
@@ -294,6 +302,7 @@ pub fn cleanup_dead_nodes() -> (usize, usize) {
 
 /// Nodes alive right now whose name is one of `names` (iceoryx2's node list).
 pub fn alive_nodes_named(names: &[&str]) -> usize {
+    quiet_logs();
     let mut n = 0;
     let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
         if let NodeState::Alive(view) = state

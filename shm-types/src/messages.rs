@@ -30,6 +30,15 @@ pub enum RobotMode {
 }
 
 impl RobotMode {
+    /// A short, stable name for logs and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Idle => "idle",
+            Self::Move => "move",
+            Self::Stopped => "stopped",
+        }
+    }
+
     /// Decodes the wire value; `None` for anything else.
     pub fn from_u32(v: u32) -> Option<Self> {
         match v {
@@ -58,6 +67,8 @@ pub enum StopReason {
     CollisionReflex = 4,
     /// The simulator was told to stop (end of run or shutdown).
     Shutdown = 5,
+    /// The simulated dynamics failed (a mass matrix that is not positive definite).
+    SimulationFault = 6,
 }
 
 impl StopReason {
@@ -70,6 +81,7 @@ impl StopReason {
             3 => Self::JointVelocityViolation,
             4 => Self::CollisionReflex,
             5 => Self::Shutdown,
+            6 => Self::SimulationFault,
             _ => return None,
         })
     }
@@ -83,6 +95,7 @@ impl StopReason {
             Self::JointVelocityViolation => "joint_velocity_violation",
             Self::CollisionReflex => "collision_reflex",
             Self::Shutdown => "shutdown",
+            Self::SimulationFault => "simulation_fault",
         }
     }
 }
@@ -207,3 +220,33 @@ pub struct SimTruth {
     /// Canvas pixels inked so far.
     pub inked_pixels: u64,
 }
+
+/// Message types whose bytes can be written to a log as they are: `repr(C)`, `Copy`, and without
+/// implicit padding (every gap is an explicit `_pad` field; `tests/layout.rs` pins the sizes).
+///
+/// # Safety
+/// Only for types whose every byte is initialised.
+pub unsafe trait WireBytes: Copy {
+    /// The value's bytes, in this machine's byte order.
+    fn wire_bytes(&self) -> &[u8] {
+        // SAFETY: implementors have no uninitialised (padding) bytes.
+        unsafe { core::slice::from_raw_parts((self as *const Self).cast::<u8>(), size_of::<Self>()) }
+    }
+
+    /// Reads a value back from exactly `size_of::<Self>()` bytes.
+    fn from_wire_bytes(bytes: &[u8]) -> Option<Self> {
+        if bytes.len() != size_of::<Self>() {
+            return None;
+        }
+        // SAFETY: the length matches and every bit pattern of these plain f64/u64/u32 structs is
+        // a valid value (enums travel as u32 and are decoded by the reader).
+        Some(unsafe { core::ptr::read_unaligned(bytes.as_ptr().cast::<Self>()) })
+    }
+}
+
+// SAFETY: sizes pinned in tests/layout.rs equal the sum of the fields (no implicit padding).
+unsafe impl WireBytes for RobotState {}
+// SAFETY: as above.
+unsafe impl WireBytes for TorqueCommand {}
+// SAFETY: as above.
+unsafe impl WireBytes for SimTruth {}

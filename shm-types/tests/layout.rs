@@ -54,8 +54,18 @@ fn enums_round_trip_and_unknown_values_fail_safe() {
     }
     let a = ArmState { mode: 42, ..ArmState::default() };
     assert_eq!(a.robot_mode(), RobotMode::Stopped);
-    for r in 0..6 {
+    for r in 0..7 {
         assert_eq!(StopReason::from_u32(r).map(|r| r as u32), Some(r));
     }
-    assert_eq!(StopReason::from_u32(6), None);
+    assert_eq!(StopReason::from_u32(7), None);
+}
+
+#[test]
+fn wire_bytes_round_trip() {
+    let mut s = RobotState { tick: 42, ..Default::default() };
+    s.arms[1].q[2] = 0.5;
+    let b = s.wire_bytes();
+    assert_eq!(b.len(), 752);
+    assert_eq!(RobotState::from_wire_bytes(b), Some(s));
+    assert_eq!(RobotState::from_wire_bytes(&b[1..]), None);
 }

@@ -1,0 +1,246 @@
+//! `sim`: the simulator process. Publishes both arms' state every tick and takes the tick's
+//! torque command back, in lockstep or realtime mode (DESIGN.md "Timing contract").
+//!
+//! ```text
+//! sim [--config FILE] [--run-id ID] [--out DIR] [--mode lockstep|realtime]
+//!     [--duration-s S] [--controller external|none]
+//! ```
+//! `--controller none` runs without a controller: the arms stay braked (the idle robot). With an
+//! external controller, lockstep waits for the first command before tick 0 advances.
+//! At the end it writes `ink.png`, `states.bin` and `sim_summary.json` into `--out`.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use avatar_core::args::Args;
+use avatar_core::config::{Config, Mode};
+use avatar_core::histogram::Histogram;
+use avatar_core::{rt, shutdown};
+use shm_types::ipc::Ipc;
+use shm_types::services::{ROBOT_STATE, RUN_ID_ENV, SIM_TRUTH, TORQUE_COMMAND};
+use shm_types::{RobotState, StopReason, TorqueCommand, WireBytes};
+use sim::Simulator;
+
+struct Options {
+    config: PathBuf,
+    run_id: String,
+    out: PathBuf,
+    mode: Option<Mode>,
+    duration_s: Option<f64>,
+    external_controller: bool,
+}
+
+fn parse_args() -> Result<Options, String> {
+    let mut a = Args::new(std::env::args().skip(1));
+    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(Config::default_path);
+    let run_id = a
+        .value("run-id")?
+        .or_else(|| std::env::var(RUN_ID_ENV).ok())
+        .unwrap_or_else(|| format!("sim-{}", std::process::id()));
+    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
+    let mode = a.parsed::<Mode>("mode")?;
+    let duration_s = a.parsed::<f64>("duration-s")?;
+    if let Some(d) = duration_s
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(format!("--duration-s {d}: must be a positive number of seconds"));
+    }
+    let external_controller = match a.value("controller")?.as_deref() {
+        None | Some("external") => true,
+        Some("none") => false,
+        Some(other) => return Err(format!("--controller {other}: expected 'external' or 'none'")),
+    };
+    a.finish()?;
+    Ok(Options { config, run_id, out, mode, duration_s, external_controller })
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Where the state log goes: preallocated, written at the end (no file I/O in the loop).
+struct StateLog {
+    records: Vec<RobotState>,
+    dropped: u64,
+}
+
+impl StateLog {
+    fn push(&mut self, mut s: RobotState) {
+        // The stamp is wall-clock; zero it so lockstep logs compare bit for bit.
+        s.header.stamp_ns = 0;
+        if self.records.len() < self.records.capacity() {
+            self.records.push(s);
+        } else {
+            self.dropped += 1;
+        }
+    }
+}
+
+/// At most this many ticks are logged without `--duration-s` (10 minutes, ~450 MB).
+const MAX_LOGGED_TICKS: usize = 600_000;
+
+fn run() -> Result<(), String> {
+    let opts = parse_args()?;
+    let cfg = Config::load(&opts.config).map_err(|e| e.to_string())?;
+    let mode = opts.mode.unwrap_or(cfg.run.mode);
+    let mut sim = Simulator::from_config(&cfg).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(&opts.out).map_err(|e| format!("cannot create --out {}: {e}", opts.out.display()))?;
+    let period_ns = cfg.run.period_us * 1000;
+    let ticks = opts.duration_s.map(|d| (d * 1e9 / period_ns as f64).round() as u64);
+    let log_capacity = ticks.map_or(MAX_LOGGED_TICKS, |t| (t as usize + 1).min(MAX_LOGGED_TICKS));
+    let mut log = StateLog { records: Vec::with_capacity(log_capacity), dropped: 0 };
+
+    let ipc = Ipc::new(&opts.run_id, "sim").map_err(|e| e.to_string())?;
+    let mut state_out = ipc.writer(&ROBOT_STATE).map_err(|e| e.to_string())?;
+    let mut truth_out = ipc.writer(&SIM_TRUTH).map_err(|e| e.to_string())?;
+    let mut commands = ipc.reader(&TORQUE_COMMAND).map_err(|e| e.to_string())?;
+    shutdown::install();
+    let rt_report = rt::apply(&cfg.sim.process.rt_request());
+    let mut compute = Histogram::new(10_000);
+    let mut wakeup = Histogram::new(10_000);
+    let mut rejected: u64 = 0;
+
+    println!(
+        "sim ready: run {} mode {:?}, {}; services under {}",
+        opts.run_id,
+        mode,
+        rt_report.describe(),
+        ipc.service_name(&ROBOT_STATE).trim_end_matches(ROBOT_STATE.name)
+    );
+    let _ = std::io::stdout().flush();
+
+    let publish = |sim: &Simulator,
+                   state_out: &mut shm_types::ipc::Writer<RobotState>,
+                   truth_out: &mut shm_types::ipc::Writer<shm_types::SimTruth>,
+                   log: &mut StateLog| {
+        let s = sim.robot_state();
+        let _ = state_out.send(s);
+        let _ = truth_out.send(sim.truth());
+        log.push(s);
+    };
+    let usable = |c: &TorqueCommand, rejected: &mut u64| -> bool {
+        // Non-finite torques are the robot's to handle (it stops the arm with a reason); a
+        // malformed `enabled` flag makes the message meaningless.
+        if c.enabled.iter().any(|e| *e > 1) {
+            *rejected += 1;
+            return false;
+        }
+        true
+    };
+
+    let wall0 = std::time::Instant::now();
+    publish(&sim, &mut state_out, &mut truth_out, &mut log);
+    let timeout = Duration::from_millis(cfg.run.lockstep_timeout_ms);
+    let period = Duration::from_nanos(period_ns);
+    let mut starved = false;
+    let mut waiting_for_first = opts.external_controller && mode == Mode::Lockstep;
+    let t0 = rt::now_ns();
+    while !shutdown::requested() && ticks.is_none_or(|t| sim.tick() < t) {
+        let k = sim.tick();
+        let cmd = match mode {
+            Mode::Lockstep if opts.external_controller => {
+                let wait = if waiting_for_first {
+                    Duration::from_millis(50)
+                } else if starved {
+                    period
+                } else {
+                    timeout
+                };
+                let c = commands.wait_for(wait, Duration::from_micros(50), |c| c.tick == k && usable(c, &mut rejected));
+                if waiting_for_first {
+                    if c.is_none() {
+                        continue;
+                    }
+                    waiting_for_first = false;
+                }
+                starved = c.is_none();
+                c
+            }
+            Mode::Lockstep => None,
+            Mode::Realtime => {
+                let deadline = t0 + (k + 1) * period_ns;
+                rt::sleep_until_ns(deadline);
+                wakeup.record_ns(rt::now_ns().saturating_sub(deadline));
+                // The answer to state k had to arrive before this tick boundary.
+                let mut c = None;
+                while let Some(m) = commands.try_next() {
+                    if m.tick == k && usable(&m, &mut rejected) {
+                        c = Some(m);
+                    }
+                }
+                c
+            }
+        };
+        let start = rt::now_ns();
+        sim.step(cmd.as_ref());
+        publish(&sim, &mut state_out, &mut truth_out, &mut log);
+        compute.record_ns(rt::now_ns() - start);
+    }
+    let wall_s = wall0.elapsed().as_secs_f64();
+    write_outputs(&opts, &sim, &log, mode, wall_s, &compute, &wakeup, rejected)
+        .map_err(|e| format!("writing results to {}: {e}", opts.out.display()))?;
+    println!("sim done: {} ticks in {wall_s:.2} s wall, {} pixels inked", sim.tick(), sim.canvas().inked_pixels());
+    Ok(())
+}
+
+fn json_summary(h: &Histogram) -> String {
+    let s = h.summary();
+    format!("{{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}, \"count\": {}}}", s.p50, s.p99, s.max, s.count)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_outputs(
+    opts: &Options,
+    sim: &Simulator,
+    log: &StateLog,
+    mode: Mode,
+    wall_s: f64,
+    compute: &Histogram,
+    wakeup: &Histogram,
+    rejected: u64,
+) -> std::io::Result<()> {
+    sim.canvas().write_png(&opts.out.join("ink.png"))?;
+    let mut f = std::io::BufWriter::new(std::fs::File::create(opts.out.join("states.bin"))?);
+    for r in &log.records {
+        f.write_all(r.wire_bytes())?;
+    }
+    f.flush()?;
+    let arms: Vec<String> = sim
+        .arms()
+        .iter()
+        .zip(["drawing", "camera"])
+        .map(|(a, name)| {
+            let s = a.state();
+            format!(
+                "{{\"arm\": \"{name}\", \"mode\": \"{}\", \"stop_reason\": \"{}\", \"lost_commands\": {}, \"success_rate\": {:.4}}}",
+                a.mode().as_str(),
+                StopReason::from_u32(s.stop_reason).map_or("unknown", |r| r.as_str()),
+                s.lost_commands,
+                s.control_command_success_rate
+            )
+        })
+        .collect();
+    let (w, h) = sim.canvas().size();
+    let json = format!(
+        "{{\n  \"mode\": \"{}\",\n  \"ticks\": {},\n  \"wall_time_s\": {wall_s:.4},\n  \"arms\": [{}],\n  \"inked_pixels\": {},\n  \"canvas\": {{\"file\": \"ink.png\", \"width\": {w}, \"height\": {h}, \"pixel_m\": {}}},\n  \"rejected_commands\": {rejected},\n  \"state_log\": {{\"file\": \"states.bin\", \"record\": \"RobotState\", \"record_bytes\": {}, \"records\": {}, \"dropped\": {}}},\n  \"tick_compute_us\": {},\n  \"wakeup_latency_us\": {}\n}}\n",
+        if mode == Mode::Lockstep { "lockstep" } else { "realtime" },
+        sim.tick(),
+        arms.join(", "),
+        sim.canvas().inked_pixels(),
+        sim.canvas().pixel_m(),
+        size_of::<RobotState>(),
+        log.records.len(),
+        log.dropped,
+        json_summary(compute),
+        json_summary(wakeup),
+    );
+    std::fs::write(opts.out.join("sim_summary.json"), json)
+}

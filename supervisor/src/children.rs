@@ -1,0 +1,205 @@
+//! Starting, watching and stopping the stack's processes.
+//!
+//! Each child gets the run's id in `AVATAR_RUN_ID` (its iceoryx2 service prefix), prints one
+//! line `<name> ready...` on stdout once its ports are open, and is reaped with `waitpid` (via
+//! `Child::try_wait`/`wait`) however it ends. Children are stopped in the reverse order of their
+//! start: SIGTERM, a grace period, then SIGKILL. What a killed child leaves registered with
+//! iceoryx2 is removed with the dead-node cleanup.
+
+use std::io::{BufRead, BufReader};
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use shm_types::services::RUN_ID_ENV;
+
+/// Why a child could not be started.
+#[derive(Debug)]
+pub enum SpawnError {
+    /// The executable is not there.
+    NotFound {
+        /// Its path.
+        exe: PathBuf,
+    },
+    /// The OS refused to start it.
+    Io {
+        /// The child's name.
+        name: String,
+        /// The OS error.
+        reason: String,
+    },
+    /// It exited before saying it was ready.
+    ExitedBeforeReady {
+        /// The child's name.
+        name: String,
+        /// How it ended.
+        status: String,
+    },
+    /// It did not say it was ready in time.
+    ReadyTimeout {
+        /// The child's name.
+        name: String,
+        /// How long we waited.
+        after: Duration,
+    },
+}
+
+impl core::fmt::Display for SpawnError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::NotFound { exe } => {
+                write!(f, "{} not found (build the workspace: cargo build --release --workspace)", exe.display())
+            }
+            Self::Io { name, reason } => write!(f, "cannot start {name}: {reason}"),
+            Self::ExitedBeforeReady { name, status } => write!(f, "{name} {status} before it was ready"),
+            Self::ReadyTimeout { name, after } => write!(f, "{name} was not ready after {:.1} s", after.as_secs_f64()),
+        }
+    }
+}
+
+impl std::error::Error for SpawnError {}
+
+/// How a process ended, in words.
+pub fn describe(status: &ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(0), _) => "exited normally".to_string(),
+        (Some(c), _) => format!("exited with status {c}"),
+        (None, Some(s)) => format!("was killed by signal {s} ({})", signal_name(s)),
+        _ => "ended".to_string(),
+    }
+}
+
+fn signal_name(s: i32) -> &'static str {
+    match s {
+        libc::SIGKILL => "SIGKILL",
+        libc::SIGTERM => "SIGTERM",
+        libc::SIGINT => "SIGINT",
+        libc::SIGSEGV => "SIGSEGV",
+        libc::SIGABRT => "SIGABRT",
+        _ => "signal",
+    }
+}
+
+/// A binary next to this one (`target/<profile>/sim` beside `target/<profile>/avatar`).
+pub fn sibling(name: &str) -> PathBuf {
+    let me = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("avatar"));
+    me.parent().unwrap_or(Path::new(".")).join(name)
+}
+
+struct Running {
+    name: String,
+    child: Child,
+    status: Option<ExitStatus>,
+}
+
+/// The children of one run, in start order.
+pub struct Stack {
+    run_id: String,
+    children: Vec<Running>,
+}
+
+impl Stack {
+    /// An empty stack for run `run_id`.
+    pub fn new(run_id: &str) -> Self {
+        Self { run_id: run_id.to_string(), children: Vec::new() }
+    }
+
+    /// Starts `exe` as `name` and waits until it prints its ready line. Its further output is
+    /// forwarded, each line prefixed with `[name]`.
+    pub fn spawn(
+        &mut self,
+        name: &str,
+        exe: &Path,
+        args: &[String],
+        ready_timeout: Duration,
+    ) -> Result<(), SpawnError> {
+        if !exe.is_file() {
+            return Err(SpawnError::NotFound { exe: exe.to_path_buf() });
+        }
+        let mut child = Command::new(exe)
+            .args(args)
+            .env(RUN_ID_ENV, &self.run_id)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|e| SpawnError::Io { name: name.to_string(), reason: e.to_string() })?;
+        let stdout = child.stdout.take().expect("stdout is piped");
+        let (tx, rx) = mpsc::channel();
+        let prefix = name.to_string();
+        std::thread::spawn(move || {
+            let mut ready_sent = false;
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                println!("[{prefix}] {line}");
+                if !ready_sent && line.starts_with(&format!("{prefix} ready")) {
+                    let _ = tx.send(());
+                    ready_sent = true;
+                }
+            }
+        });
+        let start = Instant::now();
+        loop {
+            if rx.recv_timeout(Duration::from_millis(20)).is_ok() {
+                self.children.push(Running { name: name.to_string(), child, status: None });
+                return Ok(());
+            }
+            if let Ok(Some(status)) = child.try_wait() {
+                return Err(SpawnError::ExitedBeforeReady { name: name.to_string(), status: describe(&status) });
+            }
+            if start.elapsed() > ready_timeout {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(SpawnError::ReadyTimeout { name: name.to_string(), after: ready_timeout });
+            }
+        }
+    }
+
+    /// The first child found to have ended since the last call, reaped, with how it ended.
+    pub fn poll(&mut self) -> Option<(String, ExitStatus)> {
+        for r in &mut self.children {
+            if r.status.is_none()
+                && let Ok(Some(status)) = r.child.try_wait()
+            {
+                r.status = Some(status);
+                return Some((r.name.clone(), status));
+            }
+        }
+        None
+    }
+
+    /// Stops every child still running, last started first: SIGTERM, up to `grace` to exit,
+    /// then SIGKILL. Every child is reaped. Returns how each one that was running ended.
+    pub fn stop_all(&mut self, grace: Duration) -> Vec<(String, ExitStatus)> {
+        let mut ended = Vec::new();
+        for r in self.children.iter_mut().rev() {
+            if r.status.is_some() {
+                continue;
+            }
+            // SAFETY: plain kill(2) on our own child's pid.
+            unsafe { libc::kill(r.child.id() as libc::pid_t, libc::SIGTERM) };
+            let deadline = Instant::now() + grace;
+            let status = loop {
+                match r.child.try_wait() {
+                    Ok(Some(s)) => break s,
+                    _ if Instant::now() >= deadline => {
+                        let _ = r.child.kill();
+                        break r.child.wait().unwrap_or_else(|_| ExitStatus::from_raw(libc::SIGKILL));
+                    }
+                    _ => std::thread::sleep(Duration::from_millis(5)),
+                }
+            };
+            r.status = Some(status);
+            ended.push((r.name.clone(), status));
+        }
+        ended
+    }
+}
+
+impl Drop for Stack {
+    fn drop(&mut self) {
+        // Never leave a child behind, whatever path led here.
+        self.stop_all(Duration::from_millis(500));
+    }
+}

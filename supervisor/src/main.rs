@@ -1,0 +1,38 @@
+//! `avatar`: the command users run.
+//!
+//! ```text
+//! avatar run   [--config FILE] [--out DIR] [--duration-s S] [--mode lockstep|realtime]
+//! avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
+//! ```
+
+mod children;
+mod model_cmd;
+mod run_cmd;
+
+use std::process::ExitCode;
+
+const USAGE: &str = "usage:
+  avatar run   [--config FILE] [--out DIR] [--duration-s S] [--mode lockstep|realtime]
+      start the simulator (both arms holding still under their brakes), wait for it, report
+  avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
+      pose, Jacobian, mass matrix, gravity and Coriolis torques of a frame, as one JSON object";
+
+fn main() -> ExitCode {
+    let mut args = avatar_core::args::Args::new(std::env::args().skip(1));
+    let result = match args.positional().as_deref() {
+        Some("model") => model_cmd::run(args),
+        Some("run") => run_cmd::run(args),
+        Some("help") | None => {
+            println!("{USAGE}");
+            Ok(())
+        }
+        Some(other) => Err(format!("unknown command '{other}'\n{USAGE}")),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("avatar: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,64 @@
+//! `avatar model`: the robot model's algorithms on one configuration, as JSON.
+
+use std::path::PathBuf;
+
+use avatar_core::args::{Args, float_list};
+use robot_model::{Data, Model, PackagePaths, coriolis, crba, fk, gravity, jacobian};
+use serde_json::json;
+
+pub fn run(mut a: Args) -> Result<(), String> {
+    let urdf = a.value("urdf")?.map(PathBuf::from).ok_or("model: --urdf PATH is required")?;
+    let packages = PackagePaths(a.values("package-path")?.into_iter().map(PathBuf::from).collect());
+    let frame = a.value("frame")?.ok_or("model: --frame NAME is required")?;
+    let q = float_list("q", &a.value("q")?.ok_or("model: --q q1,..,qn is required")?)?;
+    let dq = match a.value("dq")? {
+        Some(t) => Some(float_list("dq", &t)?),
+        None => None,
+    };
+    a.finish()?;
+
+    let model = Model::from_urdf(&urdf).map_err(|e| e.to_string())?;
+    // Check that the collision meshes resolve too: a user pointing at franka_description learns
+    // about a missing --package-path here rather than in the planner.
+    model.collision_geometry(&urdf, &packages).map_err(|e| e.to_string())?;
+    let id = model.frame_id(&frame).ok_or_else(|| {
+        format!(
+            "frame '{frame}' is not a link of {}; links: {}",
+            urdf.display(),
+            model.frame_names().collect::<Vec<_>>().join(", ")
+        )
+    })?;
+    let n = model.nv;
+    let joints = || model.joint_names().collect::<Vec<_>>().join(", ");
+    if q.len() != n {
+        return Err(format!("--q has {} values; the model has {n} joints ({})", q.len(), joints()));
+    }
+    let dq = dq.unwrap_or_else(|| vec![0.0; n]);
+    if dq.len() != n {
+        return Err(format!("--dq has {} values; the model has {n} joints ({})", dq.len(), joints()));
+    }
+    let mut data = Data::new(&model);
+    fk(&model, &mut data, &q);
+    let pose = data.o_m_i[id].to_homogeneous();
+    let pose: Vec<Vec<f64>> = (0..4).map(|r| (0..4).map(|c| pose[(r, c)]).collect()).collect();
+    let j = jacobian(&model, &mut data, &q, id);
+    let jac: Vec<Vec<f64>> = (0..6).map(|r| (0..n).map(|c| j[(r, c)]).collect()).collect();
+    let m = crba(&model, &mut data, &q);
+    let mass: Vec<Vec<f64>> = (0..n).map(|r| (0..n).map(|c| m[(r, c)]).collect()).collect();
+    let g = gravity(&model, &mut data, &q).as_slice().to_vec();
+    let c = coriolis(&model, &mut data, &q, &dq).as_slice().to_vec();
+    let out = json!({
+        "urdf": urdf.display().to_string(),
+        "frame": frame,
+        "joints": model.joint_names().collect::<Vec<_>>(),
+        "q": q,
+        "dq": dq,
+        "pose": pose,
+        "jacobian": jac,
+        "mass_matrix": mass,
+        "gravity": g,
+        "coriolis": c,
+    });
+    println!("{}", serde_json::to_string(&out).map_err(|e| e.to_string())?);
+    Ok(())
+}

@@ -1,0 +1,118 @@
+//! `avatar run`: the simulator with both arms holding still under their brakes, for a given
+//! time; writes the run's folder and prints a summary.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use avatar_core::args::Args;
+use avatar_core::config::{Config, Mode};
+use avatar_core::shutdown;
+use serde_json::Value;
+
+use crate::children::{Stack, describe, sibling};
+
+/// `runs/<UTC time>` for a run started now.
+fn run_stamp() -> String {
+    let mut t: libc::time_t = 0;
+    let mut tm: libc::tm = unsafe { core::mem::zeroed() };
+    // SAFETY: time and gmtime_r write only into the values we own.
+    unsafe {
+        libc::time(&mut t);
+        libc::gmtime_r(&t, &mut tm);
+    }
+    format!(
+        "{:04}{:02}{:02}-{:02}{:02}{:02}",
+        tm.tm_year + 1900,
+        tm.tm_mon + 1,
+        tm.tm_mday,
+        tm.tm_hour,
+        tm.tm_min,
+        tm.tm_sec
+    )
+}
+
+pub fn run(mut a: Args) -> Result<(), String> {
+    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("config/avatar.toml"));
+    let duration = a.parsed::<f64>("duration-s")?.unwrap_or(10.0);
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(format!("--duration-s {duration}: must be a positive number of seconds"));
+    }
+    let mode = a.parsed::<Mode>("mode")?;
+    let stamp = run_stamp();
+    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("runs").join(&stamp));
+    a.finish()?;
+    // Check the configuration before anything starts: a bad key stops us here, by name.
+    let cfg = Config::load(&config).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let run_id = format!("{stamp}-{}", std::process::id());
+    let (cleaned, _) = shm_types::ipc::cleanup_dead_nodes();
+    if cleaned > 0 {
+        println!("avatar: removed what {cleaned} dead process(es) left in shared memory");
+    }
+    shutdown::install();
+    let mode = mode.unwrap_or(cfg.run.mode);
+    let mut stack = Stack::new(&run_id);
+    let sim_args: Vec<String> = [
+        "--config",
+        &config.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+        "--duration-s",
+        &duration.to_string(),
+        "--controller",
+        "none",
+        "--mode",
+        if mode == Mode::Lockstep { "lockstep" } else { "realtime" },
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    println!("avatar: run {run_id}, {duration} s of simulated time, results in {}", out.display());
+    stack.spawn("sim", &sibling("sim"), &sim_args, Duration::from_secs(10)).map_err(|e| e.to_string())?;
+    let result = loop {
+        if shutdown::requested() {
+            let ended = stack.stop_all(Duration::from_millis(800));
+            break Err(format!(
+                "interrupted; stopped {}",
+                ended.iter().map(|(n, s)| format!("{n} ({})", describe(s))).collect::<Vec<_>>().join(", ")
+            ));
+        }
+        if let Some((name, status)) = stack.poll() {
+            if status.success() {
+                break Ok(());
+            }
+            stack.stop_all(Duration::from_millis(800));
+            break Err(format!("{name} {}", describe(&status)));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let (cleaned, failed) = shm_types::ipc::cleanup_dead_nodes();
+    if cleaned + failed > 0 {
+        println!(
+            "avatar: cleaned up {cleaned} dead node(s){}",
+            if failed > 0 { format!(", {failed} could not be") } else { String::new() }
+        );
+    }
+    result?;
+    let summary_path = out.join("sim_summary.json");
+    let text = std::fs::read_to_string(&summary_path).map_err(|e| format!("{}: {e}", summary_path.display()))?;
+    let s: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", summary_path.display()))?;
+    println!(
+        "avatar: done. {} ticks in {:.2} s wall; tick compute p50 {} us, p99 {} us; inked pixels {}",
+        s["ticks"],
+        s["wall_time_s"].as_f64().unwrap_or(0.0),
+        s["tick_compute_us"]["p50"],
+        s["tick_compute_us"]["p99"],
+        s["inked_pixels"]
+    );
+    for arm in s["arms"].as_array().into_iter().flatten() {
+        println!(
+            "  {} arm: {}, lost commands {}",
+            arm["arm"].as_str().unwrap_or("?"),
+            arm["mode"].as_str().unwrap_or("?"),
+            arm["lost_commands"]
+        );
+    }
+    println!("  canvas: {}", out.join("ink.png").display());
+    Ok(())
+}

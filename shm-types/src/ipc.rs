@@ -12,6 +12,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
@@ -207,6 +208,13 @@ impl<T: Debug + ZeroCopySend + Copy + Stamped + 'static> Writer<T> {
         sample.write_payload(value).send().map_err(|_| SendError::Deliver)?;
         self.notifier.notify().map_err(|_| SendError::Deliver)?;
         Ok(())
+    }
+
+    /// Connects subscribers that arrived since the last send and hands them the history (a send
+    /// does this implicitly). For a writer that waits before it sends again, such as the
+    /// simulator holding tick 0 until a controller answers it.
+    pub fn update_connections(&self) {
+        let _ = self.publisher.update_connections();
     }
 
     /// Subscribers currently connected to the topic (from the service's dynamic config).

@@ -157,6 +157,8 @@ fn run() -> Result<(), String> {
                 let c = commands.wait_for(wait, Duration::from_micros(50), |c| c.tick == k && usable(c, &mut rejected));
                 if waiting_for_first {
                     if c.is_none() {
+                        // A controller that connects now must still receive state 0.
+                        state_out.update_connections();
                         continue;
                     }
                     waiting_for_first = false;

@@ -1,0 +1,212 @@
+//! Harness for the integration tests: finding the built binaries, a per-test configuration and
+//! run id, starting processes and waiting for their ready line, and a controller that speaks
+//! the robot contract from the test process over iceoryx2 (the test is the controller; the
+//! simulator under test is the real `sim` binary).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+use shm_types::ipc::{Ipc, Reader, Writer};
+use shm_types::services::{ROBOT_STATE, RUN_ID_ENV, TORQUE_COMMAND};
+use shm_types::{RobotState, TorqueCommand};
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// A binary of this workspace, built in the same profile as the running test
+/// (`target/<profile>/deps/<test>` -> `target/<profile>/<name>`).
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let p = exe.parent().unwrap().parent().unwrap().join(name);
+    assert!(p.is_file(), "{} is not built (run the tests with `cargo test --workspace`)", p.display());
+    p
+}
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// A run id no other test (or stack) uses: its services never cross another's.
+pub fn run_id(tag: &str) -> String {
+    format!("test-{tag}-{}-{}", std::process::id(), COUNTER.fetch_add(1, Ordering::Relaxed))
+}
+
+/// A scratch folder for one test.
+pub fn scratch(tag: &str) -> PathBuf {
+    let d = root().join("target/test-runs").join(run_id(tag));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A copy of `config/avatar.toml` in `dir` with absolute paths, no real-time scheduling (tests
+/// run side by side on two cores), and `edits` applied as (exact text, replacement) pairs.
+pub fn config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
+    let mut text = std::fs::read_to_string(root().join("config/avatar.toml")).unwrap();
+    let assets = root().join("robot-model/assets");
+    let base = [
+        (
+            "\"../robot-model/assets/avatar_panda/urdf/panda.urdf\"",
+            format!("\"{}\"", assets.join("avatar_panda/urdf/panda.urdf").display()),
+        ),
+        ("[\"../robot-model/assets\"]", format!("[\"{}\"]", assets.display())),
+        ("core = 0 ", "core = -1 ".to_string()),
+        ("priority = 80 ", "priority = 0 ".to_string()),
+    ];
+    for (from, to) in base.iter().map(|(f, t)| (*f, t.as_str())).chain(edits.iter().copied()) {
+        assert!(text.contains(from), "config/avatar.toml no longer contains {from:?}");
+        text = text.replacen(from, to, 1);
+    }
+    let path = dir.join("avatar.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A started process whose ready line was seen; killed and reaped on drop if still running.
+pub struct Proc {
+    /// The child.
+    pub child: Child,
+    /// Lines it printed after the ready line.
+    pub lines: std::sync::mpsc::Receiver<String>,
+}
+
+impl Proc {
+    /// Starts `exe args` with `AVATAR_RUN_ID=run_id` and waits for a stdout line starting with
+    /// `ready_prefix`.
+    pub fn start(exe: &Path, args: &[&str], run_id: &str, ready_prefix: &str) -> Proc {
+        let mut child = Command::new(exe)
+            .args(args)
+            .env(RUN_ID_ENV, run_id)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap();
+        let out = child.stdout.take().unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for l in BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(l).is_err() {
+                    break;
+                }
+            }
+        });
+        let t0 = Instant::now();
+        loop {
+            match rx.recv_timeout(Duration::from_millis(50)) {
+                Ok(l) if l.starts_with(ready_prefix) => break,
+                Ok(_) => {}
+                Err(_) => {
+                    if let Ok(Some(s)) = child.try_wait() {
+                        panic!("{} exited before it was ready: {s}", exe.display());
+                    }
+                    assert!(t0.elapsed() < Duration::from_secs(30), "{} not ready after 30 s", exe.display());
+                }
+            }
+        }
+        Proc { child, lines: rx }
+    }
+
+    /// Waits for the process to exit (at most `limit`), returning its status.
+    pub fn wait(&mut self, limit: Duration) -> std::process::ExitStatus {
+        let t0 = Instant::now();
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s;
+            }
+            assert!(t0.elapsed() < limit, "process still running after {limit:?}");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Sends a signal.
+    pub fn signal(&self, sig: i32) {
+        // SAFETY: kill(2) on our own child.
+        unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// A controller in the test process: answers robot states with torque commands.
+pub struct Controller {
+    _ipc: Ipc,
+    states: Reader<RobotState>,
+    commands: Writer<TorqueCommand>,
+}
+
+impl Controller {
+    /// Connects to the stack `run_id`.
+    pub fn connect(run_id: &str) -> Controller {
+        let ipc = Ipc::new(run_id, "test-controller").unwrap();
+        let states = ipc.reader(&ROBOT_STATE).unwrap();
+        let commands = ipc.writer(&TORQUE_COMMAND).unwrap();
+        Controller { _ipc: ipc, states, commands }
+    }
+
+    /// The next state (oldest first), waiting at most `timeout`.
+    pub fn next_state(&mut self, timeout: Duration) -> Option<RobotState> {
+        self.states.wait_for(timeout, Duration::from_micros(200), |_| true)
+    }
+
+    /// Sends a command.
+    pub fn send(&mut self, c: TorqueCommand) {
+        self.commands.send(c).unwrap();
+    }
+
+    /// Answers every state with `law(state)` until `stop(state)` or no state came for `idle`.
+    /// Returns the states seen.
+    pub fn serve(
+        &mut self,
+        idle: Duration,
+        mut law: impl FnMut(&RobotState) -> Option<TorqueCommand>,
+    ) -> Vec<RobotState> {
+        let mut seen = Vec::new();
+        while let Some(s) = self.next_state(idle) {
+            seen.push(s);
+            match law(&s) {
+                Some(c) => self.send(c),
+                None => break,
+            }
+        }
+        seen
+    }
+}
+
+/// A joint-space PD law holding `q_hold` on both arms, with a small excitation on the drawing
+/// arm so that the run exercises the dynamics. A function of the state only: deterministic.
+pub fn hold_law(q_hold: [[f64; 7]; 2]) -> impl FnMut(&RobotState) -> Option<TorqueCommand> {
+    move |s: &RobotState| {
+        let k = [60.0, 60.0, 60.0, 60.0, 25.0, 15.0, 5.0];
+        let d = [8.0, 8.0, 8.0, 8.0, 3.0, 2.0, 1.0];
+        let mut c = TorqueCommand { tick: s.tick, enabled: [1, 1], ..Default::default() };
+        let t = s.time_ns as f64 * 1e-9;
+        for arm in 0..2 {
+            for j in 0..7 {
+                let target = q_hold[arm][j] + if arm == 0 { 0.2 * (2.0 * t + j as f64).sin() } else { 0.0 };
+                c.tau_d[arm][j] = k[j] * (target - s.arms[arm].q[j]) - d[j] * s.arms[arm].dq[j];
+            }
+        }
+        Some(c)
+    }
+}
+
+/// Reads a run's `sim_summary.json`.
+pub fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("sim_summary.json")).unwrap()).unwrap()
+}
+
+/// The drawing and camera arms' start configurations from the shipped config.
+pub fn q_start() -> [[f64; 7]; 2] {
+    let c = avatar_core::config::Config::load(&root().join("config/avatar.toml")).unwrap();
+    [c.scene.drawing_arm.q_start, c.scene.camera_arm.q_start]
+}

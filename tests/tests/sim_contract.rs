@@ -1,0 +1,220 @@
+//! The `sim` process under the robot contract, over real shared memory.
+
+use std::time::Duration;
+
+use shm_types::{RobotMode, RobotState, StopReason, TorqueCommand, WireBytes};
+use tests::{Controller, Proc, bin, config, hold_law, q_start, run_id, scratch, summary};
+
+fn states(path: &std::path::Path) -> Vec<RobotState> {
+    let bytes = std::fs::read(path).unwrap();
+    bytes.chunks(size_of::<RobotState>()).map(|c| RobotState::from_wire_bytes(c).unwrap()).collect()
+}
+
+/// One lockstep run of `seconds` with the test controller; returns the run folder.
+fn lockstep_run(tag: &str, seconds: &str) -> std::path::PathBuf {
+    let dir = scratch(tag);
+    let cfg = config(&dir, &[]);
+    let id = run_id(tag);
+    let mut sim = Proc::start(
+        &bin("sim"),
+        &["--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--duration-s", seconds],
+        &id,
+        "sim ready",
+    );
+    let mut ctl = Controller::connect(&id);
+    let seen = ctl.serve(Duration::from_secs(5), hold_law(q_start()));
+    assert!(sim.wait(Duration::from_secs(60)).success());
+    assert!(seen.len() > 1000, "saw {} states", seen.len());
+    dir
+}
+
+#[test]
+fn two_lockstep_runs_with_the_same_inputs_give_identical_state_logs() {
+    let a = lockstep_run("det-a", "1.5");
+    let b = lockstep_run("det-b", "1.5");
+    let (sa, sb) = (states(&a.join("states.bin")), states(&b.join("states.bin")));
+    assert_eq!(sa.len(), 1501);
+    // The arm really moved (the law excites it), every tick was answered in time ...
+    let moved = sa.iter().map(|s| (s.arms[0].q[0] - sa[0].arms[0].q[0]).abs()).fold(0.0, f64::max);
+    assert!(moved > 0.05, "joint 1 moved only {moved} rad");
+    let last = sa.last().unwrap();
+    assert_eq!(last.arms[0].robot_mode(), RobotMode::Move);
+    assert_eq!(last.arms[0].lost_commands, 0);
+    // ... and the two logs agree bit for bit.
+    for (k, (x, y)) in sa.iter().zip(&sb).enumerate() {
+        assert!(x.wire_bytes() == y.wire_bytes(), "runs differ at tick {k}");
+    }
+    assert_eq!(std::fs::read(a.join("ink.png")).unwrap(), std::fs::read(b.join("ink.png")).unwrap());
+}
+
+#[test]
+fn lockstep_counts_a_dead_controller_and_stops_the_arm() {
+    let dir = scratch("lockstep-dead");
+    let cfg = config(&dir, &[("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 100")]);
+    let id = run_id("lockstep-dead");
+    let mut sim = Proc::start(
+        &bin("sim"),
+        &["--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--duration-s", "1.0"],
+        &id,
+        "sim ready",
+    );
+    let mut ctl = Controller::connect(&id);
+    let mut law = hold_law(q_start());
+    // Answer 300 ticks, then fall silent as a crashed controller would.
+    let seen = ctl.serve(Duration::from_secs(5), |s| if s.tick < 300 { law(s) } else { None });
+    assert_eq!(seen.last().unwrap().tick, 300);
+    assert!(sim.wait(Duration::from_secs(60)).success());
+    let s = summary(&dir);
+    let drawing = &s["arms"][0];
+    assert_eq!(drawing["stop_reason"], "communication_constraints_violation", "{s}");
+    assert_eq!(drawing["lost_commands"], 21);
+    assert_eq!(s["ticks"], 1000);
+    let log = states(&dir.join("states.bin"));
+    let stop_tick = log.iter().position(|x| x.arms[0].robot_mode() == RobotMode::Stopped).unwrap();
+    assert_eq!(stop_tick, 301 + 20, "stopped at tick {stop_tick}");
+    // Braked from then on.
+    assert!(log[stop_tick..].windows(2).all(|w| w[0].arms[0].q == w[1].arms[0].q));
+}
+
+#[test]
+fn realtime_mode_reuses_the_last_command_counts_losses_and_stops_after_twenty_in_a_row() {
+    let dir = scratch("realtime");
+    let cfg = config(&dir, &[]);
+    let id = run_id("realtime");
+    let mut sim = Proc::start(
+        &bin("sim"),
+        &[
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--duration-s",
+            "1.0",
+            "--mode",
+            "realtime",
+        ],
+        &id,
+        "sim ready",
+    );
+    let mut ctl = Controller::connect(&id);
+    let mut law = hold_law(q_start());
+    let seen = ctl.serve(Duration::from_secs(5), |s| if s.tick < 400 { law(s) } else { None });
+    assert!(seen.len() >= 300);
+    assert!(sim.wait(Duration::from_secs(30)).success());
+    let s = summary(&dir);
+    assert_eq!(s["mode"], "realtime");
+    assert_eq!(s["arms"][0]["stop_reason"], "communication_constraints_violation", "{s}");
+    assert!(s["arms"][0]["lost_commands"].as_u64().unwrap() >= 21, "{s}");
+    assert!(s["wakeup_latency_us"]["count"].as_u64().unwrap() >= 999);
+    // The camera arm was commanded too and stops for the same reason.
+    assert_eq!(s["arms"][1]["stop_reason"], "communication_constraints_violation");
+}
+
+#[test]
+fn a_nan_command_stops_the_arm_with_its_reason_and_the_run_completes() {
+    let dir = scratch("nan");
+    let cfg = config(&dir, &[]);
+    let id = run_id("nan");
+    let mut sim = Proc::start(
+        &bin("sim"),
+        &["--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--duration-s", "0.5"],
+        &id,
+        "sim ready",
+    );
+    let mut ctl = Controller::connect(&id);
+    let mut law = hold_law(q_start());
+    ctl.serve(Duration::from_secs(5), |s| {
+        let mut c = law(s)?;
+        if s.tick == 100 {
+            c.tau_d[0][4] = f64::NAN;
+        }
+        Some(c)
+    });
+    assert!(sim.wait(Duration::from_secs(30)).success());
+    let s = summary(&dir);
+    assert_eq!(s["arms"][0]["stop_reason"], "non_finite_command");
+    assert_eq!(s["arms"][1]["mode"], "move", "the camera arm carries on");
+    let log = states(&dir.join("states.bin"));
+    assert!(log.iter().all(|x| x.arms[0].q.iter().chain(&x.arms[0].tau_c).all(|v| v.is_finite())));
+    assert_eq!(StopReason::from_u32(log.last().unwrap().arms[0].stop_reason), Some(StopReason::NonFiniteCommand));
+}
+
+#[test]
+fn a_malformed_enabled_flag_is_rejected_and_counted() {
+    let dir = scratch("malformed");
+    let cfg = config(&dir, &[("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 50")]);
+    let id = run_id("malformed");
+    let mut sim = Proc::start(
+        &bin("sim"),
+        &["--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--duration-s", "0.3"],
+        &id,
+        "sim ready",
+    );
+    let mut ctl = Controller::connect(&id);
+    let mut law = hold_law(q_start());
+    ctl.serve(Duration::from_secs(5), |s| {
+        let mut c = law(s)?;
+        if s.tick == 50 {
+            c.enabled[0] = 7;
+        }
+        Some(c)
+    });
+    assert!(sim.wait(Duration::from_secs(30)).success());
+    let s = summary(&dir);
+    assert_eq!(s["rejected_commands"], 1, "{s}");
+    assert_eq!(s["arms"][0]["lost_commands"], 1);
+    assert_eq!(s["arms"][0]["mode"], "move");
+}
+
+#[test]
+fn a_bad_config_stops_the_start_naming_the_key() {
+    let dir = scratch("badcfg");
+    let cfg = config(&dir, &[("stiffness_n_per_m = 2000.0", "stiffness_n_per_m = -1.0")]);
+    let out = std::process::Command::new(bin("sim"))
+        .args(["--config", cfg.to_str().unwrap(), "--controller", "none"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("sim.pen_spring.stiffness_n_per_m"), "{err}");
+    let out = std::process::Command::new(bin("sim"))
+        .args(["--config", cfg.to_str().unwrap(), "--duration-s", "-3"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--duration-s"));
+}
+
+#[test]
+fn a_killed_simulator_leaves_nothing_a_new_one_cannot_reuse() {
+    let dir = scratch("kill");
+    let cfg = config(&dir, &[]);
+    let id = run_id("kill");
+    let args = [
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--duration-s",
+        "30",
+        "--mode",
+        "realtime",
+        "--controller",
+        "none",
+    ];
+    let mut sim = Proc::start(&bin("sim"), &args, &id, "sim ready");
+    sim.signal(libc::SIGKILL);
+    assert!(!sim.wait(Duration::from_secs(10)).success());
+    let (cleaned, failed) = shm_types::ipc::cleanup_dead_nodes();
+    assert_eq!(failed, 0);
+    assert!(cleaned >= 1, "the killed sim's node was not found dead");
+    // The same run's services open again and work.
+    let mut sim = Proc::start(&bin("sim"), &args, &id, "sim ready");
+    let mut ctl = Controller::connect(&id);
+    assert!(ctl.next_state(Duration::from_secs(5)).is_some());
+    sim.signal(libc::SIGTERM);
+    assert!(sim.wait(Duration::from_secs(10)).success(), "SIGTERM ends the run in order");
+    // It wrote its results on the way out.
+    assert!(dir.join("sim_summary.json").is_file());
+    let _ = TorqueCommand::default();
+}

@@ -4,6 +4,7 @@
 //! command-line reader ([`args`]).
 
 pub mod args;
+pub mod bench;
 pub mod config;
 pub mod histogram;
 pub mod rt;

@@ -243,6 +243,26 @@ pub struct SimConfig {
     pub collision_force_n: f64,
 }
 
+/// `[tablet]`: the tablet process and the pressure-to-force map.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TabletConfig {
+    /// Its core and priority.
+    pub process: ProcessConfig,
+    /// Samples per second (the tablet reports at about 200 Hz).
+    pub rate_hz: f64,
+    /// Force at zero pressure while the pen is down, N (`F_min`).
+    pub force_min_n: f64,
+    /// Force at full pressure, N (`F_max`).
+    pub force_max_n: f64,
+    /// Height of the pen tip above the paper while the pen is up, m.
+    pub pen_up_height_m: f64,
+    /// Reference shapes keep this far from the paper's edges, m.
+    pub shape_margin_m: f64,
+    /// Drawing speed of the reference shapes along the stroke, m/s (a person: a few cm/s).
+    pub shape_speed_m_s: f64,
+}
+
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -255,6 +275,8 @@ pub struct Config {
     pub scene: SceneConfig,
     /// `[sim]`.
     pub sim: SimConfig,
+    /// `[tablet]`.
+    pub tablet: TabletConfig,
     /// The file it was read from (not in the file).
     #[serde(skip)]
     pub source: PathBuf,
@@ -353,6 +375,23 @@ impl Config {
         positive("sim.torque_filter_cutoff_hz", s.torque_filter_cutoff_hz)?;
         positive("sim.estimator_cutoff_hz", s.estimator_cutoff_hz)?;
         positive("sim.collision_force_n", s.collision_force_n)?;
+        let t = &self.tablet;
+        if t.process.priority < 0 || t.process.priority > 99 {
+            return bad("tablet.process.priority", format!("{} is outside 0..=99", t.process.priority));
+        }
+        positive("tablet.rate_hz", t.rate_hz)?;
+        positive("tablet.force_max_n", t.force_max_n)?;
+        if !(t.force_min_n.is_finite() && t.force_min_n >= 0.0 && t.force_min_n <= t.force_max_n) {
+            return bad("tablet.force_min_n", format!("{} must be within [0, tablet.force_max_n]", t.force_min_n));
+        }
+        positive("tablet.pen_up_height_m", t.pen_up_height_m)?;
+        positive("tablet.shape_speed_m_s", t.shape_speed_m_s)?;
+        if !(t.shape_margin_m.is_finite()
+            && t.shape_margin_m >= 0.0
+            && 2.0 * t.shape_margin_m < self.scene.paper.size_m[1])
+        {
+            return bad("tablet.shape_margin_m", "must be >= 0 and leave room on the paper".into());
+        }
         Ok(())
     }
 

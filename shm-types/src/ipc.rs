@@ -69,7 +69,15 @@ macro_rules! stamped {
         }
     )*};
 }
-stamped!(crate::RobotState, crate::TorqueCommand, crate::SimTruth);
+stamped!(
+    crate::RobotState,
+    crate::TorqueCommand,
+    crate::SimTruth,
+    crate::PenTarget,
+    crate::PaperCalibration,
+    crate::ControllerFeedback,
+    crate::CameraTarget
+);
 
 /// CLOCK_MONOTONIC now, ns.
 pub fn monotonic_ns() -> u64 {

@@ -250,3 +250,172 @@ unsafe impl WireBytes for RobotState {}
 unsafe impl WireBytes for TorqueCommand {}
 // SAFETY: as above.
 unsafe impl WireBytes for SimTruth {}
+
+/// One tablet sample as the person drew it (REFERENCE.md section 8, normalised).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::TabletSample")]
+#[repr(C)]
+pub struct TabletSample {
+    /// When the sample was taken: simulated time in lockstep, CLOCK_MONOTONIC otherwise, ns.
+    pub time_ns: u64,
+    /// Position across the tablet's active width, 0..=1 (left to right).
+    pub x: f64,
+    /// Position across the tablet's active height, 0..=1 (top to bottom).
+    pub y: f64,
+    /// Pen pressure, 0..=1.
+    pub pressure: f64,
+    /// Pen altitude above the tablet surface, rad (pi/2 = upright).
+    pub altitude_rad: f64,
+    /// Pen azimuth in the tablet plane, rad in [0, 2 pi).
+    pub azimuth_rad: f64,
+    /// Bit 0: tip touching; bit 1: pen in range; bit 2: stylus button 1; bit 3: button 2;
+    /// bit 4: eraser end.
+    pub buttons: u32,
+    /// Explicit padding, always 0.
+    pub _pad: u32,
+}
+
+/// What the drawing arm should do with its pen, from tablet-io (200 Hz).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::PenTarget")]
+#[repr(C)]
+pub struct PenTarget {
+    /// Message header.
+    pub header: Header,
+    /// The robot tick this target is for (lockstep: produced for simulated time `tick * period`).
+    pub tick: u64,
+    /// `T_bR_pen`: desired pen-tip pose in the drawing arm's base frame, 4x4 row-major.
+    pub t_br_pen: [f64; 16],
+    /// Desired normal force on the paper while the pen is down, N (>= 0).
+    pub force_n: f64,
+    /// 1 while the pen should touch the paper.
+    pub pen_down: u32,
+    /// Where the sample came from: 0 reference shape, 1 recording, 2 tablet device.
+    pub source: u32,
+    /// The raw sample it was made from.
+    pub sample: TabletSample,
+}
+
+/// The paper as calibrated by rt-control, for tablet-io's space transformation.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::PaperCalibration")]
+#[repr(C)]
+pub struct PaperCalibration {
+    /// Message header.
+    pub header: Header,
+    /// `T_bR_paper`: the paper frame (corner origin, x along the long edge, z out of the paper)
+    /// in the drawing arm's base frame, 4x4 row-major.
+    pub t_br_paper: [f64; 16],
+    /// RMS distance of the touched points from the fitted plane, m.
+    pub rms_residual_m: f64,
+    /// Points touched.
+    pub points: u32,
+    /// 1 when the fit is usable.
+    pub valid: u32,
+}
+
+/// rt-control's phase.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Phase {
+    /// Not commanding.
+    Idle = 0,
+    /// Touching the paper to find its plane.
+    Calibration = 1,
+    /// Moving smoothly to the first target before streaming.
+    Handshake = 2,
+    /// Following the tablet.
+    Teleoperation = 3,
+    /// Pen lifted and held (stale or missing target).
+    PenUpHold = 4,
+    /// Stopped (end of run, fault).
+    Stopped = 5,
+}
+
+impl Phase {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => Self::Idle,
+            1 => Self::Calibration,
+            2 => Self::Handshake,
+            3 => Self::Teleoperation,
+            4 => Self::PenUpHold,
+            5 => Self::Stopped,
+            _ => return None,
+        })
+    }
+
+    /// A short, stable name for logs and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Idle => "idle",
+            Self::Calibration => "calibration",
+            Self::Handshake => "handshake",
+            Self::Teleoperation => "teleoperation",
+            Self::PenUpHold => "pen_up_hold",
+            Self::Stopped => "stopped",
+        }
+    }
+}
+
+/// rt-control's feedback each tick (consumers take the latest).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::ControllerFeedback")]
+#[repr(C)]
+pub struct ControllerFeedback {
+    /// Message header.
+    pub header: Header,
+    /// The tick answered.
+    pub tick: u64,
+    /// [`Phase`] as u32.
+    pub phase: u32,
+    /// 1 while the pen is judged in contact (force above a threshold).
+    pub contact: u32,
+    /// Pen-tip position in the drawing arm's base frame, m.
+    pub p_br_pen: [f64; 3],
+    /// Desired pen-tip position, base frame, m.
+    pub p_br_pen_d: [f64; 3],
+    /// Estimated force the pen applies to the paper along the paper normal, N.
+    pub force_n: f64,
+    /// Desired normal force, N.
+    pub force_d_n: f64,
+    /// Energy in the force branch's tank, J.
+    pub tank_energy_j: f64,
+    /// Compute time of this cycle, ns.
+    pub cycle_compute_ns: u64,
+    /// Wake-up latency of this cycle (realtime mode), ns.
+    pub wakeup_latency_ns: u64,
+    /// Inputs rejected so far (non-finite, out of workspace, jumps).
+    pub rejected_inputs: u64,
+}
+
+/// The camera arm's next target, from the planner (30 Hz).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::CameraTarget")]
+#[repr(C)]
+pub struct CameraTarget {
+    /// Message header.
+    pub header: Header,
+    /// The robot tick this target is for.
+    pub tick: u64,
+    /// Joint target of the camera arm (from IK), rad.
+    pub q_d: [f64; 7],
+    /// `T_w_cam` chosen, 4x4 row-major.
+    pub t_w_cam: [f64; 16],
+    /// Normalised viewpoint quality of the chosen pose, 0..=1.
+    pub quality: f64,
+    /// 1 when usable.
+    pub valid: u32,
+    /// Explicit padding, always 0.
+    pub _pad: u32,
+}
+
+// SAFETY: sizes pinned in tests/layout.rs equal the sum of the fields (no implicit padding).
+unsafe impl WireBytes for PenTarget {}
+// SAFETY: as above.
+unsafe impl WireBytes for PaperCalibration {}
+// SAFETY: as above.
+unsafe impl WireBytes for ControllerFeedback {}
+// SAFETY: as above.
+unsafe impl WireBytes for CameraTarget {}

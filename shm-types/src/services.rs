@@ -6,7 +6,9 @@
 
 use core::marker::PhantomData;
 
-use crate::messages::{RobotState, SimTruth, TorqueCommand};
+use crate::messages::{
+    CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, RobotState, SimTruth, TorqueCommand,
+};
 
 /// A topic: name, payload type and the options it is created with.
 #[derive(Debug)]
@@ -43,6 +45,16 @@ pub const ROBOT_STATE: Topic<RobotState> = Topic::new("robot/state", 1, 16, 1, 8
 pub const TORQUE_COMMAND: Topic<TorqueCommand> = Topic::new("robot/command", 0, 16, 1, 4);
 /// Simulator -> tests and recorder: contact ground truth, once per tick.
 pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth", 1, 16, 1, 8);
+
+/// tablet-io -> rt-control: the desired pen pose and force, 200 Hz.
+pub const PEN_TARGET: Topic<PenTarget> = Topic::new("tablet/pen_target", 1, 16, 1, 8);
+/// rt-control -> planner, tablet-io, recorder: feedback each tick (consumers take the latest).
+pub const CONTROLLER_FEEDBACK: Topic<ControllerFeedback> = Topic::new("control/feedback", 1, 16, 1, 8);
+/// rt-control -> tablet-io: the calibrated paper, once per calibration (history keeps it for late
+/// joiners).
+pub const PAPER_CALIBRATION: Topic<PaperCalibration> = Topic::new("control/paper_calibration", 1, 4, 1, 8);
+/// planner -> rt-control: the camera arm's joint target, 30 Hz.
+pub const CAMERA_TARGET: Topic<CameraTarget> = Topic::new("planner/camera_target", 1, 8, 1, 8);
 
 /// Upper bound on processes of one stack that open the same service (sim, rt-control, planner,
 /// tablet-io, supervisor/recorder, tests).

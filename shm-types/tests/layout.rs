@@ -69,3 +69,16 @@ fn wire_bytes_round_trip() {
     assert_eq!(RobotState::from_wire_bytes(b), Some(s));
     assert_eq!(RobotState::from_wire_bytes(&b[1..]), None);
 }
+
+#[test]
+fn control_message_layouts_are_pinned() {
+    assert_eq!((size_of::<TabletSample>(), align_of::<TabletSample>()), (56, 8));
+    assert_eq!(size_of::<PenTarget>(), 16 + 8 + 128 + 8 + 8 + 56);
+    assert_eq!(size_of::<PaperCalibration>(), 16 + 128 + 8 + 8);
+    assert_eq!(size_of::<ControllerFeedback>(), 16 + 8 + 8 + 24 + 24 + 8 * 6);
+    assert_eq!(size_of::<CameraTarget>(), 16 + 8 + 56 + 128 + 8 + 8);
+    for p in 0..6 {
+        assert_eq!(Phase::from_u32(p).map(|p| p as u32), Some(p));
+    }
+    assert_eq!(Phase::from_u32(6), None);
+}

@@ -18,9 +18,12 @@ pub fn run(mut a: Args) -> Result<(), String> {
     a.finish()?;
 
     let model = Model::from_urdf(&urdf).map_err(|e| e.to_string())?;
-    // Check that the collision meshes resolve too: a user pointing at franka_description learns
-    // about a missing --package-path here rather than in the planner.
-    model.collision_geometry(&urdf, &packages).map_err(|e| e.to_string())?;
+    // Resolve the collision meshes too, so that a user pointing at franka_description learns about
+    // a missing --package-path here rather than in the planner. Kinematics and dynamics do not need
+    // them, so this is a warning.
+    if let Err(e) = model.collision_geometry(&urdf, &packages) {
+        eprintln!("avatar model: warning: collision geometry: {e}");
+    }
     let id = model.frame_id(&frame).ok_or_else(|| {
         format!(
             "frame '{frame}' is not a link of {}; links: {}",

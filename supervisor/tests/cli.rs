@@ -95,8 +95,11 @@ fn model_resolves_package_uris_through_package_paths() {
         .args(["model", "--urdf", copy.to_str().unwrap(), "--frame", "panda_link8", "--q", q])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("package-path"));
+    // Kinematics and dynamics do not need the meshes: the answer comes, with a warning that says
+    // how to find them.
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("warning") && err.contains("package://avatar_panda") && err.contains("package-path"), "{err}");
     let assets = root().join("robot-model/assets");
     let out = avatar()
         .args([
@@ -113,6 +116,7 @@ fn model_resolves_package_uris_through_package_paths() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
 fn test_config(dir: &Path) -> std::path::PathBuf {

@@ -94,13 +94,15 @@ pub struct Ipc {
 }
 
 impl Ipc {
-    /// Creates this process's node for the stack `run_id`. `name` names the node in iceoryx2's
-    /// node list (e.g. `"sim"`), which is how a supervisor finds what a dead child left behind.
+    /// Creates this process's node for the stack `run_id`. The node is named `<name>@<run_id>`
+    /// in iceoryx2's node list (e.g. `sim@20261213-0601-4242`), which is how a supervisor or a test
+    /// finds what a dead child of its own run left behind.
     pub fn new(run_id: &str, name: &str) -> Result<Self, IpcError> {
         quiet_logs();
         let prefix = services::prefix(run_id);
         let err = |reason: String| IpcError { service: prefix.clone(), reason };
-        let node_name = NodeName::new(name).map_err(|e| err(format!("node name '{name}': {e:?}")))?;
+        let full = node_name(name, run_id);
+        let node_name = NodeName::new(&full).map_err(|e| err(format!("node name '{full}': {e:?}")))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             // The processes handle SIGINT/SIGTERM themselves (the supervisor stops them in order).
@@ -316,18 +318,26 @@ pub fn cleanup_dead_nodes() -> (usize, usize) {
     (cleaned, failed)
 }
 
-/// Nodes alive right now whose name is one of `names` (iceoryx2's node list).
-pub fn alive_nodes_named(names: &[&str]) -> usize {
+/// The iceoryx2 node name of process `name` in stack `run_id`.
+pub fn node_name(name: &str, run_id: &str) -> String {
+    format!("{name}@{run_id}")
+}
+
+/// Nodes of stack `run_id` in iceoryx2's node list: (alive, dead). A dead one is what a killed
+/// process left behind until [`cleanup_dead_nodes`] removes it.
+pub fn nodes_of_run(run_id: &str) -> (usize, usize) {
     quiet_logs();
-    let mut n = 0;
+    let suffix = format!("@{run_id}");
+    let (mut alive, mut dead) = (0, 0);
     let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
-        if let NodeState::Alive(view) = state
-            && let Some(d) = view.details()
-            && names.iter().any(|w| d.name().as_str() == *w)
-        {
-            n += 1;
+        let named =
+            |d: &Option<iceoryx2::node::NodeDetails>| d.as_ref().is_some_and(|d| d.name().as_str().ends_with(&suffix));
+        match state {
+            NodeState::Alive(v) if named(v.details()) => alive += 1,
+            NodeState::Dead(v) if named(v.details()) => dead += 1,
+            _ => {}
         }
         CallbackProgression::Continue
     });
-    n
+    (alive, dead)
 }

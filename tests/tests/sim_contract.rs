@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use shm_types::{RobotMode, RobotState, StopReason, TorqueCommand, WireBytes};
+use shm_types::{RobotMode, RobotState, StopReason, WireBytes};
 use tests::{Controller, Proc, bin, config, hold_law, q_start, run_id, scratch, summary};
 
 fn states(path: &std::path::Path) -> Vec<RobotState> {
@@ -205,16 +205,18 @@ fn a_killed_simulator_leaves_nothing_a_new_one_cannot_reuse() {
     let mut sim = Proc::start(&bin("sim"), &args, &id, "sim ready");
     sim.signal(libc::SIGKILL);
     assert!(!sim.wait(Duration::from_secs(10)).success());
-    let (cleaned, failed) = shm_types::ipc::cleanup_dead_nodes();
+    // Another stack on this machine may run its own cleanup at any moment, so count this run's
+    // nodes rather than what this call removed.
+    let (_, failed) = shm_types::ipc::cleanup_dead_nodes();
     assert_eq!(failed, 0);
-    assert!(cleaned >= 1, "the killed sim's node was not found dead");
+    assert_eq!(shm_types::ipc::nodes_of_run(&id), (0, 0), "the killed sim's node is still registered");
     // The same run's services open again and work.
     let mut sim = Proc::start(&bin("sim"), &args, &id, "sim ready");
     let mut ctl = Controller::connect(&id);
     assert!(ctl.next_state(Duration::from_secs(5)).is_some());
+    assert_eq!(shm_types::ipc::nodes_of_run(&id), (2, 0), "the new sim and this test's controller");
     sim.signal(libc::SIGTERM);
     assert!(sim.wait(Duration::from_secs(10)).success(), "SIGTERM ends the run in order");
     // It wrote its results on the way out.
     assert!(dir.join("sim_summary.json").is_file());
-    let _ = TorqueCommand::default();
 }

@@ -209,6 +209,12 @@ fn a_known_press_shows_the_spring_deflection_and_the_wrench_estimate() {
     assert!((truth.pen_compression_m - f / k).abs() < 0.02 * f / k, "compression {} m", truth.pen_compression_m);
     // The robot estimates what it applies to the paper: 5 N downwards.
     let fz_hat = state.o_f_ext_hat_k[2];
+    eprintln!(
+        "press {f} N: normal force {:.4} N, compression {:.4} mm (F/k {:.4} mm), estimated fz {fz_hat:.4} N",
+        truth.normal_force_n,
+        truth.pen_compression_m * 1e3,
+        f / k * 1e3
+    );
     assert!((fz_hat + f).abs() < 0.02 * f, "estimated fz {fz_hat}");
     assert!(state.o_f_ext_hat_k[0].abs() < 0.1 && state.o_f_ext_hat_k[1].abs() < 0.1);
 }

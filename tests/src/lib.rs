@@ -200,6 +200,41 @@ pub fn hold_law(q_hold: [[f64; 7]; 2]) -> impl FnMut(&RobotState) -> Option<Torq
     }
 }
 
+/// A `sim` started for one test, with the test's controller connected to it.
+pub struct SimRun {
+    /// The run folder (config, results).
+    pub dir: PathBuf,
+    /// The run id (service prefix).
+    pub id: String,
+    /// The simulator process.
+    pub sim: Proc,
+    /// The controller in the test process.
+    pub ctl: Controller,
+}
+
+impl SimRun {
+    /// Starts `sim` for `seconds` of simulated time with the config `edits` and `extra` arguments,
+    /// waits for it to be ready and connects a controller.
+    pub fn start(tag: &str, edits: &[(&str, &str)], seconds: &str, extra: &[&str]) -> SimRun {
+        let dir = scratch(tag);
+        let cfg = config(&dir, edits);
+        let id = run_id(tag);
+        let (cfg, out) = (cfg.display().to_string(), dir.display().to_string());
+        let mut args = vec!["--config", &cfg, "--out", &out, "--duration-s", seconds];
+        args.extend_from_slice(extra);
+        let sim = Proc::start(&bin("sim"), &args, &id, "sim ready");
+        let ctl = Controller::connect(&id);
+        SimRun { dir, id, sim, ctl }
+    }
+
+    /// Waits for the simulator to finish its run successfully and returns its summary.
+    pub fn finish(&mut self) -> serde_json::Value {
+        let status = self.sim.wait(Duration::from_secs(60));
+        assert!(status.success(), "sim {status}");
+        summary(&self.dir)
+    }
+}
+
 /// Reads a run's `sim_summary.json`.
 pub fn summary(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("sim_summary.json")).unwrap()).unwrap()

@@ -3,7 +3,7 @@
 use std::time::Duration;
 
 use shm_types::{RobotMode, RobotState, StopReason, WireBytes};
-use tests::{Controller, Proc, bin, config, hold_law, q_start, run_id, scratch, summary};
+use tests::{Controller, Proc, SimRun, bin, config, hold_law, q_start, run_id, scratch};
 
 fn states(path: &std::path::Path) -> Vec<RobotState> {
     let bytes = std::fs::read(path).unwrap();
@@ -12,20 +12,11 @@ fn states(path: &std::path::Path) -> Vec<RobotState> {
 
 /// One lockstep run of `seconds` with the test controller; returns the run folder.
 fn lockstep_run(tag: &str, seconds: &str) -> std::path::PathBuf {
-    let dir = scratch(tag);
-    let cfg = config(&dir, &[]);
-    let id = run_id(tag);
-    let mut sim = Proc::start(
-        &bin("sim"),
-        &["--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--duration-s", seconds],
-        &id,
-        "sim ready",
-    );
-    let mut ctl = Controller::connect(&id);
-    let seen = ctl.serve(Duration::from_secs(5), hold_law(q_start()));
-    assert!(sim.wait(Duration::from_secs(60)).success());
+    let mut run = SimRun::start(tag, &[], seconds, &[]);
+    let seen = run.ctl.serve(Duration::from_secs(5), hold_law(q_start()));
+    run.finish();
     assert!(seen.len() > 1000, "saw {} states", seen.len());
-    dir
+    run.dir.clone()
 }
 
 #[test]
@@ -49,27 +40,22 @@ fn two_lockstep_runs_with_the_same_inputs_give_identical_state_logs() {
 
 #[test]
 fn lockstep_counts_a_dead_controller_and_stops_the_arm() {
-    let dir = scratch("lockstep-dead");
-    let cfg = config(&dir, &[("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 100")]);
-    let id = run_id("lockstep-dead");
-    let mut sim = Proc::start(
-        &bin("sim"),
-        &["--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--duration-s", "1.0"],
-        &id,
-        "sim ready",
+    let mut run = SimRun::start(
+        "lockstep_counts_a_dead_c",
+        &[("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 100")],
+        "1.0",
+        &[],
     );
-    let mut ctl = Controller::connect(&id);
     let mut law = hold_law(q_start());
     // Answer 300 ticks, then fall silent as a crashed controller would.
-    let seen = ctl.serve(Duration::from_secs(5), |s| if s.tick < 300 { law(s) } else { None });
+    let seen = run.ctl.serve(Duration::from_secs(5), |s| if s.tick < 300 { law(s) } else { None });
     assert_eq!(seen.last().unwrap().tick, 300);
-    assert!(sim.wait(Duration::from_secs(60)).success());
-    let s = summary(&dir);
+    let s = run.finish();
     let drawing = &s["arms"][0];
     assert_eq!(drawing["stop_reason"], "communication_constraints_violation", "{s}");
     assert_eq!(drawing["lost_commands"], 21);
     assert_eq!(s["ticks"], 1000);
-    let log = states(&dir.join("states.bin"));
+    let log = states(&run.dir.join("states.bin"));
     let stop_tick = log.iter().position(|x| x.arms[0].robot_mode() == RobotMode::Stopped).unwrap();
     assert_eq!(stop_tick, 301 + 20, "stopped at tick {stop_tick}");
     // Braked from then on.
@@ -78,30 +64,11 @@ fn lockstep_counts_a_dead_controller_and_stops_the_arm() {
 
 #[test]
 fn realtime_mode_reuses_the_last_command_counts_losses_and_stops_after_twenty_in_a_row() {
-    let dir = scratch("realtime");
-    let cfg = config(&dir, &[]);
-    let id = run_id("realtime");
-    let mut sim = Proc::start(
-        &bin("sim"),
-        &[
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--duration-s",
-            "1.0",
-            "--mode",
-            "realtime",
-        ],
-        &id,
-        "sim ready",
-    );
-    let mut ctl = Controller::connect(&id);
+    let mut run = SimRun::start("realtime_mode_reuses_the", &[], "1.0", &["--mode", "realtime"]);
     let mut law = hold_law(q_start());
-    let seen = ctl.serve(Duration::from_secs(5), |s| if s.tick < 400 { law(s) } else { None });
+    let seen = run.ctl.serve(Duration::from_secs(5), |s| if s.tick < 400 { law(s) } else { None });
     assert!(seen.len() >= 300);
-    assert!(sim.wait(Duration::from_secs(30)).success());
-    let s = summary(&dir);
+    let s = run.finish();
     assert_eq!(s["mode"], "realtime");
     assert_eq!(s["arms"][0]["stop_reason"], "communication_constraints_violation", "{s}");
     assert!(s["arms"][0]["lost_commands"].as_u64().unwrap() >= 21, "{s}");
@@ -112,55 +79,40 @@ fn realtime_mode_reuses_the_last_command_counts_losses_and_stops_after_twenty_in
 
 #[test]
 fn a_nan_command_stops_the_arm_with_its_reason_and_the_run_completes() {
-    let dir = scratch("nan");
-    let cfg = config(&dir, &[]);
-    let id = run_id("nan");
-    let mut sim = Proc::start(
-        &bin("sim"),
-        &["--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--duration-s", "0.5"],
-        &id,
-        "sim ready",
-    );
-    let mut ctl = Controller::connect(&id);
+    let mut run = SimRun::start("a_nan_command_stops_the_", &[], "0.5", &[]);
     let mut law = hold_law(q_start());
-    ctl.serve(Duration::from_secs(5), |s| {
+    run.ctl.serve(Duration::from_secs(5), |s| {
         let mut c = law(s)?;
         if s.tick == 100 {
             c.tau_d[0][4] = f64::NAN;
         }
         Some(c)
     });
-    assert!(sim.wait(Duration::from_secs(30)).success());
-    let s = summary(&dir);
+    let s = run.finish();
     assert_eq!(s["arms"][0]["stop_reason"], "non_finite_command");
     assert_eq!(s["arms"][1]["mode"], "move", "the camera arm carries on");
-    let log = states(&dir.join("states.bin"));
+    let log = states(&run.dir.join("states.bin"));
     assert!(log.iter().all(|x| x.arms[0].q.iter().chain(&x.arms[0].tau_c).all(|v| v.is_finite())));
     assert_eq!(StopReason::from_u32(log.last().unwrap().arms[0].stop_reason), Some(StopReason::NonFiniteCommand));
 }
 
 #[test]
 fn a_malformed_enabled_flag_is_rejected_and_counted() {
-    let dir = scratch("malformed");
-    let cfg = config(&dir, &[("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 50")]);
-    let id = run_id("malformed");
-    let mut sim = Proc::start(
-        &bin("sim"),
-        &["--config", cfg.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--duration-s", "0.3"],
-        &id,
-        "sim ready",
+    let mut run = SimRun::start(
+        "a_malformed_enabled_flag",
+        &[("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 50")],
+        "0.3",
+        &[],
     );
-    let mut ctl = Controller::connect(&id);
     let mut law = hold_law(q_start());
-    ctl.serve(Duration::from_secs(5), |s| {
+    run.ctl.serve(Duration::from_secs(5), |s| {
         let mut c = law(s)?;
         if s.tick == 50 {
             c.enabled[0] = 7;
         }
         Some(c)
     });
-    assert!(sim.wait(Duration::from_secs(30)).success());
-    let s = summary(&dir);
+    let s = run.finish();
     assert_eq!(s["rejected_commands"], 1, "{s}");
     assert_eq!(s["arms"][0]["lost_commands"], 1);
     assert_eq!(s["arms"][0]["mode"], "move");

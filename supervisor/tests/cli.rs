@@ -208,6 +208,7 @@ fn ctrl_c_stops_the_run_in_order_and_keeps_its_results() {
     assert_eq!(status.code(), Some(2), "an interrupted run reports it: {rest}");
     // The simulator ended on SIGTERM in order: it wrote its results.
     let summary = std::fs::read_to_string(out_dir.join("sim_summary.json"));
-    let s: Value = serde_json::from_str(&summary.unwrap_or_else(|e| panic!("no summary ({e}); avatar said: {rest}"))).unwrap();
+    let s: Value =
+        serde_json::from_str(&summary.unwrap_or_else(|e| panic!("no summary ({e}); avatar said: {rest}"))).unwrap();
     assert!(s["ticks"].as_u64().unwrap() > 0);
 }

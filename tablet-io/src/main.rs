@@ -1,0 +1,230 @@
+//! `tablet-io`: the tablet process. Publishes the drawing arm's pen target at `tablet.rate_hz`
+//! (DESIGN.md "Time"): in lockstep for every `ticks_per_sample`-th robot tick, at the simulated
+//! time `tick * period`; in realtime on an absolute CLOCK_MONOTONIC period.
+//!
+//! ```text
+//! tablet-io [--config FILE] [--run-id ID] [--mode lockstep|realtime] [--duration-s S]
+//!           [--source line|square|triangle|circle|replay:FILE|device:/dev/input/eventN|events:FILE]
+//! ```
+//! Reads `robot/state` (the tick) and `control/paper_calibration` (the paper; the configured
+//! nominal one until a valid calibration arrives), writes `tablet/pen_target`. Prints
+//! `tablet-io ready` once its ports are open and `tablet-io done` when it ends: on SIGINT/SIGTERM,
+//! or after `--duration-s` of (simulated or wall) time. At the end of the source it keeps
+//! publishing the pen up at the last position.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use avatar_core::args::Args;
+use avatar_core::config::{Config, Mode};
+use avatar_core::{rt, shutdown};
+use nalgebra::Isometry3;
+use shm_types::ipc::{Ipc, Reader, Writer};
+use shm_types::services::{PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, RUN_ID_ENV};
+use shm_types::{PaperCalibration, PenTarget};
+use tablet_io::transform::nominal_t_br_paper;
+use tablet_io::{SourceSpec, TabletIo, calibrated_t_br_paper, ticks_per_sample};
+
+struct Options {
+    config: PathBuf,
+    run_id: String,
+    mode: Option<Mode>,
+    source: SourceSpec,
+    duration_s: Option<f64>,
+}
+
+fn parse_args() -> Result<Options, String> {
+    let mut a = Args::new(std::env::args().skip(1));
+    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(Config::default_path);
+    let run_id = a
+        .value("run-id")?
+        .or_else(|| std::env::var(RUN_ID_ENV).ok())
+        .unwrap_or_else(|| format!("tablet-io-{}", std::process::id()));
+    let mode = a.parsed::<Mode>("mode")?;
+    let source =
+        a.parsed::<SourceSpec>("source")?.unwrap_or(SourceSpec::Shape(tablet_io::shapes::ReferenceShape::Line));
+    let duration_s = a.parsed::<f64>("duration-s")?;
+    if let Some(d) = duration_s
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(format!("--duration-s {d}: must be a positive number of seconds"));
+    }
+    a.finish()?;
+    Ok(Options { config, run_id, mode, source, duration_s })
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tablet-io: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Says why samples were rejected, at most once a second, with the running count.
+struct RejectionLog {
+    last_print: Option<Instant>,
+    printed_count: u64,
+}
+
+impl RejectionLog {
+    fn report(&mut self, io: &TabletIo) {
+        if io.rejected() == self.printed_count {
+            return;
+        }
+        if self.last_print.is_some_and(|t| t.elapsed() < Duration::from_secs(1)) {
+            return;
+        }
+        if let Some(e) = io.last_rejection() {
+            eprintln!("tablet-io: sample rejected: {e} ({} rejected while streaming so far)", io.rejected());
+        }
+        self.printed_count = io.rejected();
+        self.last_print = Some(Instant::now());
+    }
+}
+
+/// The paper in use: nominal until a valid calibration arrives.
+struct Paper {
+    t_br_paper: Isometry3<f64>,
+    calibrated: bool,
+}
+
+impl Paper {
+    fn update(&mut self, reader: &mut Reader<PaperCalibration>) {
+        let Some(c) = reader.latest() else { return };
+        match calibrated_t_br_paper(&c) {
+            Ok(t) => {
+                if !self.calibrated {
+                    eprintln!("tablet-io: using the calibrated paper (rms residual {:.2e} m)", c.rms_residual_m);
+                }
+                self.t_br_paper = t;
+                self.calibrated = true;
+            }
+            Err(e) => eprintln!("tablet-io: paper calibration ignored: {e}"),
+        }
+    }
+}
+
+fn run() -> Result<(), String> {
+    let opts = parse_args()?;
+    let cfg = Config::load(&opts.config).map_err(|e| e.to_string())?;
+    let mode = opts.mode.unwrap_or(cfg.run.mode);
+    let every = ticks_per_sample(&cfg).map_err(|e| e.to_string())?;
+    let period_ns = cfg.run.period_us * 1000;
+    let opened = opts.source.open(&cfg).map_err(|e| e.to_string())?;
+    for n in &opened.notes {
+        eprintln!("tablet-io: {n}");
+    }
+    for r in &opened.rejected {
+        eprintln!("tablet-io: {r}");
+    }
+    let rejected_at_load = opened.rejected.len() as u64;
+    let mut io = TabletIo::new(&cfg, opened.source);
+
+    let ipc = Ipc::new(&opts.run_id, "tablet-io").map_err(|e| e.to_string())?;
+    let mut states = ipc.reader(&ROBOT_STATE).map_err(|e| e.to_string())?;
+    let mut calibrations = ipc.reader(&PAPER_CALIBRATION).map_err(|e| e.to_string())?;
+    let mut targets = ipc.writer(&PEN_TARGET).map_err(|e| e.to_string())?;
+    shutdown::install();
+    let rt_report = rt::apply(&cfg.tablet.process.rt_request());
+    let mut paper = Paper { t_br_paper: nominal_t_br_paper(&cfg), calibrated: false };
+
+    println!(
+        "tablet-io ready: run {} mode {mode:?}, source {}, a target every {every} ticks ({} Hz); {}",
+        opts.run_id,
+        opened.description,
+        cfg.tablet.rate_hz,
+        rt_report.describe()
+    );
+    let _ = std::io::stdout().flush();
+
+    paper.update(&mut calibrations);
+    if !paper.calibrated {
+        eprintln!("tablet-io: no paper calibration yet: using the nominal paper from the config");
+    }
+    let mut log = RejectionLog { last_print: None, printed_count: 0 };
+    let mut published: u64 = 0;
+    let mut send_failures: u64 = 0;
+    let mut last_tick: Option<u64> = None;
+    let mut publish = |target: PenTarget, targets: &mut Writer<PenTarget>| {
+        if targets.send(target).is_err() {
+            send_failures += 1;
+        }
+        published += 1;
+        last_tick = Some(target.tick);
+    };
+    let mut ended_reported = false;
+
+    match mode {
+        Mode::Lockstep => {
+            // Simulated time starts at tick 0.
+            io.start(0);
+            let limit_ns = opts.duration_s.map(|d| (d * 1e9).round() as u64);
+            let mut next: u64 = 0;
+            while !shutdown::requested() {
+                paper.update(&mut calibrations);
+                let Some(s) = states.wait_for(Duration::from_millis(100), Duration::from_micros(50), |_| true) else {
+                    continue;
+                };
+                // The newest multiple of `every` not yet answered (ticks lost in transit are
+                // answered by the next one that arrives).
+                let k = s.tick / every * every;
+                if k < next {
+                    continue;
+                }
+                let time_ns = k * period_ns;
+                let target = io.step(k, time_ns, &paper.t_br_paper);
+                publish(target, &mut targets);
+                next = k + every;
+                log.report(&io);
+                if !ended_reported && io.finished(time_ns) {
+                    eprintln!("tablet-io: the source ended; holding the pen up at its last position");
+                    ended_reported = true;
+                }
+                if limit_ns.is_some_and(|l| time_ns >= l) {
+                    break;
+                }
+            }
+        }
+        Mode::Realtime => {
+            let sample_ns = (1e9 / cfg.tablet.rate_hz).round() as u64;
+            let t0 = rt::now_ns();
+            io.start(t0);
+            let limit_ns = opts.duration_s.map(|d| t0 + (d * 1e9).round() as u64);
+            let mut tick = 0;
+            let mut n: u64 = 0;
+            while !shutdown::requested() {
+                let deadline = t0 + n * sample_ns;
+                rt::sleep_until_ns(deadline);
+                if shutdown::requested() || limit_ns.is_some_and(|l| deadline > l) {
+                    break;
+                }
+                paper.update(&mut calibrations);
+                if let Some(s) = states.latest() {
+                    tick = s.tick;
+                }
+                let target = io.step(tick, deadline, &paper.t_br_paper);
+                publish(target, &mut targets);
+                log.report(&io);
+                if !ended_reported && io.finished(deadline) {
+                    eprintln!("tablet-io: the source ended; holding the pen up at its last position");
+                    ended_reported = true;
+                }
+                n += 1;
+            }
+        }
+    }
+    log.report(&io);
+    println!(
+        "tablet-io done: {published} targets published (last tick {}), {} samples rejected ({rejected_at_load} when \
+         the source was read, {} while streaming), {send_failures} send failures",
+        last_tick.map_or("none".to_string(), |t| t.to_string()),
+        rejected_at_load + io.rejected(),
+        io.rejected()
+    );
+    Ok(())
+}

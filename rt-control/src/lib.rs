@@ -1,0 +1,56 @@
+//! The control laws and the pure logic of the drawing robot's 1 kHz torque loop.
+//!
+//! Every law is a plain struct with its own unit tests (STYLE.md rule 5); the iceoryx2 wiring, the
+//! clock and the process life cycle live in the process layer, not here. Nothing in a per-cycle
+//! call allocates (`tests/no_alloc.rs` proves it for [`DrawingController::torque`]).
+//!
+//! | module | what |
+//! |---|---|
+//! | [`joint_impedance`] | `tau = k (q_d - q) + d (dq_d - dq)` (camera arm, holding) |
+//! | [`impedance`] | Cartesian impedance at the pen tip, normal/tangential split, null space |
+//! | [`force`] | force PI along the paper normal with anti-windup |
+//! | [`tank`] | the energy tank that keeps the force branch passive (REFERENCE.md section 6) |
+//! | [`contact`] | the contact shaping `rho` |
+//! | [`guard`] | target validation, staleness, and the per-tick interpolation of targets |
+//! | [`limits`] | torque saturation, rate limit, NaN safety |
+//! | [`trajectory`] | minimum-jerk Cartesian moves (handshake, calibration) |
+//! | [`calibration`] | the paper plane from touched points |
+//! | [`drawing`] | the drawing arm's unified force/impedance controller |
+//!
+//! Conventions: SI units; the drawing arm's base frame `bR` unless a name says otherwise;
+//! 6-vectors are (linear, angular) = (force, torque) or (v, w); `T_a_b` is frame b in frame a.
+//! Forces are "what the robot applies to the environment" (the robot's sign, REFERENCE.md
+//! section 4) unless documented otherwise.
+
+pub mod calibration;
+pub mod contact;
+pub mod drawing;
+pub mod force;
+pub mod guard;
+pub mod impedance;
+pub mod joint_impedance;
+pub mod limits;
+pub mod tank;
+pub mod trajectory;
+
+pub use calibration::{CalibrationError, PlaneFit, fit_plane, paper_frame, surface_point_from_touch};
+pub use contact::ContactShaping;
+pub use drawing::{ArmMeasurement, DrawingConfig, DrawingController, DrawingOutput, PenGoal};
+pub use force::{ForceGains, ForcePi};
+pub use guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetInterpolator, TargetStatus};
+pub use impedance::{CartesianImpedance, ImpedanceGains};
+pub use joint_impedance::JointImpedance;
+pub use limits::{LimitReport, TorqueLimiter};
+pub use tank::{EnergyTank, TankConfig};
+pub use trajectory::MinJerk;
+
+/// Joints of a Panda.
+pub const DOF: usize = 7;
+/// A joint-space vector (rad, rad/s, Nm...).
+pub type Vec7 = nalgebra::SVector<f64, DOF>;
+/// A 6 x 7 Jacobian, rows (vx vy vz wx wy wz).
+pub type Jac = nalgebra::SMatrix<f64, 6, DOF>;
+/// A 7 x 7 joint-space matrix.
+pub type Mat7 = nalgebra::SMatrix<f64, DOF, DOF>;
+/// A 6-vector (force, torque) or (v, w).
+pub type Vec6 = nalgebra::Vector6<f64>;

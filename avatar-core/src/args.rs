@@ -12,6 +12,13 @@ impl core::fmt::Display for ArgError {
 
 impl std::error::Error for ArgError {}
 
+/// Lets a command's `fn run() -> Result<(), String>` use `?` on argument errors.
+impl From<ArgError> for String {
+    fn from(e: ArgError) -> String {
+        e.0
+    }
+}
+
 /// The remaining arguments of a command, consumed option by option.
 #[derive(Debug)]
 pub struct Args {
@@ -125,11 +132,5 @@ mod tests {
         assert_eq!(float_list("q", "1, 2.5,-3").unwrap(), [1.0, 2.5, -3.0]);
         assert!(float_list("q", "1,x").unwrap_err().0.contains("element 1"));
         assert!(float_list("q", "1,NaN").unwrap_err().0.contains("not finite"));
-    }
-}
-
-impl From<ArgError> for String {
-    fn from(e: ArgError) -> String {
-        e.0
     }
 }

@@ -46,8 +46,8 @@ pub fn forward_dynamics<'d>(
     } else {
         coriolis(model, data, q, v);
     }
-    for k in 0..n {
-        data.rhs[k] = tau[k] - data.tau[k];
+    for ((r, t), h) in data.rhs.iter_mut().zip(tau).zip(data.tau.iter()) {
+        *r = t - h;
     }
     crba(model, data, q);
     // Cholesky M = L L^T into the lower triangle of data.chol.
@@ -57,7 +57,8 @@ pub fn forward_dynamics<'d>(
         for k in 0..j {
             d -= l[(j, k)] * l[(j, k)];
         }
-        if !(d > 0.0) {
+        // Also catches NaN: a non-finite input must not produce a "solution".
+        if d.is_nan() || d <= 0.0 {
             return Err(ForwardDynamicsError::NotPositiveDefinite { row: j });
         }
         let d = d.sqrt();

@@ -17,6 +17,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use crate::messages::Header;
+
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 use crate::services::{self, MAX_EVENT_PORTS, MAX_NODES, Topic};
 
 /// Why a topic could not be opened. Names the service.
@@ -122,13 +124,7 @@ impl Ipc {
         format!("{}{}", self.prefix, topic.name)
     }
 
-    fn open<T>(
-        &self,
-        topic: &Topic<T>,
-    ) -> Result<
-        (PubSubFactory<ipc::Service, T, ()>, iceoryx2::service::port_factory::event::PortFactory<ipc::Service>),
-        IpcError,
-    >
+    fn open<T>(&self, topic: &Topic<T>) -> Result<(PubSubFactory<ipc::Service, T, ()>, EventFactory), IpcError>
     where
         T: Debug + ZeroCopySend + Copy + 'static,
     {

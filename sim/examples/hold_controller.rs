@@ -28,9 +28,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let q_hold = *hold.get_or_insert([s.arms[0].q, s.arms[1].q]);
         let mut c = TorqueCommand { tick: s.tick, enabled: [1, 1], ..Default::default() };
-        for arm in 0..2 {
+        for ((tau, q_hold), state) in c.tau_d.iter_mut().zip(&q_hold).zip(&s.arms) {
             for j in 0..7 {
-                c.tau_d[arm][j] = k[j] * (q_hold[arm][j] - s.arms[arm].q[j]) - d[j] * s.arms[arm].dq[j];
+                tau[j] = k[j] * (q_hold[j] - state.q[j]) - d[j] * state.dq[j];
             }
         }
         commands.send(c)?;

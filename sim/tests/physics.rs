@@ -174,8 +174,9 @@ fn press_setup(f_z: f64) -> (Simulator, Vector3<f64>, [f64; 3]) {
         Translation3::from(p_w + Vector3::new(0.0, 0.0, 0.001 + pen)),
         UnitQuaternion::from_matrix(&r_d),
     );
-    let q_start =
-        PandaIk::default().solve_case_consistent(&t_b_flange, 0.785398, &cfg.scene.drawing_arm.q_start).unwrap();
+    let q_start = PandaIk::default()
+        .solve_case_consistent(&t_b_flange, std::f64::consts::FRAC_PI_4, &cfg.scene.drawing_arm.q_start)
+        .unwrap();
     cfg.scene.drawing_arm.q_start = q_start;
     let sim = Simulator::from_config(&cfg).unwrap();
     let model = Model::panda().unwrap();

@@ -190,10 +190,11 @@ pub fn hold_law(q_hold: [[f64; 7]; 2]) -> impl FnMut(&RobotState) -> Option<Torq
         let d = [8.0, 8.0, 8.0, 8.0, 3.0, 2.0, 1.0];
         let mut c = TorqueCommand { tick: s.tick, enabled: [1, 1], ..Default::default() };
         let t = s.time_ns as f64 * 1e-9;
-        for arm in 0..2 {
+        for (arm, (tau, q_hold)) in c.tau_d.iter_mut().zip(&q_hold).enumerate() {
+            let state = &s.arms[arm];
             for j in 0..7 {
-                let target = q_hold[arm][j] + if arm == 0 { 0.2 * (2.0 * t + j as f64).sin() } else { 0.0 };
-                c.tau_d[arm][j] = k[j] * (target - s.arms[arm].q[j]) - d[j] * s.arms[arm].dq[j];
+                let target = q_hold[j] + if arm == 0 { 0.2 * (2.0 * t + j as f64).sin() } else { 0.0 };
+                tau[j] = k[j] * (target - state.q[j]) - d[j] * state.dq[j];
             }
         }
         Some(c)

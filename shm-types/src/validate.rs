@@ -1,6 +1,9 @@
 //! Checks a receiver runs before it uses a message: every float finite, every enum known.
 
-use crate::messages::{ArmState, RobotMode, RobotState, SimTruth, StopReason, TorqueCommand};
+use crate::messages::{
+    ArmState, CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotMode, RobotState, SimTruth,
+    StopReason, TabletSample, TorqueCommand,
+};
 
 /// Why a message was rejected. Carries no heap data, so it can be produced on the real-time path.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,6 +28,12 @@ pub enum ValidationError {
         /// The largest accepted value.
         max: f64,
     },
+    /// A 4x4 pose is not a rigid transform (rotation not orthonormal with determinant 1, or the
+    /// last row not (0 0 0 1)).
+    NotRigid {
+        /// The field's name.
+        field: &'static str,
+    },
     /// An enum field held a value with no meaning.
     UnknownEnum {
         /// The field's name.
@@ -41,6 +50,7 @@ impl core::fmt::Display for ValidationError {
             Self::OutOfRange { field, index, value, min, max } => {
                 write!(f, "{field}[{index}] = {value} is outside [{min}, {max}]")
             }
+            Self::NotRigid { field } => write!(f, "{field} is not a rigid transform"),
             Self::UnknownEnum { field, value } => write!(f, "{field} = {value} is not a known value"),
         }
     }
@@ -138,5 +148,80 @@ impl Validate for SimTruth {
         finite("f_w_contact", &self.f_w_contact)?;
         within("pen_compression_m", &[self.pen_compression_m], 0.0, 1.0)?;
         within("normal_force_n", &[self.normal_force_n], 0.0, WRENCH_ABS_MAX)
+    }
+}
+
+/// Orthonormality tolerance of a pose's rotation block.
+const RIGID_TOL: f64 = 1e-6;
+
+/// Checks a row-major 4x4 homogeneous transform.
+pub(crate) fn rigid(field: &'static str, m: &[f64; 16]) -> Result<(), ValidationError> {
+    finite(field, m)?;
+    if m[12] != 0.0 || m[13] != 0.0 || m[14] != 0.0 || m[15] != 1.0 {
+        return Err(ValidationError::NotRigid { field });
+    }
+    let col = |c: usize| [m[c], m[4 + c], m[8 + c]];
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let (x, y, z) = (col(0), col(1), col(2));
+    let cross = [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]];
+    let ok = (dot(x, x) - 1.0).abs() < RIGID_TOL
+        && (dot(y, y) - 1.0).abs() < RIGID_TOL
+        && dot(x, y).abs() < RIGID_TOL
+        && (0..3).all(|i| (cross[i] - z[i]).abs() < RIGID_TOL);
+    if ok { Ok(()) } else { Err(ValidationError::NotRigid { field }) }
+}
+
+fn flag(field: &'static str, v: u32, max: u32) -> Result<(), ValidationError> {
+    if v <= max { Ok(()) } else { Err(ValidationError::UnknownEnum { field, value: v }) }
+}
+
+impl Validate for TabletSample {
+    fn validate(&self) -> Result<(), ValidationError> {
+        within("sample.x", &[self.x], 0.0, 1.0)?;
+        within("sample.y", &[self.y], 0.0, 1.0)?;
+        within("sample.pressure", &[self.pressure], 0.0, 1.0)?;
+        within("sample.altitude_rad", &[self.altitude_rad], 0.0, core::f64::consts::FRAC_PI_2)?;
+        within("sample.azimuth_rad", &[self.azimuth_rad], 0.0, core::f64::consts::TAU)?;
+        flag("sample.buttons", self.buttons, 0b1_1111)
+    }
+}
+
+impl Validate for PenTarget {
+    /// Well-formed only; whether the pose is inside the workspace or a jump is the receiver's call.
+    fn validate(&self) -> Result<(), ValidationError> {
+        rigid("t_br_pen", &self.t_br_pen)?;
+        within("force_n", &[self.force_n], 0.0, WRENCH_ABS_MAX)?;
+        flag("pen_down", self.pen_down, 1)?;
+        flag("source", self.source, 2)?;
+        self.sample.validate()
+    }
+}
+
+impl Validate for PaperCalibration {
+    fn validate(&self) -> Result<(), ValidationError> {
+        rigid("t_br_paper", &self.t_br_paper)?;
+        within("rms_residual_m", &[self.rms_residual_m], 0.0, 1.0)?;
+        flag("valid", self.valid, 1)
+    }
+}
+
+impl Validate for CameraTarget {
+    fn validate(&self) -> Result<(), ValidationError> {
+        within("q_d", &self.q_d, -Q_ABS_MAX_RAD, Q_ABS_MAX_RAD)?;
+        rigid("t_w_cam", &self.t_w_cam)?;
+        within("quality", &[self.quality], 0.0, 1.0)?;
+        flag("valid", self.valid, 1)
+    }
+}
+
+impl Validate for ControllerFeedback {
+    fn validate(&self) -> Result<(), ValidationError> {
+        if Phase::from_u32(self.phase).is_none() {
+            return Err(ValidationError::UnknownEnum { field: "phase", value: self.phase });
+        }
+        flag("contact", self.contact, 1)?;
+        finite("p_br_pen", &self.p_br_pen)?;
+        finite("p_br_pen_d", &self.p_br_pen_d)?;
+        finite("force_n", &[self.force_n, self.force_d_n, self.tank_energy_j])
     }
 }

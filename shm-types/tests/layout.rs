@@ -82,3 +82,36 @@ fn control_message_layouts_are_pinned() {
     }
     assert_eq!(Phase::from_u32(6), None);
 }
+
+#[test]
+fn control_messages_validate_poses_ranges_and_flags() {
+    let identity = [1.0, 0.0, 0.0, 0.1, 0.0, 1.0, 0.0, 0.2, 0.0, 0.0, 1.0, 0.3, 0.0, 0.0, 0.0, 1.0];
+    let sample =
+        TabletSample { x: 0.5, y: 0.5, pressure: 0.3, altitude_rad: 1.2, azimuth_rad: 0.7, ..Default::default() };
+    let mut t = PenTarget { t_br_pen: identity, force_n: 3.0, pen_down: 1, sample, ..Default::default() };
+    assert!(t.validate().is_ok());
+    t.t_br_pen[0] = 1.01;
+    assert_eq!(t.validate(), Err(ValidationError::NotRigid { field: "t_br_pen" }));
+    t.t_br_pen = identity;
+    t.t_br_pen[15] = 2.0;
+    assert_eq!(t.validate(), Err(ValidationError::NotRigid { field: "t_br_pen" }));
+    t.t_br_pen = identity;
+    // A mirror is orthonormal but not a rotation.
+    t.t_br_pen[10] = -1.0;
+    assert_eq!(t.validate(), Err(ValidationError::NotRigid { field: "t_br_pen" }));
+    t.t_br_pen = identity;
+    t.sample.x = f64::NAN;
+    assert_eq!(t.validate(), Err(ValidationError::NonFinite { field: "sample.x", index: 0 }));
+    t.sample.x = 1.5;
+    assert!(matches!(t.validate(), Err(ValidationError::OutOfRange { field: "sample.x", .. })));
+    t.sample.x = 0.5;
+    t.pen_down = 2;
+    assert_eq!(t.validate(), Err(ValidationError::UnknownEnum { field: "pen_down", value: 2 }));
+    let cal = PaperCalibration { t_br_paper: identity, valid: 1, ..Default::default() };
+    assert!(cal.validate().is_ok());
+    assert!(PaperCalibration::default().validate().is_err(), "an all-zero pose is not rigid");
+    let cam = CameraTarget { t_w_cam: identity, quality: 0.5, valid: 1, ..Default::default() };
+    assert!(cam.validate().is_ok());
+    let fb = ControllerFeedback { phase: 9, ..Default::default() };
+    assert_eq!(fb.validate(), Err(ValidationError::UnknownEnum { field: "phase", value: 9 }));
+}

@@ -3,6 +3,7 @@
 //! on SIGINT/SIGTERM ([`shutdown`]), a preallocated latency histogram ([`histogram`]) and a tiny
 //! command-line reader ([`args`]).
 
+pub mod alloc_count;
 pub mod args;
 pub mod bench;
 pub mod config;

@@ -1,30 +1,11 @@
 //! Proves that no algorithm allocates after `Data::new`, with a counting global allocator
 //! (this file is its own test binary, so the counter sees only this test's thread).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
+use avatar_core::alloc_count::{CountingAllocator, count};
 use robot_model::{Data, Model, coriolis, crba, fk, forward_dynamics, gravity, jacobian, nonlinear_effects, rnea};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn algorithms_do_not_allocate() {
@@ -35,24 +16,26 @@ fn algorithms_do_not_allocate() {
     let mut q = [0.1, -0.5, 0.2, -2.0, 0.1, 1.6, 0.3];
     let v = [0.1; 7];
     let a = [0.2; 7];
-    let before = ALLOCS.load(Ordering::Relaxed);
+    // The counter works: one allocation is seen as one.
+    assert_eq!(count(|| Vec::<u8>::with_capacity(16)).1, 1);
     let mut sink = 0.0;
-    for i in 0..5000 {
-        q[0] = 0.1 + 1e-4 * i as f64;
-        fk(&model, &mut data, &q);
-        sink += jacobian(&model, &mut data, &q, flange)[(0, 0)];
-        sink += rnea(&model, &mut data, &q, &v, &a)[0];
-        sink += nonlinear_effects(&model, &mut data, &q, &v)[1];
-        sink += gravity(&model, &mut data, &q)[2];
-        sink += coriolis(&model, &mut data, &q, &v)[3];
-        sink += crba(&model, &mut data, &q)[(1, 1)];
-        sink += forward_dynamics(&model, &mut data, &q, &v, &a, true).unwrap()[4];
-        let t = ik.fk_flange(&q);
-        if let Ok(s) = ik.solve_case_consistent(&t, q[6], &q) {
-            sink += s[0];
+    let ((), allocations) = count(|| {
+        for i in 0..5000 {
+            q[0] = 0.1 + 1e-4 * i as f64;
+            fk(&model, &mut data, &q);
+            sink += jacobian(&model, &mut data, &q, flange)[(0, 0)];
+            sink += rnea(&model, &mut data, &q, &v, &a)[0];
+            sink += nonlinear_effects(&model, &mut data, &q, &v)[1];
+            sink += gravity(&model, &mut data, &q)[2];
+            sink += coriolis(&model, &mut data, &q, &v)[3];
+            sink += crba(&model, &mut data, &q)[(1, 1)];
+            sink += forward_dynamics(&model, &mut data, &q, &v, &a, true).unwrap()[4];
+            let t = ik.fk_flange(&q);
+            if let Ok(s) = ik.solve_case_consistent(&t, q[6], &q) {
+                sink += s[0];
+            }
         }
-    }
-    let after = ALLOCS.load(Ordering::Relaxed);
+    });
     assert!(sink.is_finite());
-    assert_eq!(after - before, 0, "{} allocations in 5000 iterations", after - before);
+    assert_eq!(allocations, 0, "{allocations} allocations in 5000 iterations");
 }

@@ -1,10 +1,9 @@
 //! Proves that `TabletIo::step` allocates nothing, with a counting global allocator (this file is
 //! its own test binary; the one test keeps the counter to its own thread's work).
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::os::fd::OwnedFd;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
+use avatar_core::alloc_count::{CountingAllocator, count};
 use avatar_core::config::Config;
 use shm_types::TabletSample;
 use tablet_io::evdev::synth::EventStream;
@@ -15,25 +14,8 @@ use tablet_io::shapes::{ReferenceShape, ShapeSource};
 use tablet_io::transform::nominal_t_br_paper;
 use tablet_io::{Source, TabletIo};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn step_does_not_allocate() {
@@ -70,17 +52,17 @@ fn step_does_not_allocate() {
     ];
     let chunk = bytes.len() / 4000;
     let mut sink = 0.0;
-    let before = ALLOCS.load(Ordering::Relaxed);
-    for k in 0..4000u64 {
-        // Feed the "device" one sample's records per step (a pipe write does not allocate).
-        std::io::Write::write_all(&mut tx, &bytes[k as usize * chunk..(k as usize + 1) * chunk]).unwrap();
-        for io in &mut ios {
-            let t = io.step(5 * k, 5_000_000 * k, &paper);
-            sink += t.t_br_pen[3] + t.force_n;
+    let ((), allocations) = count(|| {
+        for k in 0..4000u64 {
+            // Feed the "device" one sample's records per step (a pipe write does not allocate).
+            std::io::Write::write_all(&mut tx, &bytes[k as usize * chunk..(k as usize + 1) * chunk]).unwrap();
+            for io in &mut ios {
+                let t = io.step(5 * k, 5_000_000 * k, &paper);
+                sink += t.t_br_pen[3] + t.force_n;
+            }
         }
-    }
-    let after = ALLOCS.load(Ordering::Relaxed);
+    });
     assert!(sink.is_finite());
     assert!(ios[1].rejected() > 100, "the NaN pressures were rejected");
-    assert_eq!(after - before, 0, "{} allocations in 3 x 4000 steps", after - before);
+    assert_eq!(allocations, 0, "{allocations} allocations in 3 x 4000 steps");
 }

@@ -22,19 +22,11 @@ import argparse
 import math
 from pathlib import Path
 
-PI = math.pi
-# (a, d, alpha) of link i's frame relative to link i-1 (Craig's modified DH: Rx(alpha) Tx(a)
-# Rz(theta) Tz(d)), as in tools/make_panda_urdf.py; the eighth row is the fixed flange.
-DH = [
-    (0.0, 0.333, 0.0),
-    (0.0, 0.0, -PI / 2),
-    (0.0, 0.316, PI / 2),
-    (0.0825, 0.0, PI / 2),
-    (-0.0825, 0.384, -PI / 2),
-    (0.0, 0.0, PI / 2),
-    (0.088, 0.0, PI / 2),
-    (0.0, 0.107, 0.0),
-]
+import sys
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from make_panda_urdf import DH, PI  # noqa: E402  (the one copy of the kinematics)
+
 READY = (0.0, -PI / 4, 0.0, -3 * PI / 4, 0.0, PI / 2, PI / 4)
 
 # Capsules per link, in the link frame: (p0, p1, radius, what it covers). Joint i+1's axis is

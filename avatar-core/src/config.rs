@@ -263,6 +263,26 @@ pub struct TabletConfig {
     pub shape_speed_m_s: f64,
 }
 
+/// `[control]`: the torque loop's sequence (the gains are rt-control's documented defaults).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlConfig {
+    /// Its core and priority.
+    pub process: ProcessConfig,
+    /// Points touched to calibrate the paper (at least 5).
+    pub calibration_points: usize,
+    /// Force of each calibration touch, N.
+    pub calibration_force_n: f64,
+    /// How long each touch presses, s (the surface point is averaged over its last fifth).
+    pub calibration_press_s: f64,
+    /// Height above the paper for moves between touches and before the first stroke, m.
+    pub hover_height_m: f64,
+    /// A pen target older than this lifts the pen and holds, ms.
+    pub stale_target_ms: u64,
+    /// Largest speed of handshake and calibration moves, m/s.
+    pub move_speed_m_s: f64,
+}
+
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -277,6 +297,8 @@ pub struct Config {
     pub sim: SimConfig,
     /// `[tablet]`.
     pub tablet: TabletConfig,
+    /// `[control]`.
+    pub control: ControlConfig,
     /// The file it was read from (not in the file).
     #[serde(skip)]
     pub source: PathBuf,
@@ -386,6 +408,20 @@ impl Config {
         }
         positive("tablet.pen_up_height_m", t.pen_up_height_m)?;
         positive("tablet.shape_speed_m_s", t.shape_speed_m_s)?;
+        let c = &self.control;
+        if c.process.priority < 0 || c.process.priority > 99 {
+            return bad("control.process.priority", format!("{} is outside 0..=99", c.process.priority));
+        }
+        if !(5..=25).contains(&c.calibration_points) {
+            return bad("control.calibration_points", format!("{} is outside 5..=25", c.calibration_points));
+        }
+        positive("control.calibration_force_n", c.calibration_force_n)?;
+        positive("control.calibration_press_s", c.calibration_press_s)?;
+        positive("control.hover_height_m", c.hover_height_m)?;
+        positive("control.move_speed_m_s", c.move_speed_m_s)?;
+        if c.stale_target_ms == 0 {
+            return bad("control.stale_target_ms", "must be at least 1".into());
+        }
         if !(t.shape_margin_m.is_finite()
             && t.shape_margin_m >= 0.0
             && 2.0 * t.shape_margin_m < self.scene.paper.size_m[1])

@@ -31,6 +31,10 @@ use nalgebra::{Isometry3, Matrix3, Vector3};
 use robot_model::{Data, FrameId, Friction, Model, coriolis, crba, jacobian};
 
 use crate::contact::ContactShaping;
+
+/// Measured normal force at which the force integrator runs at its full rate, N (it is gated
+/// proportionally below, and stopped without contact).
+pub const CONTACT_FORCE_N: f64 = 0.5;
 use crate::force::{ForceGains, ForcePi};
 use crate::impedance::{CartesianImpedance, ImpedanceGains, pose_error, task_inertia};
 use crate::limits::{LimitReport, TAU_MAX_NM, TorqueLimiter};
@@ -313,7 +317,10 @@ impl DrawingController {
         let alpha = self.tank.alpha();
         let v = Vector3::new(xdot[0], xdot[1], xdot[2]);
         let (f_branch, p_f) = if s > 0.0 {
-            let f_f = self.force.update(goal.force_n, force_meas, dt, s * alpha * rho);
+            // Integrate only in contact: before the tip touches, the error is the whole desired
+            // force, and a wound-up integrator overshoots on touchdown.
+            let in_contact = (force_meas / CONTACT_FORCE_N).clamp(0.0, 1.0);
+            let f_f = self.force.update(goal.force_n, force_meas, dt, s * alpha * rho * in_contact);
             let shaped = s * rho * f_f;
             (alpha * shaped, v.dot(&d_f) * shaped)
         } else {

@@ -16,6 +16,7 @@
 //! | [`trajectory`] | minimum-jerk Cartesian moves (handshake, calibration) |
 //! | [`calibration`] | the paper plane from touched points |
 //! | [`drawing`] | the drawing arm's unified force/impedance controller |
+//! | [`torque_loop`] | the sequence: calibration, handshake, teleoperation, pen-up hold; the camera arm |
 //!
 //! Conventions: SI units; the drawing arm's base frame `bR` unless a name says otherwise;
 //! 6-vectors are (linear, angular) = (force, torque) or (v, w); `T_a_b` is frame b in frame a.
@@ -31,6 +32,7 @@ pub mod impedance;
 pub mod joint_impedance;
 pub mod limits;
 pub mod tank;
+pub mod torque_loop;
 pub mod trajectory;
 
 pub use calibration::{CalibrationError, PlaneFit, fit_plane, paper_frame, surface_point_from_touch};
@@ -42,6 +44,7 @@ pub use impedance::{CartesianImpedance, ImpedanceGains};
 pub use joint_impedance::JointImpedance;
 pub use limits::{LimitReport, TorqueLimiter};
 pub use tank::{EnergyTank, TankConfig};
+pub use torque_loop::{Calibrated, LoopConfig, LoopInput, LoopOutput, LoopPhase, TorqueLoop};
 pub use trajectory::MinJerk;
 
 /// Joints of a Panda.

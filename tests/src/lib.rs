@@ -55,7 +55,13 @@ pub fn config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
         ("core = 0 ", "core = -1 ".to_string()),
         ("priority = 80 ", "priority = 0 ".to_string()),
     ];
-    for (from, to) in base.iter().map(|(f, t)| (*f, t.as_str())).chain(edits.iter().copied()) {
+    // Every process of the test stack runs SCHED_OTHER and unpinned (all occurrences).
+    for (from, to) in base.iter().map(|(f, t)| (*f, t.as_str())) {
+        assert!(text.contains(from), "config/avatar.toml no longer contains {from:?}");
+        text = text.replace(from, to);
+    }
+    text = text.replace("core = 1\n", "core = -1\n");
+    for (from, to) in edits.iter().copied() {
         assert!(text.contains(from), "config/avatar.toml no longer contains {from:?}");
         text = text.replacen(from, to, 1);
     }

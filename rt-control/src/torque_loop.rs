@@ -1,0 +1,469 @@
+//! The torque loop's sequence: calibration, handshake, teleoperation and pen-up hold for the
+//! drawing arm, joint impedance holding the camera arm, one call per 1 ms tick.
+//!
+//! A plain struct over the laws of this crate; the process (`src/main.rs`) feeds it the robot's
+//! state and the pen targets and sends what it returns. `step` allocates nothing (the calibration
+//! points are preallocated; the plane fit runs once, between two ticks of the calibration phase).
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use robot_model::{FrameId, Model};
+
+use crate::calibration::{PlaneFit, fit_plane, paper_frame, surface_point_from_touch};
+use crate::drawing::{ArmMeasurement, DrawingConfig, DrawingController, DrawingError, PenGoal};
+use crate::guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetInterpolator, TargetStatus};
+use crate::joint_impedance::JointImpedance;
+use crate::limits::TorqueLimiter;
+use crate::trajectory::MinJerk;
+use crate::{DOF, Vec7};
+
+/// Fastest approach of the pen towards (or away from) the paper during teleoperation, m/s.
+pub const APPROACH_SPEED_M_S: f64 = 0.05;
+
+/// Height above the paper below which a descending pen-down goal switches to force control, m.
+pub const TOUCH_HEIGHT_M: f64 = 0.001;
+
+/// Where the sequence is (mirrors `shm_types::Phase`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopPhase {
+    /// Touching the paper to find its plane.
+    Calibration,
+    /// Moving smoothly to the first target before streaming.
+    Handshake,
+    /// Following the tablet.
+    Teleoperation,
+    /// Pen lifted and held (stale or missing target).
+    PenUpHold,
+}
+
+/// What the sequence needs besides the laws' gains.
+#[derive(Debug, Clone)]
+pub struct LoopConfig {
+    /// Control period, s.
+    pub dt: f64,
+    /// Ticks between two pen targets (5 at 200 Hz and 1 kHz).
+    pub target_period_ticks: u32,
+    /// `T_bR_paper` as configured (the start of the calibration).
+    pub t_br_paper_nominal: Isometry3<f64>,
+    /// Paper size (long x, short y), m.
+    pub paper_size_m: [f64; 2],
+    /// Touch points in the nominal paper frame, m (paper x, y).
+    pub calibration_points: Vec<[f64; 2]>,
+    /// Force of each touch, N.
+    pub calibration_force_n: f64,
+    /// Ticks each touch presses.
+    pub calibration_press_ticks: u64,
+    /// Hover height above the paper for moves, m.
+    pub hover_height_m: f64,
+    /// Speed limit of minimum-jerk moves, m/s.
+    pub move_speed_m_s: f64,
+    /// Pen spring stiffness, N/m (to find the surface under a pressed tip).
+    pub pen_spring_n_per_m: f64,
+    /// The camera arm's stationary joint target, rad.
+    pub camera_q_hold: [f64; DOF],
+    /// The drawing controller's gains.
+    pub drawing: DrawingConfig,
+    /// Target validation.
+    pub guard: GuardConfig,
+}
+
+impl LoopConfig {
+    /// `n` touch points spread over the paper inside a margin: the four corners of the inner
+    /// rectangle, the centre, then further points on a grid.
+    pub fn spread_points(size_m: [f64; 2], n: usize) -> Vec<[f64; 2]> {
+        let (w, h) = (size_m[0], size_m[1]);
+        let (x0, x1, y0, y1) = (0.2 * w, 0.8 * w, 0.25 * h, 0.75 * h);
+        let mut pts = vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1], [0.5 * w, 0.5 * h]];
+        let extra = [[0.5 * w, y0], [x1, 0.5 * h], [0.5 * w, y1], [x0, 0.5 * h]];
+        pts.extend(extra.iter().copied().cycle().take(n.saturating_sub(5)));
+        pts.truncate(n.max(5));
+        pts
+    }
+}
+
+/// One tick's input.
+#[derive(Debug, Clone, Copy)]
+pub struct LoopInput {
+    /// The robot's tick.
+    pub tick: u64,
+    /// The drawing arm.
+    pub drawing: ArmMeasurement,
+    /// The camera arm's joint positions, rad.
+    pub camera_q: [f64; DOF],
+    /// The camera arm's joint velocities, rad/s.
+    pub camera_dq: [f64; DOF],
+    /// A pen target that arrived for this tick, if any.
+    pub target: Option<PenTargetIn>,
+}
+
+/// The paper as calibrated.
+#[derive(Debug, Clone, Copy)]
+pub struct Calibrated {
+    /// `T_bR_paper`.
+    pub t_br_paper: Isometry3<f64>,
+    /// The plane fit.
+    pub fit: PlaneFit,
+    /// Points touched.
+    pub points: usize,
+}
+
+/// One tick's output.
+#[derive(Debug, Clone, Copy)]
+pub struct LoopOutput {
+    /// Drawing arm torque without gravity, Nm.
+    pub tau_drawing: [f64; DOF],
+    /// Camera arm torque without gravity, Nm.
+    pub tau_camera: [f64; DOF],
+    /// The phase after this tick.
+    pub phase: LoopPhase,
+    /// Set on the one tick the calibration finished.
+    pub calibrated: Option<Calibrated>,
+    /// The goal the drawing arm followed this tick.
+    pub goal: PenGoal,
+    /// The pen pose, base frame.
+    pub pen: Isometry3<f64>,
+    /// Estimated normal force on the paper, N.
+    pub force_n: f64,
+    /// Energy in the tank, J.
+    pub tank_energy_j: f64,
+    /// Why this tick's target was rejected, if it was.
+    pub rejected: Option<Rejection>,
+    /// Targets rejected so far.
+    pub rejected_total: u64,
+    /// The tick teleoperation began (the tablet's time origin), once it has.
+    pub teleoperation_since: Option<u64>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Move {
+    traj: MinJerk,
+    start_tick: u64,
+    hold_ticks: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum CalStage {
+    Above,
+    Press { since: u64 },
+    Lift,
+}
+
+/// The sequence.
+pub struct TorqueLoop {
+    cfg: LoopConfig,
+    ctl: DrawingController,
+    camera: JointImpedance,
+    camera_limiter: TorqueLimiter,
+    guard: TargetGuard,
+    interp: TargetInterpolator,
+    phase: LoopPhase,
+    t_br_paper: Isometry3<f64>,
+    r_br_pen: UnitQuaternion<f64>,
+    motion: Option<Move>,
+    goal: PenGoal,
+    cal_index: usize,
+    cal_stage: CalStage,
+    cal_sum: Vector3<f64>,
+    cal_samples: u32,
+    cal_points: Vec<Vector3<f64>>,
+    teleoperation_since: Option<u64>,
+    started: bool,
+}
+
+impl TorqueLoop {
+    /// Builds the loop for `model` (the flange frame `flange`).
+    pub fn new(model: Model, flange: FrameId, cfg: LoopConfig) -> Result<Self, DrawingError> {
+        let ctl = DrawingController::new(model, flange, cfg.drawing.clone())?;
+        let n = cfg.calibration_points.len();
+        Ok(Self {
+            camera: JointImpedance::default(),
+            camera_limiter: TorqueLimiter::new(cfg.drawing.tau_max, cfg.drawing.rate_max_nm),
+            guard: TargetGuard::new(cfg.guard),
+            interp: TargetInterpolator::new(cfg.target_period_ticks, cfg.dt),
+            phase: LoopPhase::Calibration,
+            t_br_paper: cfg.t_br_paper_nominal,
+            r_br_pen: UnitQuaternion::identity(),
+            motion: None,
+            goal: PenGoal::at_rest(Isometry3::identity(), false, 0.0),
+            cal_index: 0,
+            cal_stage: CalStage::Above,
+            cal_sum: Vector3::zeros(),
+            cal_samples: 0,
+            cal_points: Vec::with_capacity(n),
+            teleoperation_since: None,
+            started: false,
+            cfg,
+            ctl,
+        })
+    }
+
+    /// The paper in use (nominal until calibrated).
+    pub fn t_br_paper(&self) -> &Isometry3<f64> {
+        &self.t_br_paper
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> LoopPhase {
+        self.phase
+    }
+
+    /// The target guard (rejection counts).
+    pub fn guard(&self) -> &TargetGuard {
+        &self.guard
+    }
+
+    fn normal(&self) -> Vector3<f64> {
+        self.t_br_paper.rotation * Vector3::z()
+    }
+
+    /// The pen pose at paper (x, y), height `h` above it, perpendicular to the paper in use.
+    fn pose_on_paper(&self, x: f64, y: f64, h: f64) -> Isometry3<f64> {
+        let p = self.t_br_paper.transform_point(&Vector3::new(x, y, h).into()).coords;
+        Isometry3::from_parts(Translation3::from(p), self.r_br_pen)
+    }
+
+    fn start_move(&mut self, tick: u64, from: Isometry3<f64>, to: Isometry3<f64>, hold_ticks: u64) {
+        let v = self.cfg.move_speed_m_s;
+        let traj = MinJerk::with_limits(from, to, v, 4.0 * v, 2.0, 8.0, 0.2);
+        self.motion = Some(Move { traj, start_tick: tick, hold_ticks });
+    }
+
+    /// The goal of the running move and whether it (and its hold) is over.
+    fn follow_move(&mut self, tick: u64, pen_down: bool, force_n: f64) -> bool {
+        let Some(m) = self.motion else { return true };
+        let t = (tick - m.start_tick) as f64 * self.cfg.dt;
+        let pt = m.traj.sample(t);
+        self.goal = PenGoal { pose: pt.pose, twist: pt.twist, accel: pt.accel, pen_down, force_n };
+        let done = t >= m.traj.duration_s() + m.hold_ticks as f64 * self.cfg.dt;
+        if done {
+            self.motion = None;
+        }
+        done
+    }
+
+    /// Limits how fast the goal moves along the paper normal (the tablet's pen goes from hovering
+    /// to touching within one 5 ms sample, which would hit the paper at metres per second): the
+    /// goal's height above the paper changes by at most `APPROACH_SPEED_M_S` per second; motion
+    /// along the paper is untouched.
+    fn limit_approach(&self, mut g: PenGoal) -> PenGoal {
+        let n = self.normal();
+        let h_prev = n.dot(&(self.goal.pose.translation.vector - self.t_br_paper.translation.vector));
+        let h_new = n.dot(&(g.pose.translation.vector - self.t_br_paper.translation.vector));
+        let step = APPROACH_SPEED_M_S * self.cfg.dt;
+        let h = h_new.clamp(h_prev - step, h_prev + step);
+        // Descend in position control; the force branch takes over only near the surface.
+        if g.pen_down && h > TOUCH_HEIGHT_M {
+            g.pen_down = false;
+            g.force_n = 0.0;
+        }
+        if h != h_new {
+            g.pose.translation.vector += n * (h - h_new);
+            let v_n = n.dot(&g.twist.fixed_rows::<3>(0).into_owned());
+            let dv = n * ((h - h_prev) / self.cfg.dt - v_n);
+            for i in 0..3 {
+                g.twist[i] += dv[i];
+            }
+        }
+        g
+    }
+
+    fn lifted(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
+        let up = self.normal() * self.cfg.hover_height_m;
+        Isometry3::from_parts(Translation3::from(pose.translation.vector + up), pose.rotation)
+    }
+
+    /// One tick.
+    pub fn step(&mut self, input: &LoopInput) -> LoopOutput {
+        let tick = input.tick;
+        let pen_now = self.ctl.pen_pose(&input.drawing.q);
+        if !self.started {
+            // Keep the start's yaw; tilt the pen axis onto the paper's inward normal.
+            let z0 = pen_now.rotation * Vector3::z();
+            let into = -self.normal();
+            self.r_br_pen = UnitQuaternion::rotation_between(&z0, &into).unwrap_or_default() * pen_now.rotation;
+            self.goal = PenGoal::at_rest(pen_now, false, 0.0);
+            self.started = true;
+        }
+        let mut rejected = None;
+        let mut accepted = None;
+        if let Some(t) = &input.target {
+            match self.guard.submit(tick, t) {
+                Ok(a) => accepted = Some(a),
+                Err(r) => rejected = Some(r),
+            }
+        }
+        let mut calibrated = None;
+        match self.phase {
+            LoopPhase::Calibration => calibrated = self.calibration_tick(tick, &pen_now, &input.drawing),
+            LoopPhase::Handshake => {
+                if self.motion.is_none() {
+                    // Wait for a fresh target, then move to it with the pen up.
+                    if let (TargetStatus::Fresh, Some(last)) = (self.guard.status(tick), self.guard.last_good()) {
+                        let to = if last.pen_down { self.lifted(&last.pose) } else { last.pose };
+                        self.start_move(tick, pen_now, to, 100);
+                    } else {
+                        self.goal = PenGoal::at_rest(self.goal.pose, false, 0.0);
+                    }
+                }
+                if self.motion.is_some() && self.follow_move(tick, false, 0.0) {
+                    let last = *self.guard.last_good().expect("a move starts only from a good target");
+                    self.interp.start_at(PenGoal { pen_down: false, force_n: 0.0, ..last });
+                    self.phase = LoopPhase::Teleoperation;
+                    self.teleoperation_since.get_or_insert(tick);
+                }
+            }
+            LoopPhase::Teleoperation | LoopPhase::PenUpHold => {
+                if let Some(a) = accepted {
+                    if a.restart {
+                        // Targets came back after a pause: reach them again smoothly.
+                        self.phase = LoopPhase::Handshake;
+                        self.interp.reset();
+                    } else {
+                        self.phase = LoopPhase::Teleoperation;
+                        self.interp.push(a.goal);
+                    }
+                }
+                if self.phase == LoopPhase::Teleoperation && self.guard.status(tick) == TargetStatus::Stale {
+                    self.phase = LoopPhase::PenUpHold;
+                    let held = self.lifted(&self.goal.pose);
+                    self.start_move(tick, pen_now, held, 0);
+                }
+                match self.phase {
+                    LoopPhase::Teleoperation => {
+                        if let Some(g) = self.interp.tick() {
+                            self.goal = self.limit_approach(g);
+                        }
+                    }
+                    LoopPhase::PenUpHold => {
+                        if self.motion.is_some() {
+                            self.follow_move(tick, false, 0.0);
+                        } else {
+                            self.goal = PenGoal::at_rest(self.goal.pose, false, 0.0);
+                        }
+                    }
+                    _ => self.goal = PenGoal::at_rest(self.goal.pose, false, 0.0),
+                }
+            }
+        }
+        let n = self.normal();
+        let out = self.ctl.torque(&input.drawing, &self.goal, &n);
+        let (q, dq) = (Vec7::from(input.camera_q), Vec7::from(input.camera_dq));
+        let tau_cam = self.camera.torque(&Vec7::from(self.cfg.camera_q_hold), &Vec7::zeros(), &q, &dq);
+        let (tau_cam, _) = self.camera_limiter.apply(&tau_cam);
+        LoopOutput {
+            tau_drawing: out.tau,
+            tau_camera: tau_cam.into(),
+            phase: self.phase,
+            calibrated,
+            goal: self.goal,
+            pen: out.pose,
+            force_n: out.force_n,
+            tank_energy_j: out.tank_energy_j,
+            rejected,
+            rejected_total: self.guard.total_rejections(),
+            teleoperation_since: self.teleoperation_since,
+        }
+    }
+
+    fn calibration_tick(&mut self, tick: u64, pen_now: &Isometry3<f64>, arm: &ArmMeasurement) -> Option<Calibrated> {
+        let [x, y] = self.cfg.calibration_points[self.cal_index];
+        let h = self.cfg.hover_height_m;
+        match self.cal_stage {
+            CalStage::Above => {
+                if self.motion.is_none() {
+                    let to = self.pose_on_paper(x, y, h);
+                    self.start_move(tick, *pen_now, to, 50);
+                }
+                if self.follow_move(tick, false, 0.0) {
+                    self.cal_stage = CalStage::Press { since: tick };
+                    self.cal_sum = Vector3::zeros();
+                    self.cal_samples = 0;
+                }
+            }
+            CalStage::Press { since } => {
+                // Press on the nominal surface point; the true one is a few mm off, which the low
+                // normal stiffness and the force branch absorb.
+                self.goal = PenGoal::at_rest(self.pose_on_paper(x, y, 0.0), true, self.cfg.calibration_force_n);
+                let elapsed = tick - since;
+                let press = self.cfg.calibration_press_ticks;
+                if elapsed >= press - press / 5 {
+                    let axis = pen_now.rotation * Vector3::z();
+                    let f = Vector3::new(arm.f_ext_hat[0], arm.f_ext_hat[1], arm.f_ext_hat[2]);
+                    self.cal_sum +=
+                        surface_point_from_touch(&pen_now.translation.vector, &axis, &f, self.cfg.pen_spring_n_per_m);
+                    self.cal_samples += 1;
+                }
+                if elapsed >= press {
+                    self.cal_points.push(self.cal_sum / self.cal_samples.max(1) as f64);
+                    self.cal_stage = CalStage::Lift;
+                    let up = self.pose_on_paper(x, y, h);
+                    self.start_move(tick, *pen_now, up, 0);
+                }
+            }
+            CalStage::Lift => {
+                if self.follow_move(tick, false, 0.0) {
+                    self.cal_index += 1;
+                    self.cal_stage = CalStage::Above;
+                    if self.cal_index == self.cfg.calibration_points.len() {
+                        return self.finish_calibration();
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    fn finish_calibration(&mut self) -> Option<Calibrated> {
+        let towards = self.cfg.t_br_paper_nominal.rotation * Vector3::z();
+        self.phase = LoopPhase::Handshake;
+        match fit_plane(&self.cal_points, &towards) {
+            Ok(fit) => {
+                self.t_br_paper = paper_frame(&self.cfg.t_br_paper_nominal, &fit);
+                // Re-aim the pen at the calibrated normal for everything that follows.
+                let z = self.r_br_pen * Vector3::z();
+                self.r_br_pen = UnitQuaternion::rotation_between(&z, &-(self.t_br_paper.rotation * Vector3::z()))
+                    .unwrap_or_default()
+                    * self.r_br_pen;
+                Some(Calibrated { t_br_paper: self.t_br_paper, fit, points: self.cal_points.len() })
+            }
+            // Keep the nominal paper; the process reports the failure.
+            Err(_) => None,
+        }
+    }
+}
+
+impl LoopConfig {
+    /// From the configuration file, for a drawing arm whose base is `T_w_bR` there.
+    pub fn from_config(cfg: &avatar_core::config::Config) -> Self {
+        let dt = cfg.run.period_us as f64 * 1e-6;
+        let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
+        let drawing = DrawingConfig {
+            pen_length_m: cfg.scene.pen.length_m,
+            k_env_normal: cfg.sim.pen_spring.stiffness_n_per_m,
+            q_null: cfg.scene.drawing_arm.q_start,
+            dt,
+            ..DrawingConfig::default()
+        };
+        let guard = GuardConfig {
+            force_min_n: cfg.tablet.force_min_n,
+            force_max_n: cfg.tablet.force_max_n,
+            stale_ticks: cfg.control.stale_target_ms * 1000 / cfg.run.period_us,
+            ..GuardConfig::default()
+        };
+        let c = &cfg.control;
+        Self {
+            dt,
+            target_period_ticks: ((1e6 / cfg.tablet.rate_hz) / cfg.run.period_us as f64).round().max(1.0) as u32,
+            t_br_paper_nominal: t_w_br.inverse() * cfg.scene.paper.nominal.to_isometry(),
+            paper_size_m: cfg.scene.paper.size_m,
+            calibration_points: Self::spread_points(cfg.scene.paper.size_m, c.calibration_points),
+            calibration_force_n: c.calibration_force_n,
+            calibration_press_ticks: (c.calibration_press_s / dt).round() as u64,
+            hover_height_m: c.hover_height_m,
+            move_speed_m_s: c.move_speed_m_s,
+            pen_spring_n_per_m: cfg.sim.pen_spring.stiffness_n_per_m,
+            camera_q_hold: cfg.scene.camera_arm.q_start,
+            drawing,
+            guard,
+        }
+    }
+}

@@ -1,0 +1,112 @@
+//! The whole sequence against the simulator library: calibrate from the nominal paper, hand
+//! shake onto the first target, follow a stream of 200 Hz targets along a line, lift on a stale
+//! stream.
+
+use avatar_core::config::Config;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use robot_model::Model;
+use rt_control::{LoopConfig, LoopInput, LoopPhase, PenTargetIn, TorqueLoop};
+use shm_types::{CAMERA_ARM, DRAWING_ARM, RobotMode, TorqueCommand};
+use sim::Simulator;
+
+fn row_major(t: &Isometry3<f64>) -> [f64; 16] {
+    let m = t.to_homogeneous();
+    std::array::from_fn(|i| m[(i / 4, i % 4)])
+}
+
+#[test]
+fn calibrate_handshake_draw_a_line_and_lift_when_the_stream_stops() {
+    let cfg = Config::load(&Config::default_path()).unwrap();
+    let mut sim = Simulator::from_config(&cfg).unwrap();
+    let model = Model::from_urdf(&cfg.robot.urdf).unwrap();
+    let flange = model.frame_id(&cfg.robot.flange_frame).unwrap();
+    let lc = LoopConfig::from_config(&cfg);
+    let every = lc.target_period_ticks as u64;
+    let mut tl = TorqueLoop::new(model, flange, lc).unwrap();
+    let t_w_br = sim.arms()[DRAWING_ARM].t_w_b;
+    let t_br_paper_true = t_w_br.inverse() * sim.pen().t_w_paper;
+    let mut calibrated = None;
+    let mut t_start = None;
+    let (mut err2, mut n_err, mut worst) = (0.0, 0usize, 0.0f64);
+    let mut force_err2 = (0.0, 0usize);
+    let stop_stream_at = 40_000u64;
+    for tick in 0..45_000u64 {
+        let s = sim.robot_state();
+        let d = s.arms[DRAWING_ARM];
+        let c = s.arms[CAMERA_ARM];
+        // The "tablet": once teleoperating, a line across the calibrated paper at 3 cm/s, pen down
+        // after 0.5 s; before that, the line's start, hovering.
+        let target = (tick % every == 0 && tick < stop_stream_at).then(|| {
+            let paper = calibrated.map(|c: rt_control::Calibrated| c.t_br_paper).unwrap_or(*tl.t_br_paper());
+            let t = t_start.map_or(0.0, |t0: u64| (tick - t0) as f64 * 1e-3);
+            let along = (t - 0.5).clamp(0.0, 6.0) * 0.03;
+            let down = t > 0.5 && t < 6.5;
+            let p = paper.transform_point(&Vector3::new(0.12 + along, 0.15, if down { 0.0 } else { 0.01 }).into());
+            let r = paper.rotation * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+            PenTargetIn {
+                t_br_pen: row_major(&Isometry3::from_parts(Translation3::from(p.coords), r)),
+                force_n: 3.0,
+                pen_down: down,
+            }
+        });
+        let out = tl.step(&LoopInput {
+            tick,
+            drawing: rt_control::ArmMeasurement { q: d.q, dq: d.dq, f_ext_hat: d.o_f_ext_hat_k },
+            camera_q: c.q,
+            camera_dq: c.dq,
+            target,
+        });
+        if let Some(c) = out.calibrated {
+            calibrated = Some(c);
+        }
+        if t_start.is_none() {
+            t_start = out.teleoperation_since;
+        }
+        sim.step(Some(&TorqueCommand {
+            tick,
+            tau_d: [out.tau_drawing, out.tau_camera],
+            enabled: [1, 1],
+            ..Default::default()
+        }));
+        assert_eq!(
+            sim.arms()[DRAWING_ARM].mode(),
+            RobotMode::Move,
+            "stopped: {:?} at tick {tick}",
+            sim.arms()[DRAWING_ARM].stop_reason()
+        );
+        let truth = sim.truth();
+        if truth.inking == 1 && out.phase == LoopPhase::Teleoperation {
+            // Distance of the (true) tip from the commanded line, in the calibrated paper's plane.
+            let paper = calibrated.unwrap().t_br_paper;
+            let tip =
+                paper.inverse_transform_point(&t_w_br.inverse_transform_point(&Vector3::from(truth.p_w_pen).into()));
+            let e = (tip.y - 0.15).abs().max(if tip.x < 0.115 || tip.x > 0.305 { 1.0 } else { 0.0 });
+            err2 += e * e;
+            n_err += 1;
+            worst = worst.max(e);
+        }
+        if truth.in_contact == 1 && out.phase == LoopPhase::Teleoperation && out.goal.pen_down {
+            force_err2.0 += (truth.normal_force_n - out.goal.force_n).powi(2);
+            force_err2.1 += 1;
+        }
+        if tick == 44_999 {
+            assert_eq!(out.phase, LoopPhase::PenUpHold, "a stale stream lifts the pen");
+            assert_eq!(truth.in_contact, 0);
+        }
+    }
+    let cal = calibrated.expect("the calibration finished");
+    let n_true = t_br_paper_true.rotation * Vector3::z();
+    let tilt = cal.fit.normal.angle(&n_true).to_degrees();
+    let offset = (cal.fit.offset_m - n_true.dot(&t_br_paper_true.translation.vector)) * 1e3;
+    let rms = (err2 / n_err.max(1) as f64).sqrt() * 1e3;
+    let f_rms = (force_err2.0 / force_err2.1.max(1) as f64).sqrt();
+    eprintln!(
+        "calibration tilt {tilt:.4} deg, offset {offset:.4} mm; teleoperation from tick {t_start:?}; \
+         line: {n_err} inked ticks, cross-track RMS {rms:.3} mm, max {:.3} mm; force RMS {f_rms:.3} N",
+        worst * 1e3
+    );
+    assert!(tilt < 0.2 && offset.abs() < 0.5);
+    assert!(n_err > 4000, "the line was drawn ({n_err} inked ticks)");
+    assert!(rms < 1.0 && worst < 3e-3);
+    assert!(f_rms < 0.3);
+}

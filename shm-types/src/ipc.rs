@@ -263,7 +263,19 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
     /// Returns the first message (draining older ones) for which `accept` holds, waiting at most
     /// `timeout`. Messages `accept` rejects are dropped. Spins for `spin` first (cheap when the
     /// writer answers within microseconds), then sleeps on the event.
-    pub fn wait_for(&mut self, timeout: Duration, spin: Duration, mut accept: impl FnMut(&T) -> bool) -> Option<T> {
+    pub fn wait_for(&mut self, timeout: Duration, spin: Duration, accept: impl FnMut(&T) -> bool) -> Option<T> {
+        self.wait_for_unless(timeout, spin, accept, || false)
+    }
+
+    /// [`Self::wait_for`] that also gives up as soon as `cancel()` holds (checked at least every
+    /// 10 ms), e.g. when a shutdown was requested.
+    pub fn wait_for_unless(
+        &mut self,
+        timeout: Duration,
+        spin: Duration,
+        mut accept: impl FnMut(&T) -> bool,
+        cancel: impl Fn() -> bool,
+    ) -> Option<T> {
         let start = std::time::Instant::now();
         loop {
             while let Some(v) = self.try_next() {
@@ -272,7 +284,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
                 }
             }
             let elapsed = start.elapsed();
-            if elapsed >= timeout {
+            if elapsed >= timeout || cancel() {
                 return None;
             }
             if elapsed < spin {

@@ -154,7 +154,12 @@ fn run() -> Result<(), String> {
                 } else {
                     timeout
                 };
-                let c = commands.wait_for(wait, Duration::from_micros(50), |c| c.tick == k && usable(c, &mut rejected));
+                let c = commands.wait_for_unless(
+                    wait,
+                    Duration::from_micros(50),
+                    |c| c.tick == k && usable(c, &mut rejected),
+                    shutdown::requested,
+                );
                 if waiting_for_first {
                     if c.is_none() {
                         // A controller that connects now must still receive state 0.
@@ -181,6 +186,10 @@ fn run() -> Result<(), String> {
                 c
             }
         };
+        if shutdown::requested() {
+            // A wait cut short by SIGTERM is not a lost command.
+            break;
+        }
         let start = rt::now_ns();
         sim.step(cmd.as_ref());
         publish(&sim, &mut state_out, &mut truth_out, &mut log);

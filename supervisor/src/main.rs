@@ -1,17 +1,22 @@
 //! `avatar`: the command users run.
 //!
 //! ```text
+//! avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR] [--mode M]
 //! avatar run   [--config FILE] [--out DIR] [--duration-s S] [--mode lockstep|realtime]
 //! avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
 //! ```
 
 mod children;
+mod draw_cmd;
+mod mcap;
 mod model_cmd;
 mod run_cmd;
 
 use std::process::ExitCode;
 
 const USAGE: &str = "usage:
+  avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR] [--mode lockstep|realtime]
+      the stack draws it in simulation: calibration, handshake, drawing; writes runs/<time>/
   avatar run   [--config FILE] [--out DIR] [--duration-s S] [--mode lockstep|realtime]
       start the simulator (both arms holding still under their brakes), wait for it, report
   avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
@@ -22,6 +27,7 @@ fn main() -> ExitCode {
     let result = match args.positional().as_deref() {
         Some("model") => model_cmd::run(args),
         Some("run") => run_cmd::run(args),
+        Some("draw") => draw_cmd::run(args),
         Some("help") | None => {
             println!("{USAGE}");
             Ok(())

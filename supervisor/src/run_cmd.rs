@@ -12,7 +12,7 @@ use serde_json::Value;
 use crate::children::{Stack, describe, sibling};
 
 /// `runs/<UTC time>` for a run started now.
-fn run_stamp() -> String {
+pub fn run_stamp() -> String {
     let mut t: libc::time_t = 0;
     let mut tm: libc::tm = unsafe { core::mem::zeroed() };
     // SAFETY: time and gmtime_r write only into the values we own.

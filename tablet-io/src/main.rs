@@ -22,8 +22,8 @@ use avatar_core::config::{Config, Mode};
 use avatar_core::{rt, shutdown};
 use nalgebra::Isometry3;
 use shm_types::ipc::{Ipc, Reader, Writer};
-use shm_types::services::{PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, RUN_ID_ENV};
-use shm_types::{PaperCalibration, PenTarget};
+use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, RUN_ID_ENV};
+use shm_types::{PaperCalibration, PenTarget, Phase};
 use tablet_io::transform::nominal_t_br_paper;
 use tablet_io::{SourceSpec, TabletIo, calibrated_t_br_paper, ticks_per_sample};
 
@@ -128,6 +128,7 @@ fn run() -> Result<(), String> {
     let ipc = Ipc::new(&opts.run_id, "tablet-io").map_err(|e| e.to_string())?;
     let mut states = ipc.reader(&ROBOT_STATE).map_err(|e| e.to_string())?;
     let mut calibrations = ipc.reader(&PAPER_CALIBRATION).map_err(|e| e.to_string())?;
+    let mut feedback = ipc.reader(&CONTROLLER_FEEDBACK).map_err(|e| e.to_string())?;
     let mut targets = ipc.writer(&PEN_TARGET).map_err(|e| e.to_string())?;
     shutdown::install();
     let rt_report = rt::apply(&cfg.tablet.process.rt_request());
@@ -161,13 +162,22 @@ fn run() -> Result<(), String> {
 
     match mode {
         Mode::Lockstep => {
-            // Simulated time starts at tick 0.
-            io.start(0);
+            // The person starts drawing when the robot is ready: the source's clock starts at the
+            // tick rt-control first reports teleoperation. Until then (calibration, handshake)
+            // the source holds its first sample. Without a controller (no feedback publisher),
+            // it starts at tick 0.
+            let mut started = false;
+            io.start(u64::MAX);
             let limit_ns = opts.duration_s.map(|d| (d * 1e9).round() as u64);
             let mut next: u64 = 0;
             while !shutdown::requested() {
                 paper.update(&mut calibrations);
-                let Some(s) = states.wait_for(Duration::from_millis(100), Duration::from_micros(50), |_| true) else {
+                let Some(s) = states.wait_for_unless(
+                    Duration::from_millis(100),
+                    Duration::from_micros(50),
+                    |_| true,
+                    shutdown::requested,
+                ) else {
                     continue;
                 };
                 // The newest multiple of `every` not yet answered (ticks lost in transit are
@@ -175,6 +185,14 @@ fn run() -> Result<(), String> {
                 let k = s.tick / every * every;
                 if k < next {
                     continue;
+                }
+                if !started {
+                    let teleoperating =
+                        std::iter::from_fn(|| feedback.try_next()).any(|f| f.phase == Phase::Teleoperation as u32);
+                    if teleoperating || feedback.publisher_count() == 0 {
+                        io.start(k * period_ns);
+                        started = true;
+                    }
                 }
                 let time_ns = k * period_ns;
                 let target = io.step(k, time_ns, &paper.t_br_paper);
@@ -193,7 +211,9 @@ fn run() -> Result<(), String> {
         Mode::Realtime => {
             let sample_ns = (1e9 / cfg.tablet.rate_hz).round() as u64;
             let t0 = rt::now_ns();
-            io.start(t0);
+            // As in lockstep: the source's clock starts when rt-control reports teleoperation.
+            let mut started = false;
+            io.start(u64::MAX);
             let limit_ns = opts.duration_s.map(|d| t0 + (d * 1e9).round() as u64);
             let mut tick = 0;
             let mut n: u64 = 0;
@@ -206,6 +226,14 @@ fn run() -> Result<(), String> {
                 paper.update(&mut calibrations);
                 if let Some(s) = states.latest() {
                     tick = s.tick;
+                }
+                if !started {
+                    let teleoperating =
+                        std::iter::from_fn(|| feedback.try_next()).any(|f| f.phase == Phase::Teleoperation as u32);
+                    if teleoperating || feedback.publisher_count() == 0 {
+                        io.start(deadline);
+                        started = true;
+                    }
                 }
                 let target = io.step(tick, deadline, &paper.t_br_paper);
                 publish(target, &mut targets);

@@ -60,7 +60,7 @@ pub fn config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
         assert!(text.contains(from), "config/avatar.toml no longer contains {from:?}");
         text = text.replace(from, to);
     }
-    text = text.replace("core = 1\n", "core = -1\n");
+    text = text.replace("core = 1\n", "core = -1\n").replace("core = 1 ", "core = -1 ");
     for (from, to) in edits.iter().copied() {
         assert!(text.contains(from), "config/avatar.toml no longer contains {from:?}");
         text = text.replacen(from, to, 1);

@@ -1,0 +1,239 @@
+//! `rt-control`: the 1 kHz torque loop of both arms, as its own process.
+//!
+//! ```text
+//! rt-control [--config FILE] [--run-id ID] [--out DIR] [--mode lockstep|realtime]
+//! ```
+//! Reads `robot/state` and `tablet/pen_target`; writes `robot/command`, `control/feedback` and
+//! `control/paper_calibration`. In lockstep it answers every tick and, on ticks that carry a pen
+//! target (every `1 / (tablet.rate_hz * period)`), first waits for that target, so the whole
+//! stack advances on the simulator's tick. In realtime it answers whatever state is newest and
+//! waits for nobody. Ends on SIGTERM/SIGINT or when the robot side goes silent, and writes
+//! `rt_control_summary.json` (phases, rejections, cycle compute and wake-up latency) into `--out`.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use avatar_core::args::Args;
+use avatar_core::config::{Config, Mode};
+use avatar_core::histogram::Histogram;
+use avatar_core::{rt, shutdown};
+use robot_model::Model;
+use rt_control::{ArmMeasurement, LoopConfig, LoopInput, LoopPhase, PenTargetIn, TorqueLoop};
+use shm_types::ipc::Ipc;
+use shm_types::services::{
+    CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, RUN_ID_ENV, TORQUE_COMMAND,
+};
+use shm_types::{
+    CAMERA_ARM, ControllerFeedback, DRAWING_ARM, PaperCalibration, PenTarget, Phase, RobotMode, TorqueCommand, Validate,
+};
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rt-control: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn phase_of(p: LoopPhase) -> Phase {
+    match p {
+        LoopPhase::Calibration => Phase::Calibration,
+        LoopPhase::Handshake => Phase::Handshake,
+        LoopPhase::Teleoperation => Phase::Teleoperation,
+        LoopPhase::PenUpHold => Phase::PenUpHold,
+    }
+}
+
+fn row_major(t: &nalgebra::Isometry3<f64>) -> [f64; 16] {
+    let m = t.to_homogeneous();
+    std::array::from_fn(|i| m[(i / 4, i % 4)])
+}
+
+/// How long the robot side may stay silent before the loop ends.
+const ROBOT_SILENT: Duration = Duration::from_secs(3);
+
+fn run() -> Result<(), String> {
+    let mut a = Args::new(std::env::args().skip(1));
+    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(Config::default_path);
+    let run_id = a
+        .value("run-id")?
+        .or_else(|| std::env::var(RUN_ID_ENV).ok())
+        .ok_or("--run-id ID (or AVATAR_RUN_ID) is required")?;
+    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
+    let mode_arg = a.parsed::<Mode>("mode")?;
+    a.finish()?;
+    let cfg = Config::load(&config).map_err(|e| e.to_string())?;
+    let mode = mode_arg.unwrap_or(cfg.run.mode);
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create --out {}: {e}", out.display()))?;
+    let model = Model::from_urdf(&cfg.robot.urdf).map_err(|e| e.to_string())?;
+    let flange = model
+        .frame_id(&cfg.robot.flange_frame)
+        .ok_or_else(|| format!("robot.flange_frame '{}' is not in the URDF", cfg.robot.flange_frame))?;
+    let lc = LoopConfig::from_config(&cfg);
+    let every = lc.target_period_ticks as u64;
+    let mut tl = TorqueLoop::new(model, flange, lc).map_err(|e| format!("{e:?}"))?;
+
+    let ipc = Ipc::new(&run_id, "rt-control").map_err(|e| e.to_string())?;
+    let mut states = ipc.reader(&ROBOT_STATE).map_err(|e| e.to_string())?;
+    let mut targets = ipc.reader(&PEN_TARGET).map_err(|e| e.to_string())?;
+    let mut commands = ipc.writer(&TORQUE_COMMAND).map_err(|e| e.to_string())?;
+    let mut feedback = ipc.writer(&CONTROLLER_FEEDBACK).map_err(|e| e.to_string())?;
+    let mut calibration = ipc.writer(&PAPER_CALIBRATION).map_err(|e| e.to_string())?;
+    shutdown::install();
+    let rt_report = rt::apply(&cfg.control.process.rt_request());
+    let mut compute = Histogram::new(10_000);
+    let mut wakeup = Histogram::new(10_000);
+    let mut phase_ticks = [0u64; 6];
+    let mut last_phase = None;
+    let mut invalid_messages: u64 = 0;
+    let mut target_waits_timed_out: u64 = 0;
+    let mut last_rejection_print: Option<u64> = None;
+    let timeout = Duration::from_millis(cfg.run.lockstep_timeout_ms);
+    println!("rt-control ready: run {run_id} mode {mode:?}, {}", rt_report.describe());
+    let _ = std::io::stdout().flush();
+
+    let mut expected_tick: Option<u64> = None;
+    let mut ticks: u64 = 0;
+    let mut ended = "shutdown requested";
+    while !shutdown::requested() {
+        // The next state: in lockstep the one after the last answered; in realtime the newest.
+        let state = match mode {
+            Mode::Lockstep => states.wait_for_unless(
+                ROBOT_SILENT,
+                Duration::from_micros(50),
+                |s| expected_tick.is_none_or(|k| s.tick >= k),
+                shutdown::requested,
+            ),
+            Mode::Realtime => {
+                let s = states.wait_for_unless(ROBOT_SILENT, Duration::from_micros(50), |_| true, shutdown::requested);
+                s.map(|s| states.latest().unwrap_or(s))
+            }
+        };
+        let Some(state) = state else {
+            ended = "the robot side went silent";
+            break;
+        };
+        let t_start = rt::now_ns();
+        if mode == Mode::Realtime {
+            wakeup.record_ns(t_start.saturating_sub(state.header.stamp_ns));
+        }
+        if let Err(e) = state.validate() {
+            invalid_messages += 1;
+            eprintln!("rt-control: robot state of tick {} rejected: {e}", state.tick);
+            continue;
+        }
+        let k = state.tick;
+        if state.arms[DRAWING_ARM].robot_mode() == RobotMode::Stopped {
+            ended = "the drawing arm stopped";
+            break;
+        }
+        // The pen target for this tick: waited for in lockstep (deterministic), the newest in
+        // realtime.
+        let mut target: Option<PenTarget> = None;
+        match mode {
+            Mode::Lockstep if k % every == 0 => {
+                target =
+                    targets.wait_for_unless(timeout, Duration::from_micros(50), |t| t.tick >= k, shutdown::requested);
+                if target.is_none() {
+                    target_waits_timed_out += 1;
+                }
+            }
+            Mode::Lockstep => {}
+            Mode::Realtime => target = targets.latest(),
+        }
+        let target_in = match target {
+            Some(t) => match t.validate() {
+                Ok(()) => Some(PenTargetIn { t_br_pen: t.t_br_pen, force_n: t.force_n, pen_down: t.pen_down == 1 }),
+                Err(e) => {
+                    invalid_messages += 1;
+                    eprintln!("rt-control: pen target of tick {} rejected: {e}", t.tick);
+                    None
+                }
+            },
+            None => None,
+        };
+        let d = &state.arms[DRAWING_ARM];
+        let c = &state.arms[CAMERA_ARM];
+        let out = tl.step(&LoopInput {
+            tick: k,
+            drawing: ArmMeasurement { q: d.q, dq: d.dq, f_ext_hat: d.o_f_ext_hat_k },
+            camera_q: c.q,
+            camera_dq: c.dq,
+            target: target_in,
+        });
+        if let Some(r) = out.rejected
+            && last_rejection_print.is_none_or(|t| k >= t + 1000)
+        {
+            eprintln!("rt-control: tick {k}: pen target rejected ({}); keeping the last good one", r.as_str());
+            last_rejection_print = Some(k);
+        }
+        if let Some(cal) = out.calibrated {
+            let msg = PaperCalibration {
+                t_br_paper: row_major(&cal.t_br_paper),
+                rms_residual_m: cal.fit.rms_residual_m,
+                points: cal.points as u32,
+                valid: 1,
+                ..Default::default()
+            };
+            let _ = calibration.send(msg);
+            eprintln!(
+                "rt-control: paper calibrated from {} touches, rms residual {:.3} mm",
+                cal.points,
+                cal.fit.rms_residual_m * 1e3
+            );
+        }
+        let phase = phase_of(out.phase);
+        if last_phase != Some(phase) {
+            eprintln!("rt-control: tick {k}: phase {}", phase.as_str());
+            last_phase = Some(phase);
+        }
+        phase_ticks[phase as usize] += 1;
+        let compute_ns = rt::now_ns() - t_start;
+        let fb = ControllerFeedback {
+            tick: k,
+            phase: phase as u32,
+            contact: (out.force_n > rt_control::drawing::CONTACT_FORCE_N) as u32,
+            p_br_pen: out.pen.translation.vector.into(),
+            p_br_pen_d: out.goal.pose.translation.vector.into(),
+            force_n: out.force_n,
+            force_d_n: if out.goal.pen_down { out.goal.force_n } else { 0.0 },
+            tank_energy_j: out.tank_energy_j,
+            cycle_compute_ns: compute_ns,
+            wakeup_latency_ns: if mode == Mode::Realtime { t_start.saturating_sub(state.header.stamp_ns) } else { 0 },
+            rejected_inputs: out.rejected_total + invalid_messages,
+            ..Default::default()
+        };
+        // Feedback first: it must be in every reader's buffer before the next state exists.
+        let _ = feedback.send(fb);
+        let cmd =
+            TorqueCommand { tick: k, tau_d: [out.tau_drawing, out.tau_camera], enabled: [1, 1], ..Default::default() };
+        let _ = commands.send(cmd);
+        compute.record_ns(compute_ns);
+        expected_tick = Some(k + 1);
+        ticks += 1;
+    }
+    let (c, w) = (compute.summary(), wakeup.summary());
+    let phases: Vec<String> =
+        [Phase::Idle, Phase::Calibration, Phase::Handshake, Phase::Teleoperation, Phase::PenUpHold, Phase::Stopped]
+            .iter()
+            .map(|p| format!("\"{}\": {}", p.as_str(), phase_ticks[*p as usize]))
+            .collect();
+    let json = format!(
+        "{{\n  \"ticks\": {ticks},\n  \"ended\": \"{ended}\",\n  \"phase_ticks\": {{{}}},\n  \"rejected_inputs\": {},\n  \"invalid_messages\": {invalid_messages},\n  \"target_waits_timed_out\": {target_waits_timed_out},\n  \"cycle_compute_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"wakeup_latency_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}}\n}}\n",
+        phases.join(", "),
+        tl.guard().total_rejections() + invalid_messages,
+        c.p50,
+        c.p99,
+        c.max,
+        w.p50,
+        w.p99,
+        w.max
+    );
+    std::fs::write(out.join("rt_control_summary.json"), json).map_err(|e| format!("writing {}: {e}", out.display()))?;
+    println!("rt-control done: {ticks} ticks, {ended}; cycle compute p50 {:.1} us, p99 {:.1} us", c.p50, c.p99);
+    Ok(())
+}

@@ -1,0 +1,431 @@
+//! `avatar draw`: the whole stack draws a shape or a recording in simulation.
+//!
+//! Starts `sim`, `rt-control` and `tablet-io` in that order (each waits for the previous one's
+//! ready line), records every topic into `log.mcap` while it runs, decides when the drawing is
+//! over (the pen out of the tablet's range, or up for two seconds after drawing), stops the
+//! processes in reverse order and writes `drawing.png`, `metrics.json` and a summary.
+
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use avatar_core::args::Args;
+use avatar_core::config::{Config, Mode};
+use avatar_core::shutdown;
+use nalgebra::{Isometry3, Matrix4, Point3, Vector3};
+use serde_json::{Value, json};
+use shm_types::ipc::{Ipc, Reader};
+use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH};
+use shm_types::{ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState, SimTruth, WireBytes};
+
+use crate::children::{Stack, describe, sibling};
+use crate::mcap::McapWriter;
+
+/// Bit of `TabletSample::buttons`: the pen is within the tablet's range.
+const IN_RANGE: u32 = 1 << 1;
+/// The drawing is over once the pen has been up this long after drawing, s.
+const PEN_UP_DONE_S: f64 = 2.0;
+/// ... or out of the tablet's range this long, s.
+const OUT_OF_RANGE_DONE_S: f64 = 0.5;
+/// Longest run, s of simulated time (a cap for recordings that never end).
+const MAX_RUN_S: f64 = 600.0;
+
+fn pose(m: &[f64; 16]) -> Isometry3<f64> {
+    let h = Matrix4::from_row_slice(m);
+    nalgebra::try_convert(h).unwrap_or_else(Isometry3::identity)
+}
+
+/// What the recorder keeps for the metrics.
+#[derive(Default)]
+struct Track {
+    teleop_start_tick: Option<u64>,
+    done_tick: Option<u64>,
+    drew: bool,
+    last_pen_down_tick: u64,
+    out_of_range_since: Option<u64>,
+    /// Pen-down targets during teleoperation: (tick, position in bR).
+    commanded: Vec<(u64, Vector3<f64>)>,
+    /// Inked tip positions during teleoperation: (tick, position in the world).
+    inked: Vec<(u64, Vector3<f64>)>,
+    force_err2: f64,
+    force_n: u64,
+    contact_ticks: u64,
+    calibration: Option<PaperCalibration>,
+    last_state: Option<RobotState>,
+    last_feedback: Option<ControllerFeedback>,
+    phase: Option<Phase>,
+    gaps: u64,
+    last_ticks: [Option<u64>; 3],
+}
+
+impl Track {
+    fn note_tick(&mut self, topic: usize, tick: u64, step: u64) {
+        if let Some(t) = self.last_ticks[topic]
+            && tick > t + step
+        {
+            self.gaps += (tick - t) / step - 1;
+        }
+        self.last_ticks[topic] = Some(tick);
+    }
+}
+
+/// Distance from each inked point to the commanded pen-down path (a polyline of the targets,
+/// searched within a second around the ink's time), both projected onto the paper plane.
+fn tracking_errors(t: &Track, t_w_br: &Isometry3<f64>, t_br_paper: &Isometry3<f64>) -> Vec<f64> {
+    let to_plane = |p_br: &Vector3<f64>| {
+        let q = t_br_paper.inverse_transform_point(&Point3::from(*p_br));
+        nalgebra::Vector2::new(q.x, q.y)
+    };
+    let path: Vec<(u64, nalgebra::Vector2<f64>)> = t.commanded.iter().map(|(k, p)| (*k, to_plane(p))).collect();
+    let mut out = Vec::with_capacity(t.inked.len());
+    let mut lo = 0usize;
+    for (k, p_w) in &t.inked {
+        let p = to_plane(&t_w_br.inverse_transform_point(&Point3::from(*p_w)).coords);
+        while lo < path.len() && path[lo].0 + 1000 < *k {
+            lo += 1;
+        }
+        let mut best = f64::INFINITY;
+        let mut i = lo.saturating_sub(1);
+        while i + 1 < path.len() && path[i].0 <= k + 1000 {
+            let (a, b) = (path[i].1, path[i + 1].1);
+            // Consecutive targets more than 20 ms apart belong to different strokes.
+            if path[i + 1].0 - path[i].0 <= 20 {
+                let ab = b - a;
+                let s =
+                    if ab.norm_squared() > 0.0 { ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
+                best = best.min((a + ab * s - p).norm());
+            }
+            i += 1;
+        }
+        if best.is_finite() {
+            out.push(best);
+        }
+    }
+    out
+}
+
+fn stats(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    let rms = (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    (rms, v.iter().copied().fold(0.0, f64::max))
+}
+
+struct Recorder {
+    mcap: McapWriter<BufWriter<std::fs::File>>,
+    ch: [u16; 5],
+    seq: [u32; 5],
+    states: Reader<RobotState>,
+    truths: Reader<SimTruth>,
+    targets: Reader<PenTarget>,
+    feedback: Reader<ControllerFeedback>,
+    calibrations: Reader<PaperCalibration>,
+    period_ns: u64,
+}
+
+impl Recorder {
+    fn new(ipc: &Ipc, path: &Path, period_ns: u64) -> Result<Self, String> {
+        let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut mcap =
+            McapWriter::new(BufWriter::new(file), "x-avatar", "avatar supervisor").map_err(|e| e.to_string())?;
+        let mut ch = [0u16; 5];
+        let topics: [(&str, &str, usize); 5] = [
+            (ROBOT_STATE.name, "shm_types::RobotState", size_of::<RobotState>()),
+            (SIM_TRUTH.name, "shm_types::SimTruth", size_of::<SimTruth>()),
+            (PEN_TARGET.name, "shm_types::PenTarget", size_of::<PenTarget>()),
+            (CONTROLLER_FEEDBACK.name, "shm_types::ControllerFeedback", size_of::<ControllerFeedback>()),
+            (PAPER_CALIBRATION.name, "shm_types::PaperCalibration", size_of::<PaperCalibration>()),
+        ];
+        for (i, (topic, ty, size)) in topics.iter().enumerate() {
+            let schema = mcap.add_schema(ty, "", b"").map_err(|e| e.to_string())?;
+            let size = size.to_string();
+            let meta = [
+                ("rust_type", *ty),
+                ("record_size", size.as_str()),
+                ("layout", "repr(C), little-endian, see shm-types/tests/layout.rs"),
+            ];
+            ch[i] = mcap.add_channel(schema, topic, "x-avatar-repr-c", &meta).map_err(|e| e.to_string())?;
+        }
+        Ok(Self {
+            mcap,
+            ch,
+            seq: [0; 5],
+            states: ipc.reader(&ROBOT_STATE).map_err(|e| e.to_string())?,
+            truths: ipc.reader(&SIM_TRUTH).map_err(|e| e.to_string())?,
+            targets: ipc.reader(&PEN_TARGET).map_err(|e| e.to_string())?,
+            feedback: ipc.reader(&CONTROLLER_FEEDBACK).map_err(|e| e.to_string())?,
+            calibrations: ipc.reader(&PAPER_CALIBRATION).map_err(|e| e.to_string())?,
+            period_ns,
+        })
+    }
+
+    fn write(&mut self, i: usize, tick: u64, stamp_ns: u64, bytes: &[u8]) -> Result<(), String> {
+        self.seq[i] += 1;
+        // Log time is the robot's (simulated) time, so lockstep logs are reproducible.
+        self.mcap
+            .write_message(self.ch[i], self.seq[i], tick * self.period_ns, stamp_ns, bytes)
+            .map_err(|e| e.to_string())
+    }
+
+    /// Drains every topic; returns how many messages were recorded.
+    fn poll(&mut self, t: &mut Track) -> Result<usize, String> {
+        let mut n = 0;
+        while let Some(s) = self.states.try_next() {
+            self.write(0, s.tick, s.header.stamp_ns, s.wire_bytes())?;
+            t.note_tick(0, s.tick, 1);
+            t.last_state = Some(s);
+            n += 1;
+        }
+        while let Some(f) = self.feedback.try_next() {
+            self.write(3, f.tick, f.header.stamp_ns, f.wire_bytes())?;
+            t.note_tick(1, f.tick, 1);
+            let phase = Phase::from_u32(f.phase);
+            if phase == Some(Phase::Teleoperation) && t.teleop_start_tick.is_none() {
+                t.teleop_start_tick = Some(f.tick);
+            }
+            t.phase = phase;
+            t.last_feedback = Some(f);
+            n += 1;
+        }
+        while let Some(c) = self.calibrations.try_next() {
+            self.write(4, t.last_state.map_or(0, |s| s.tick), c.header.stamp_ns, c.wire_bytes())?;
+            t.calibration = Some(c);
+            n += 1;
+        }
+        let teleop = t.teleop_start_tick;
+        while let Some(p) = self.targets.try_next() {
+            self.write(2, p.tick, p.header.stamp_ns, p.wire_bytes())?;
+            n += 1;
+            let Some(t0) = teleop else { continue };
+            if p.tick < t0 {
+                continue;
+            }
+            if p.pen_down == 1 {
+                t.drew = true;
+                t.last_pen_down_tick = p.tick;
+                t.commanded.push((p.tick, Vector3::new(p.t_br_pen[3], p.t_br_pen[7], p.t_br_pen[11])));
+            }
+            if p.sample.buttons & IN_RANGE == 0 {
+                t.out_of_range_since.get_or_insert(p.tick);
+            } else {
+                t.out_of_range_since = None;
+            }
+            let up_long = t.drew
+                && p.pen_down == 0
+                && (p.tick - t.last_pen_down_tick) as f64 * self.period_ns as f64 * 1e-9 >= PEN_UP_DONE_S;
+            let away = t.drew
+                && t.out_of_range_since
+                    .is_some_and(|s| (p.tick - s) as f64 * self.period_ns as f64 * 1e-9 >= OUT_OF_RANGE_DONE_S);
+            if (up_long || away) && t.done_tick.is_none() {
+                t.done_tick = Some(p.tick);
+            }
+        }
+        while let Some(s) = self.truths.try_next() {
+            self.write(1, s.tick, s.header.stamp_ns, s.wire_bytes())?;
+            t.note_tick(2, s.tick, 1);
+            n += 1;
+            if teleop.is_some_and(|t0| s.tick >= t0) && t.done_tick.is_none() {
+                if s.inking == 1 {
+                    t.inked.push((s.tick, Vector3::from(s.p_w_pen)));
+                }
+                if s.in_contact == 1 {
+                    t.contact_ticks += 1;
+                    if let Some(f) = t.last_feedback
+                        && f.force_d_n > 0.0
+                    {
+                        t.force_err2 += (s.normal_force_n - f.force_d_n).powi(2);
+                        t.force_n += 1;
+                    }
+                }
+            }
+        }
+        Ok(n)
+    }
+}
+
+fn run_stamp() -> String {
+    crate::run_cmd::run_stamp()
+}
+
+/// What `avatar draw` was asked to draw, as tablet-io's `--source`.
+fn source_arg(what: &str) -> Result<(String, String), String> {
+    match what {
+        "line" | "square" | "triangle" | "circle" => Ok((what.to_string(), what.to_string())),
+        path if Path::new(path).is_file() => {
+            let kind = if path.ends_with(".events") { "events" } else { "replay" };
+            let name = Path::new(path).file_stem().map_or("recording".into(), |s| s.to_string_lossy().into_owned());
+            Ok((format!("{kind}:{path}"), name))
+        }
+        other => {
+            Err(format!("draw: '{other}' is neither a shape (line, square, triangle, circle) nor a recording file"))
+        }
+    }
+}
+
+pub fn run(mut a: Args) -> Result<(), String> {
+    let what = a.positional().ok_or("draw: what to draw? line, square, triangle, circle, or a recording file")?;
+    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("config/avatar.toml"));
+    let mode = a.parsed::<Mode>("mode")?;
+    let stamp = run_stamp();
+    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("runs").join(&stamp));
+    let camera = a.value("camera")?.unwrap_or_else(|| "st".into());
+    a.finish()?;
+    if camera != "st" {
+        return Err(format!("draw: --camera {camera}: only the stationary camera (st) exists yet"));
+    }
+    let (source, shape) = source_arg(&what)?;
+    let cfg = Config::load(&config).map_err(|e| e.to_string())?;
+    let mode = mode.unwrap_or(cfg.run.mode);
+    let mode_s = if mode == Mode::Lockstep { "lockstep" } else { "realtime" };
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let run_id = format!("{stamp}-{}", std::process::id());
+    let (cleaned, _) = shm_types::ipc::cleanup_dead_nodes();
+    if cleaned > 0 {
+        println!("avatar: removed what {cleaned} dead process(es) left in shared memory");
+    }
+    shutdown::install();
+    let period_ns = cfg.run.period_us * 1000;
+    let ipc = Ipc::new(&run_id, "supervisor").map_err(|e| e.to_string())?;
+    let mut rec = Recorder::new(&ipc, &out.join("log.mcap"), period_ns)?;
+    let mut track = Track::default();
+    let (cfg_s, out_s) = (config.display().to_string(), out.display().to_string());
+    let common = ["--config", cfg_s.as_str(), "--mode", mode_s];
+    let mut stack = Stack::new(&run_id);
+    println!("avatar: drawing {shape} ({mode_s}), run {run_id}, results in {out_s}");
+    let spawn = |stack: &mut Stack, name: &str, extra: &[&str]| -> Result<(), String> {
+        let mut args: Vec<String> = common.iter().chain(extra).map(|s| s.to_string()).collect();
+        args.push("--out".into());
+        args.push(out_s.clone());
+        stack.spawn(name, &sibling(name), &args, Duration::from_secs(20)).map_err(|e| e.to_string())
+    };
+    let max_s = MAX_RUN_S.to_string();
+    spawn(&mut stack, "sim", &["--duration-s", &max_s])?;
+    spawn(&mut stack, "rt-control", &[])?;
+    // tablet-io takes no --out.
+    let tablet_args: Vec<String> =
+        common.iter().map(|s| s.to_string()).chain(["--source".into(), source.clone()]).collect();
+    stack
+        .spawn("tablet-io", &sibling("tablet-io"), &tablet_args, Duration::from_secs(20))
+        .map_err(|e| e.to_string())?;
+
+    let wall0 = Instant::now();
+    let mut last_progress = Instant::now();
+    let failure: Option<String> = loop {
+        let n = rec.poll(&mut track)?;
+        if shutdown::requested() {
+            break Some("interrupted".into());
+        }
+        if track.done_tick.is_some() {
+            break None;
+        }
+        if let Some((name, status)) = stack.poll() {
+            break Some(format!("{name} {}", describe(&status)));
+        }
+        if last_progress.elapsed() > Duration::from_secs(2) {
+            let tick = track.last_state.map_or(0, |s| s.tick);
+            let phase = track.phase.map_or("starting", |p| p.as_str());
+            println!(
+                "avatar: {:.1} s simulated, {phase}, {:.1} s wall",
+                tick as f64 * period_ns as f64 * 1e-9,
+                wall0.elapsed().as_secs_f64()
+            );
+            last_progress = Instant::now();
+        }
+        if n == 0 {
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    };
+    // Stop in reverse order: tablet-io, rt-control, then the robot side, which writes the canvas.
+    let ended = stack.stop_all(Duration::from_secs(2));
+    let _ = rec.poll(&mut track);
+    let mcap = rec.mcap.finish().map_err(|e| format!("log.mcap: {e}"))?;
+    drop(mcap);
+    let (cleaned, _) = shm_types::ipc::cleanup_dead_nodes();
+    if cleaned > 0 {
+        println!("avatar: cleaned up {cleaned} dead node(s)");
+    }
+    for (name, status) in &ended {
+        if !status.success() && failure.is_none() {
+            return Err(format!("{name} {} while stopping", describe(status)));
+        }
+    }
+    if let Some(f) = failure {
+        let what = if f == "interrupted" { "interrupted".to_string() } else { format!("stopped: {f}") };
+        let stopped: Vec<String> = ended.iter().map(|(n, s)| format!("{n} ({})", describe(s))).collect();
+        return Err(format!("{what}; stopped {}; results so far in {out_s}", stopped.join(", ")));
+    }
+    let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
+    let metrics = metrics(&cfg, &track, &shape, &out)?;
+    std::fs::write(out.join("metrics.json"), serde_json::to_string_pretty(&metrics).unwrap_or_default())
+        .map_err(|e| e.to_string())?;
+    let m = &metrics;
+    println!(
+        "avatar: done in {:.1} s wall. {shape}: completion {:.2} s, tracking RMS {:.3} mm (max {:.3}), force RMS {:.3} N, contact {:.2} s, \
+         calibration {:.3} mm / {:.4} deg, lost commands {}, rejected inputs {}; cycle compute p50/p99/max {}/{}/{} us, wake-up {}/{}/{} us",
+        wall0.elapsed().as_secs_f64(),
+        m["completion_time_s"].as_f64().unwrap_or(0.0),
+        m["tracking_rms_mm"].as_f64().unwrap_or(0.0),
+        m["tracking_max_mm"].as_f64().unwrap_or(0.0),
+        m["force_rms_n"].as_f64().unwrap_or(0.0),
+        m["contact_time_s"].as_f64().unwrap_or(0.0),
+        m["calibration_offset_mm"].as_f64().unwrap_or(0.0),
+        m["calibration_tilt_deg"].as_f64().unwrap_or(0.0),
+        m["lost_commands"],
+        m["rejected_inputs"],
+        m["cycle_compute_us"]["p50"],
+        m["cycle_compute_us"]["p99"],
+        m["cycle_compute_us"]["max"],
+        m["wakeup_latency_us"]["p50"],
+        m["wakeup_latency_us"]["p99"],
+        m["wakeup_latency_us"]["max"],
+    );
+    println!("  {}", out.join("drawing.png").display());
+    Ok(())
+}
+
+fn metrics(cfg: &Config, t: &Track, shape: &str, out: &Path) -> Result<Value, String> {
+    let dt = cfg.run.period_us as f64 * 1e-6;
+    let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
+    let t_w_paper_true = cfg.scene.paper.nominal.to_isometry() * cfg.sim.paper_error.to_isometry();
+    let t_br_true = t_w_br.inverse() * t_w_paper_true;
+    let cal = t.calibration.filter(|c| c.valid == 1).map(|c| pose(&c.t_br_paper));
+    let t_br_paper = cal.unwrap_or(t_br_true);
+    let (offset_mm, tilt_deg) = match cal {
+        Some(c) => {
+            let (n_fit, n_true) = (c.rotation * Vector3::z(), t_br_true.rotation * Vector3::z());
+            let d = n_true.dot(&(c.translation.vector - t_br_true.translation.vector));
+            (d.abs() * 1e3, n_fit.angle(&n_true).to_degrees())
+        }
+        None => (f64::NAN, f64::NAN),
+    };
+    let errs = tracking_errors(t, &t_w_br, &t_br_paper);
+    let (rms, max) = stats(&errs);
+    let rt: Value = std::fs::read_to_string(out.join("rt_control_summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+        .unwrap_or(Value::Null);
+    let lost = t.last_state.map_or(0, |s| s.arms.iter().map(|a| a.lost_commands).sum::<u64>());
+    let completion = match (t.teleop_start_tick, t.done_tick) {
+        (Some(a), Some(b)) => (b - a) as f64 * dt,
+        _ => 0.0,
+    };
+    Ok(json!({
+        "shape": shape,
+        "mode": if cfg.run.mode == Mode::Lockstep { "lockstep" } else { "realtime" },
+        "completion_time_s": completion,
+        "tracking_rms_mm": rms * 1e3,
+        "tracking_max_mm": max * 1e3,
+        "tracking_samples": errs.len(),
+        "force_rms_n": if t.force_n > 0 { (t.force_err2 / t.force_n as f64).sqrt() } else { 0.0 },
+        "contact_time_s": t.contact_ticks as f64 * dt,
+        "calibration_offset_mm": offset_mm,
+        "calibration_tilt_deg": tilt_deg,
+        "lost_commands": lost,
+        "rejected_inputs": t.last_feedback.map_or(0, |f| f.rejected_inputs),
+        "log_gaps": t.gaps,
+        "cycle_compute_us": rt["cycle_compute_us"],
+        "wakeup_latency_us": rt["wakeup_latency_us"],
+        "files": {"drawing": "drawing.png", "log": "log.mcap", "states": "states.bin"},
+    }))
+}

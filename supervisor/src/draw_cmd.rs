@@ -56,7 +56,18 @@ struct Track {
     phase: Option<Phase>,
     gaps: u64,
     last_ticks: [Option<u64>; 3],
+    /// Ticks with ink more than [`PEN_UP_GRACE_TICKS`] after the target lifted the pen.
+    ink_while_up: u64,
+    /// Tick of the last pen-down -> pen-up change of the targets, until the tip leaves the paper.
+    lifting_since: Option<u64>,
+    /// Longest time from a pen-up target to the tip leaving the paper, ticks.
+    lift_ticks_max: u64,
+    last_target_down: bool,
 }
+
+/// After a pen-up target the tip needs a moment to leave the paper; ink within this many ticks
+/// is the lift itself, not drawing with the pen up.
+const PEN_UP_GRACE_TICKS: u64 = 150;
 
 impl Track {
     fn note_tick(&mut self, topic: usize, tick: u64, step: u64) {
@@ -201,7 +212,12 @@ impl Recorder {
             if p.tick < t0 {
                 continue;
             }
+            if t.last_target_down && p.pen_down == 0 {
+                t.lifting_since = Some(p.tick);
+            }
+            t.last_target_down = p.pen_down == 1;
             if p.pen_down == 1 {
+                t.lifting_since = None;
                 t.drew = true;
                 t.last_pen_down_tick = p.tick;
                 t.commanded.push((p.tick, Vector3::new(p.t_br_pen[3], p.t_br_pen[7], p.t_br_pen[11])));
@@ -228,6 +244,15 @@ impl Recorder {
             if teleop.is_some_and(|t0| s.tick >= t0) && t.done_tick.is_none() {
                 if s.inking == 1 {
                     t.inked.push((s.tick, Vector3::from(s.p_w_pen)));
+                    if !t.last_target_down && t.drew && s.tick > t.last_pen_down_tick + PEN_UP_GRACE_TICKS {
+                        t.ink_while_up += 1;
+                    }
+                }
+                if let Some(since) = t.lifting_since
+                    && s.in_contact == 0
+                {
+                    t.lift_ticks_max = t.lift_ticks_max.max(s.tick.saturating_sub(since));
+                    t.lifting_since = None;
                 }
                 if s.in_contact == 1 {
                     t.contact_ticks += 1;
@@ -424,6 +449,8 @@ fn metrics(cfg: &Config, t: &Track, shape: &str, out: &Path) -> Result<Value, St
         "lost_commands": lost,
         "rejected_inputs": t.last_feedback.map_or(0, |f| f.rejected_inputs),
         "log_gaps": t.gaps,
+        "ink_while_pen_up_ticks": t.ink_while_up,
+        "pen_lift_max_ms": t.lift_ticks_max as f64 * dt * 1e3,
         "cycle_compute_us": rt["cycle_compute_us"],
         "wakeup_latency_us": rt["wakeup_latency_us"],
         "files": {"drawing": "drawing.png", "log": "log.mcap", "states": "states.bin"},

@@ -1,0 +1,143 @@
+//! `avatar draw` end to end: the real sim, rt-control and tablet-io processes over shared memory,
+//! in lockstep (issue 3, section 4).
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use tests::{bin, config, scratch};
+
+fn draw(tag: &str, what: &str) -> (std::process::Output, Value) {
+    let dir = scratch(tag);
+    let cfg = config(&dir, &[]);
+    let out = dir.join("run");
+    let o = Command::new(bin("avatar"))
+        .args(["draw", what, "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let metrics = std::fs::read_to_string(out.join("metrics.json"))
+        .map(|t| serde_json::from_str(&t).unwrap())
+        .unwrap_or(Value::Null);
+    (o, metrics)
+}
+
+fn check_shape(shape: &str) {
+    let (o, m) = draw(shape, shape);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    eprintln!("{shape}: {m}");
+    let f = |k: &str| m[k].as_f64().unwrap_or_else(|| panic!("metrics.json lacks {k}: {m}"));
+    // The ink path against the commanded path.
+    assert!(f("tracking_samples") > 1000.0, "the shape was drawn");
+    assert!(f("tracking_rms_mm") < 1.0, "tracking RMS {} mm", f("tracking_rms_mm"));
+    assert!(f("tracking_max_mm") < 3.0, "tracking max {} mm", f("tracking_max_mm"));
+    // Pen force while in contact.
+    assert!(f("force_rms_n") < 0.3, "force RMS {} N", f("force_rms_n"));
+    // No ink while the pen is up (beyond the lift itself).
+    assert_eq!(m["ink_while_pen_up_ticks"], 0);
+    // Calibration against the simulator's true paper.
+    assert!(f("calibration_offset_mm") < 0.5 && f("calibration_tilt_deg") < 0.2, "{m}");
+    assert_eq!(m["lost_commands"], 0);
+    assert_eq!(m["log_gaps"], 0, "the recorder lost messages");
+    for key in
+        ["shape", "completion_time_s", "contact_time_s", "rejected_inputs", "cycle_compute_us", "wakeup_latency_us"]
+    {
+        assert!(!m[key].is_null(), "metrics.json lacks {key}");
+    }
+    for key in ["p50", "p99", "max"] {
+        assert!(m["cycle_compute_us"][key].as_f64().is_some());
+    }
+}
+
+#[test]
+fn a_line_is_drawn_within_the_targets() {
+    check_shape("line");
+}
+
+#[test]
+fn a_square_is_drawn_within_the_targets() {
+    check_shape("square");
+}
+
+#[test]
+fn a_triangle_is_drawn_within_the_targets() {
+    check_shape("triangle");
+}
+
+#[test]
+fn a_circle_is_drawn_within_the_targets() {
+    check_shape("circle");
+}
+
+#[test]
+fn an_unknown_shape_is_refused_by_name() {
+    let (o, _) = draw("unknown", "hexagon");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("hexagon"));
+}
+
+/// The pid of `avatar`'s child named `name` (from /proc).
+fn child_pid(parent: u32, name: &str) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
+        // pid (comm) state ppid ...
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
+        let comm = &stat[open + 1..close];
+        let ppid: u32 = stat[close + 2..].split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
+        if ppid == parent && comm == name {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+#[test]
+fn a_killed_child_stops_the_stack_and_the_next_draw_succeeds() {
+    for victim in ["rt-control", "tablet-io", "sim"] {
+        let dir = scratch(&format!("kill-{victim}"));
+        let cfg = config(&dir, &[]);
+        let out = dir.join("run");
+        let mut child = Command::new(bin("avatar"))
+            .args(["draw", "circle", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+        let mut run_id = String::new();
+        for line in lines.by_ref() {
+            let line = line.unwrap();
+            if let Some(rest) = line.split(", run ").nth(1) {
+                run_id = rest.split(',').next().unwrap().to_string();
+            }
+            if line.starts_with("[tablet-io] tablet-io ready") {
+                break;
+            }
+        }
+        assert!(!run_id.is_empty());
+        let pid = child_pid(child.id(), victim).unwrap_or_else(|| panic!("no {victim} child"));
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+        let t0 = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            assert!(t0.elapsed() < Duration::from_secs(20), "avatar did not stop after {victim} was killed");
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        let stop_s = t0.elapsed().as_secs_f64();
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+        eprintln!("{victim} killed: avatar stopped the stack in {stop_s:.3} s");
+        assert_eq!(status.code(), Some(2));
+        assert!(err.contains(&format!("{victim} was killed by signal 9")), "{err}");
+        // Nothing of the run is left: no live process, no stale node.
+        let _ = shm_types::ipc::cleanup_dead_nodes();
+        assert_eq!(shm_types::ipc::nodes_of_run(&run_id), (0, 0), "run {run_id} left nodes behind");
+    }
+    let (o, m) = draw("after-kill", "line");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(m["tracking_rms_mm"].as_f64().unwrap() < 1.0);
+}

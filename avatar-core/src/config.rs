@@ -183,9 +183,12 @@ pub struct ProcessConfig {
 }
 
 impl ProcessConfig {
-    /// As a real-time request (memory locked and DMA latency held for FIFO processes).
-    pub fn rt_request(&self) -> crate::rt::RtRequest {
-        let fifo = self.priority > 0;
+    /// As a real-time request in `mode` (memory locked and DMA latency held for FIFO processes).
+    /// Lockstep runs never use SCHED_FIFO: there the processes wait on each other, and FIFO
+    /// threads polling for each other's messages would starve everything else on two cores
+    /// (the recorder, the tablet) without making the run any more reproducible.
+    pub fn rt_request(&self, mode: Mode) -> crate::rt::RtRequest {
+        let fifo = self.priority > 0 && mode == Mode::Realtime;
         crate::rt::RtRequest {
             core: usize::try_from(self.core).ok(),
             fifo_priority: fifo.then_some(self.priority),

@@ -261,7 +261,8 @@ impl DrawingController {
         let finite_in = q.iter().chain(dq.iter()).all(|v| v.is_finite());
         let pose = if finite_in { self.kinematics(&arm.q, &mut j) } else { Isometry3::identity() };
         let inertia = if finite_in {
-            let m = Mat7::from_fn(|r, c| crba(&self.model, &mut self.data, &arm.q)[(r, c)]);
+            let m_dyn = crba(&self.model, &mut self.data, &arm.q);
+            let m = Mat7::from_fn(|r, c| m_dyn[(r, c)]);
             task_inertia(&j, &m)
         } else {
             None

@@ -84,7 +84,7 @@ fn run() -> Result<(), String> {
     let mut feedback = ipc.writer(&CONTROLLER_FEEDBACK).map_err(|e| e.to_string())?;
     let mut calibration = ipc.writer(&PAPER_CALIBRATION).map_err(|e| e.to_string())?;
     shutdown::install();
-    let rt_report = rt::apply(&cfg.control.process.rt_request());
+    let rt_report = rt::apply(&cfg.control.process.rt_request(mode));
     let mut compute = Histogram::new(10_000);
     let mut wakeup = Histogram::new(10_000);
     let mut phase_ticks = [0u64; 6];
@@ -158,6 +158,8 @@ fn run() -> Result<(), String> {
         };
         let d = &state.arms[DRAWING_ARM];
         let c = &state.arms[CAMERA_ARM];
+        // Compute time starts once the inputs are in (the lockstep wait for a target is not work).
+        let t_compute = rt::now_ns();
         let out = tl.step(&LoopInput {
             tick: k,
             drawing: ArmMeasurement { q: d.q, dq: d.dq, f_ext_hat: d.o_f_ext_hat_k },
@@ -192,7 +194,7 @@ fn run() -> Result<(), String> {
             last_phase = Some(phase);
         }
         phase_ticks[phase as usize] += 1;
-        let compute_ns = rt::now_ns() - t_start;
+        let compute_ns = rt::now_ns() - t_compute;
         let fb = ControllerFeedback {
             tick: k,
             phase: phase as u32,

@@ -39,20 +39,20 @@ impl<T> Topic<T> {
     }
 }
 
-// Buffers of the per-tick topics hold half a second at lockstep speed, so that the recorder, which
-// polls, loses nothing while the machine is busy.
+// Buffers of the per-tick topics hold 4096 ticks (about 0.2 s of a release build in lockstep), so
+// that the recorder, which polls on a shared core, loses nothing while the machine is busy.
 
 /// Robot side -> everyone: both arms' state, once per 1 ms tick.
-pub const ROBOT_STATE: Topic<RobotState> = Topic::new("robot/state", 1, 512, 1, 8);
+pub const ROBOT_STATE: Topic<RobotState> = Topic::new("robot/state", 1, 4096, 1, 8);
 /// Controller -> robot side: the torque command answering a tick. One controller at a time.
 pub const TORQUE_COMMAND: Topic<TorqueCommand> = Topic::new("robot/command", 0, 16, 1, 4);
 /// Simulator -> tests and recorder: contact ground truth, once per tick.
-pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth", 1, 512, 1, 8);
+pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth", 1, 4096, 1, 8);
 
 /// tablet-io -> rt-control: the desired pen pose and force, 200 Hz.
-pub const PEN_TARGET: Topic<PenTarget> = Topic::new("tablet/pen_target", 1, 128, 1, 8);
+pub const PEN_TARGET: Topic<PenTarget> = Topic::new("tablet/pen_target", 1, 1024, 1, 8);
 /// rt-control -> planner, tablet-io, recorder: feedback each tick (consumers take the latest).
-pub const CONTROLLER_FEEDBACK: Topic<ControllerFeedback> = Topic::new("control/feedback", 1, 512, 1, 8);
+pub const CONTROLLER_FEEDBACK: Topic<ControllerFeedback> = Topic::new("control/feedback", 1, 4096, 1, 8);
 /// rt-control -> tablet-io: the calibrated paper, once per calibration (history keeps it for late
 /// joiners).
 pub const PAPER_CALIBRATION: Topic<PaperCalibration> = Topic::new("control/paper_calibration", 1, 4, 1, 8);

@@ -103,7 +103,7 @@ fn run() -> Result<(), String> {
     let mut truth_out = ipc.writer(&SIM_TRUTH).map_err(|e| e.to_string())?;
     let mut commands = ipc.reader(&TORQUE_COMMAND).map_err(|e| e.to_string())?;
     shutdown::install();
-    let rt_report = rt::apply(&cfg.sim.process.rt_request());
+    let rt_report = rt::apply(&cfg.sim.process.rt_request(mode));
     let mut compute = Histogram::new(10_000);
     let mut wakeup = Histogram::new(10_000);
     let mut rejected: u64 = 0;

@@ -45,24 +45,18 @@ struct Track {
     out_of_range_since: Option<u64>,
     /// Pen-down targets during teleoperation: (tick, position in bR).
     commanded: Vec<(u64, Vector3<f64>)>,
-    /// Inked tip positions during teleoperation: (tick, position in the world).
-    inked: Vec<(u64, Vector3<f64>)>,
-    force_err2: f64,
-    force_n: u64,
-    contact_ticks: u64,
+    /// Every SimTruth: (tick, in contact, inking, normal force N, tip in the world).
+    truths: Vec<(u64, bool, bool, f64, Vector3<f64>)>,
+    /// Desired normal force of each tick's command (from the feedback), indexed by tick.
+    force_d: Vec<f64>,
+    /// Whether each tick's pen target (held between targets) was pen down, indexed by tick.
+    target_down: Vec<bool>,
     calibration: Option<PaperCalibration>,
     last_state: Option<RobotState>,
     last_feedback: Option<ControllerFeedback>,
     phase: Option<Phase>,
     gaps: u64,
     last_ticks: [Option<u64>; 3],
-    /// Ticks with ink more than [`PEN_UP_GRACE_TICKS`] after the target lifted the pen.
-    ink_while_up: u64,
-    /// Tick of the last pen-down -> pen-up change of the targets, until the tip leaves the paper.
-    lifting_since: Option<u64>,
-    /// Longest time from a pen-up target to the tip leaving the paper, ticks.
-    lift_ticks_max: u64,
-    last_target_down: bool,
 }
 
 /// After a pen-up target the tip needs a moment to leave the paper; ink within this many ticks
@@ -82,15 +76,20 @@ impl Track {
 
 /// Distance from each inked point to the commanded pen-down path (a polyline of the targets,
 /// searched within a second around the ink's time), both projected onto the paper plane.
-fn tracking_errors(t: &Track, t_w_br: &Isometry3<f64>, t_br_paper: &Isometry3<f64>) -> Vec<f64> {
+fn tracking_errors(
+    t: &Track,
+    inked: &[(u64, Vector3<f64>)],
+    t_w_br: &Isometry3<f64>,
+    t_br_paper: &Isometry3<f64>,
+) -> Vec<f64> {
     let to_plane = |p_br: &Vector3<f64>| {
         let q = t_br_paper.inverse_transform_point(&Point3::from(*p_br));
         nalgebra::Vector2::new(q.x, q.y)
     };
     let path: Vec<(u64, nalgebra::Vector2<f64>)> = t.commanded.iter().map(|(k, p)| (*k, to_plane(p))).collect();
-    let mut out = Vec::with_capacity(t.inked.len());
+    let mut out = Vec::with_capacity(inked.len());
     let mut lo = 0usize;
-    for (k, p_w) in &t.inked {
+    for (k, p_w) in inked {
         let p = to_plane(&t_w_br.inverse_transform_point(&Point3::from(*p_w)).coords);
         while lo < path.len() && path[lo].0 + 1000 < *k {
             lo += 1;
@@ -197,6 +196,11 @@ impl Recorder {
             }
             t.phase = phase;
             t.last_feedback = Some(f);
+            let k = f.tick as usize;
+            if t.force_d.len() <= k {
+                t.force_d.resize(k + 1, 0.0);
+            }
+            t.force_d[k] = f.force_d_n;
             n += 1;
         }
         while let Some(c) = self.calibrations.try_next() {
@@ -204,20 +208,21 @@ impl Recorder {
             t.calibration = Some(c);
             n += 1;
         }
-        let teleop = t.teleop_start_tick;
         while let Some(p) = self.targets.try_next() {
             self.write(2, p.tick, p.header.stamp_ns, p.wire_bytes())?;
             n += 1;
-            let Some(t0) = teleop else { continue };
+            // Targets hold until the next one: fill the ticks since the previous target.
+            let (k, down) = (p.tick as usize, p.pen_down == 1);
+            let last = t.target_down.last().copied().unwrap_or(false);
+            if t.target_down.len() <= k {
+                t.target_down.resize(k, last);
+                t.target_down.push(down);
+            }
+            let Some(t0) = t.teleop_start_tick else { continue };
             if p.tick < t0 {
                 continue;
             }
-            if t.last_target_down && p.pen_down == 0 {
-                t.lifting_since = Some(p.tick);
-            }
-            t.last_target_down = p.pen_down == 1;
-            if p.pen_down == 1 {
-                t.lifting_since = None;
+            if down {
                 t.drew = true;
                 t.last_pen_down_tick = p.tick;
                 t.commanded.push((p.tick, Vector3::new(p.t_br_pen[3], p.t_br_pen[7], p.t_br_pen[11])));
@@ -227,12 +232,9 @@ impl Recorder {
             } else {
                 t.out_of_range_since = None;
             }
-            let up_long = t.drew
-                && p.pen_down == 0
-                && (p.tick - t.last_pen_down_tick) as f64 * self.period_ns as f64 * 1e-9 >= PEN_UP_DONE_S;
-            let away = t.drew
-                && t.out_of_range_since
-                    .is_some_and(|s| (p.tick - s) as f64 * self.period_ns as f64 * 1e-9 >= OUT_OF_RANGE_DONE_S);
+            let secs = |ticks: u64| ticks as f64 * self.period_ns as f64 * 1e-9;
+            let up_long = t.drew && !down && secs(p.tick - t.last_pen_down_tick) >= PEN_UP_DONE_S;
+            let away = t.drew && t.out_of_range_since.is_some_and(|s| secs(p.tick - s) >= OUT_OF_RANGE_DONE_S);
             if (up_long || away) && t.done_tick.is_none() {
                 t.done_tick = Some(p.tick);
             }
@@ -241,29 +243,7 @@ impl Recorder {
             self.write(1, s.tick, s.header.stamp_ns, s.wire_bytes())?;
             t.note_tick(2, s.tick, 1);
             n += 1;
-            if teleop.is_some_and(|t0| s.tick >= t0) && t.done_tick.is_none() {
-                if s.inking == 1 {
-                    t.inked.push((s.tick, Vector3::from(s.p_w_pen)));
-                    if !t.last_target_down && t.drew && s.tick > t.last_pen_down_tick + PEN_UP_GRACE_TICKS {
-                        t.ink_while_up += 1;
-                    }
-                }
-                if let Some(since) = t.lifting_since
-                    && s.in_contact == 0
-                {
-                    t.lift_ticks_max = t.lift_ticks_max.max(s.tick.saturating_sub(since));
-                    t.lifting_since = None;
-                }
-                if s.in_contact == 1 {
-                    t.contact_ticks += 1;
-                    if let Some(f) = t.last_feedback
-                        && f.force_d_n > 0.0
-                    {
-                        t.force_err2 += (s.normal_force_n - f.force_d_n).powi(2);
-                        t.force_n += 1;
-                    }
-                }
-            }
+            t.truths.push((s.tick, s.in_contact == 1, s.inking == 1, s.normal_force_n, Vector3::from(s.p_w_pen)));
         }
         Ok(n)
     }
@@ -336,6 +316,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
 
     let wall0 = Instant::now();
     let mut last_progress = Instant::now();
+    let mut last_child_check = Instant::now();
     let failure: Option<String> = loop {
         let n = rec.poll(&mut track)?;
         if shutdown::requested() {
@@ -344,8 +325,11 @@ pub fn run(mut a: Args) -> Result<(), String> {
         if track.done_tick.is_some() {
             break None;
         }
-        if let Some((name, status)) = stack.poll() {
-            break Some(format!("{name} {}", describe(&status)));
+        if last_child_check.elapsed() > Duration::from_millis(10) {
+            if let Some((name, status)) = stack.poll() {
+                break Some(format!("{name} {}", describe(&status)));
+            }
+            last_child_check = Instant::now();
         }
         if last_progress.elapsed() > Duration::from_secs(2) {
             let tick = track.last_state.map_or(0, |s| s.tick);
@@ -424,7 +408,44 @@ fn metrics(cfg: &Config, t: &Track, shape: &str, out: &Path) -> Result<Value, St
         }
         None => (f64::NAN, f64::NAN),
     };
-    let errs = tracking_errors(t, &t_w_br, &t_br_paper);
+    // Everything by tick, within [teleoperation start, end of drawing): the same log gives the
+    // same metrics, however the recorder's polling interleaved the topics.
+    let (t0, t1) = (t.teleop_start_tick.unwrap_or(u64::MAX), t.done_tick.unwrap_or(u64::MAX));
+    let window = t.truths.iter().filter(|s| s.0 >= t0 && s.0 < t1);
+    let inked: Vec<(u64, Vector3<f64>)> = window.clone().filter(|s| s.2).map(|s| (s.0, s.4)).collect();
+    // The state of tick k follows the command of tick k - 1.
+    let at = |v: &Vec<f64>, k: u64| v.get(k.saturating_sub(1) as usize).copied().unwrap_or(0.0);
+    let down_at = |k: u64| t.target_down.get(k as usize).copied().unwrap_or(false);
+    let (mut force_err2, mut force_n, mut contact_ticks) = (0.0, 0u64, 0u64);
+    let (mut ink_while_up, mut lift_max, mut lifting_since, mut last_down_tick) = (0u64, 0u64, None::<u64>, 0u64);
+    let mut prev_down = false;
+    for s in window {
+        let (k, contact, inking, force) = (s.0, s.1, s.2, s.3);
+        let down = down_at(k);
+        if down {
+            last_down_tick = k;
+            lifting_since = None;
+        } else if prev_down {
+            lifting_since = Some(k);
+        }
+        prev_down = down;
+        if contact {
+            contact_ticks += 1;
+            let f_d = at(&t.force_d, k);
+            if f_d > 0.0 {
+                force_err2 += (force - f_d).powi(2);
+                force_n += 1;
+            }
+        }
+        if inking && !down && k > last_down_tick + PEN_UP_GRACE_TICKS {
+            ink_while_up += 1;
+        }
+        if let (Some(since), false) = (lifting_since, contact) {
+            lift_max = lift_max.max(k - since);
+            lifting_since = None;
+        }
+    }
+    let errs = tracking_errors(t, &inked, &t_w_br, &t_br_paper);
     let (rms, max) = stats(&errs);
     let rt: Value = std::fs::read_to_string(out.join("rt_control_summary.json"))
         .ok()
@@ -442,15 +463,15 @@ fn metrics(cfg: &Config, t: &Track, shape: &str, out: &Path) -> Result<Value, St
         "tracking_rms_mm": rms * 1e3,
         "tracking_max_mm": max * 1e3,
         "tracking_samples": errs.len(),
-        "force_rms_n": if t.force_n > 0 { (t.force_err2 / t.force_n as f64).sqrt() } else { 0.0 },
-        "contact_time_s": t.contact_ticks as f64 * dt,
+        "force_rms_n": if force_n > 0 { (force_err2 / force_n as f64).sqrt() } else { 0.0 },
+        "contact_time_s": contact_ticks as f64 * dt,
         "calibration_offset_mm": offset_mm,
         "calibration_tilt_deg": tilt_deg,
         "lost_commands": lost,
         "rejected_inputs": t.last_feedback.map_or(0, |f| f.rejected_inputs),
         "log_gaps": t.gaps,
-        "ink_while_pen_up_ticks": t.ink_while_up,
-        "pen_lift_max_ms": t.lift_ticks_max as f64 * dt * 1e3,
+        "ink_while_pen_up_ticks": ink_while_up,
+        "pen_lift_max_ms": lift_max as f64 * dt * 1e3,
         "cycle_compute_us": rt["cycle_compute_us"],
         "wakeup_latency_us": rt["wakeup_latency_us"],
         "files": {"drawing": "drawing.png", "log": "log.mcap", "states": "states.bin"},

@@ -131,7 +131,7 @@ fn run() -> Result<(), String> {
     let mut feedback = ipc.reader(&CONTROLLER_FEEDBACK).map_err(|e| e.to_string())?;
     let mut targets = ipc.writer(&PEN_TARGET).map_err(|e| e.to_string())?;
     shutdown::install();
-    let rt_report = rt::apply(&cfg.tablet.process.rt_request());
+    let rt_report = rt::apply(&cfg.tablet.process.rt_request(mode));
     let mut paper = Paper { t_br_paper: nominal_t_br_paper(&cfg), calibrated: false };
 
     println!(

@@ -9,14 +9,23 @@
 //! assert_eq!(allocations, 0);
 //! ```
 //!
-//! The counter is process-wide: keep such a test alone in its binary (its own file under
-//! `tests/`) so no other test thread allocates while it counts.
+//! Only the thread that calls [`count`] is counted: the test harness's own threads may allocate
+//! meanwhile without spoiling the figure.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
 
-static COUNTING: AtomicBool = AtomicBool::new(false);
 static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    // Const-initialised: reading it never allocates, so the allocator may consult it.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
 
 /// Forwards to the system allocator, counting allocations and reallocations while [`count`] runs.
 pub struct CountingAllocator;
@@ -24,7 +33,7 @@ pub struct CountingAllocator;
 // SAFETY: every call is forwarded unchanged to the system allocator; only a counter is touched.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: same contract as ours.
@@ -35,7 +44,7 @@ unsafe impl GlobalAlloc for CountingAllocator {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: same contract as ours.
@@ -43,12 +52,13 @@ unsafe impl GlobalAlloc for CountingAllocator {
     }
 }
 
-/// Runs `f` and returns its result with the number of allocations made meanwhile (by any thread).
+/// Runs `f` and returns its result with the number of allocations it made on this thread.
 /// Counts nothing unless [`CountingAllocator`] is the global allocator.
 pub fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    // Other threads never add to the counter, so the difference is this thread's.
     let before = ALLOCATIONS.load(Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
     let r = f();
-    COUNTING.store(false, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
     (r, ALLOCATIONS.load(Ordering::SeqCst) - before)
 }

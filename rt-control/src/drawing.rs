@@ -102,6 +102,9 @@ pub struct DrawingConfig {
     pub paper_friction_mu: f64,
     /// Pen-down/up blend time, s. Default 0.05.
     pub pen_down_ramp_s: f64,
+    /// Time over which the force branch and the low normal stiffness blend out when the pen
+    /// lifts, s (default 0.01: a lift must leave the paper within 50 ms of being asked to).
+    pub pen_up_ramp_s: f64,
     /// Control period, s. Default 0.001.
     pub dt: f64,
     /// Torque limits per joint, Nm. Default Panda (87/87/87/87/12/12/12).
@@ -124,6 +127,7 @@ impl Default for DrawingConfig {
             joint_friction_feedforward: true,
             paper_friction_mu: 0.2,
             pen_down_ramp_s: 0.05,
+            pen_up_ramp_s: 0.01,
             dt: 1e-3,
             tau_max: TAU_MAX_NM,
             rate_max_nm: 1.0,
@@ -295,8 +299,9 @@ impl DrawingController {
 
         // Pen-down blend.
         let target = if goal.pen_down { 1.0 } else { 0.0 };
-        let ramp = if self.config.pen_down_ramp_s > 0.0 { dt / self.config.pen_down_ramp_s } else { 1.0 };
-        self.blend += (target - self.blend).clamp(-ramp, ramp);
+        let ramp = |t: f64| if t > 0.0 { dt / t } else { 1.0 };
+        let (up, down) = (ramp(self.config.pen_down_ramp_s), ramp(self.config.pen_up_ramp_s));
+        self.blend += (target - self.blend).clamp(-down, up);
         let s = self.blend;
 
         // Impedance.

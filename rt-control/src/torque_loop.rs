@@ -19,6 +19,9 @@ use crate::{DOF, Vec7};
 /// Fastest approach of the pen towards (or away from) the paper during teleoperation, m/s.
 pub const APPROACH_SPEED_M_S: f64 = 0.05;
 
+/// Duration of the lift when the pen targets go stale, s.
+pub const LIFT_S: f64 = 0.08;
+
 /// Height above the paper below which a descending pen-down goal switches to force control, m.
 pub const TOUCH_HEIGHT_M: f64 = 0.001;
 
@@ -324,8 +327,12 @@ impl TorqueLoop {
                 }
                 if self.phase == LoopPhase::Teleoperation && self.guard.status(tick) == TargetStatus::Stale {
                     self.phase = LoopPhase::PenUpHold;
+                    // Lift quickly: the stream has already been silent for the stale time. 80 ms for
+                    // the hover height keeps the peak acceleration (about 10 m/s^2 for 1 cm) under
+                    // the Panda's Cartesian limit of 13 m/s^2.
                     let held = self.lifted(&self.goal.pose);
-                    self.start_move(tick, pen_now, held, 0);
+                    let traj = MinJerk::with_duration(pen_now, held, LIFT_S);
+                    self.motion = Some(Move { traj, start_tick: tick, hold_ticks: 0 });
                 }
                 match self.phase {
                     LoopPhase::Teleoperation => {

@@ -110,3 +110,153 @@ fn calibrate_handshake_draw_a_line_and_lift_when_the_stream_stops() {
     assert!(rms < 1.0 && worst < 3e-3);
     assert!(f_rms < 0.3);
 }
+
+/// Drives the loop with the simulator until `until(tick, out)` holds; `target(tick)` gives the
+/// pen targets.
+struct Rig {
+    sim: Simulator,
+    tl: TorqueLoop,
+    every: u64,
+    prev_tau: [f64; 7],
+    max_tau_step: f64,
+    tick: u64,
+}
+
+impl Rig {
+    fn new() -> Rig {
+        let cfg = Config::load(&Config::default_path()).unwrap();
+        let sim = Simulator::from_config(&cfg).unwrap();
+        let model = Model::from_urdf(&cfg.robot.urdf).unwrap();
+        let flange = model.frame_id(&cfg.robot.flange_frame).unwrap();
+        let lc = LoopConfig::from_config(&cfg);
+        let every = lc.target_period_ticks as u64;
+        Rig {
+            sim,
+            tl: TorqueLoop::new(model, flange, lc).unwrap(),
+            every,
+            prev_tau: [0.0; 7],
+            max_tau_step: 0.0,
+            tick: 0,
+        }
+    }
+
+    fn step(&mut self, target: Option<PenTargetIn>) -> rt_control::LoopOutput {
+        let s = self.sim.robot_state();
+        let (d, c) = (s.arms[DRAWING_ARM], s.arms[CAMERA_ARM]);
+        let target = target.filter(|_| self.tick % self.every == 0);
+        let out = self.tl.step(&LoopInput {
+            tick: self.tick,
+            drawing: rt_control::ArmMeasurement { q: d.q, dq: d.dq, f_ext_hat: d.o_f_ext_hat_k },
+            camera_q: c.q,
+            camera_dq: c.dq,
+            target,
+        });
+        for k in 0..7 {
+            self.max_tau_step = self.max_tau_step.max((out.tau_drawing[k] - self.prev_tau[k]).abs());
+        }
+        self.prev_tau = out.tau_drawing;
+        self.sim.step(Some(&TorqueCommand {
+            tick: self.tick,
+            tau_d: [out.tau_drawing, out.tau_camera],
+            enabled: [1, 1],
+            ..Default::default()
+        }));
+        assert_eq!(self.sim.arms()[DRAWING_ARM].mode(), RobotMode::Move);
+        self.tick += 1;
+        out
+    }
+
+    fn tip_br(&self) -> Vector3<f64> {
+        let t_w_br = self.sim.arms()[DRAWING_ARM].t_w_b;
+        t_w_br.inverse_transform_point(&Vector3::from(self.sim.truth().p_w_pen).into()).coords
+    }
+}
+
+fn hover_target(paper: &Isometry3<f64>, x: f64, y: f64, h: f64, down: bool) -> PenTargetIn {
+    let p = paper.transform_point(&Vector3::new(x, y, h).into());
+    let r = paper.rotation * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    PenTargetIn {
+        t_br_pen: row_major(&Isometry3::from_parts(Translation3::from(p.coords), r)),
+        force_n: 3.0,
+        pen_down: down,
+    }
+}
+
+#[test]
+fn handshake_from_a_far_start_keeps_the_torque_rate_and_does_not_overshoot() {
+    let mut rig = Rig::new();
+    // Calibrate without targets.
+    while rig.tl.phase() == LoopPhase::Calibration {
+        rig.step(None);
+    }
+    let paper = *rig.tl.t_br_paper();
+    // The first target far from where the calibration ended: the paper's opposite corner region,
+    // 5 cm up.
+    let far = hover_target(&paper, 0.36, 0.26, 0.05, false);
+    let goal = Vector3::new(far.t_br_pen[3], far.t_br_pen[7], far.t_br_pen[11]);
+    let start = rig.tip_br();
+    let dir = (goal - start).normalize();
+    let distance = (goal - start).norm();
+    let mut overshoot = 0.0f64;
+    for _ in 0..6000 {
+        let out = rig.step(Some(far));
+        overshoot = overshoot.max((rig.tip_br() - goal).dot(&dir));
+        if out.phase == LoopPhase::Teleoperation && rig.tick > 0 {
+            continue;
+        }
+    }
+    assert_eq!(rig.tl.phase(), LoopPhase::Teleoperation);
+    let settled = (rig.tip_br() - goal).norm();
+    eprintln!(
+        "handshake over {:.0} mm: overshoot {:.3} mm, final error {:.3} mm, largest torque step {:.3} Nm/tick",
+        distance * 1e3,
+        overshoot * 1e3,
+        settled * 1e3,
+        rig.max_tau_step
+    );
+    assert!(distance > 0.15, "the start is far ({distance} m)");
+    assert!(overshoot < 5e-3, "overshoot {overshoot} m");
+    assert!(settled < 1e-3);
+    assert!(rig.max_tau_step <= 1.0 + 1e-9, "torque stepped {} Nm in one tick", rig.max_tau_step);
+}
+
+#[test]
+fn a_stream_that_stops_mid_stroke_lifts_the_pen_within_150_ms_and_holds() {
+    let mut rig = Rig::new();
+    while rig.tl.phase() == LoopPhase::Calibration {
+        rig.step(None);
+    }
+    let paper = *rig.tl.t_br_paper();
+    // Hand shake onto a hover, then press and draw a little, then the stream stops mid-stroke.
+    while rig.tl.phase() != LoopPhase::Teleoperation {
+        rig.step(Some(hover_target(&paper, 0.2, 0.15, 0.01, false)));
+    }
+    let t0 = rig.tick;
+    while rig.tick < t0 + 1500 {
+        let along = (rig.tick - t0) as f64 * 1e-3 * 0.02;
+        rig.step(Some(hover_target(&paper, 0.2 + along, 0.15, 0.0, true)));
+    }
+    assert_eq!(rig.sim.truth().in_contact, 1, "drawing when the stream stops");
+    let last_target = rig.tick - (rig.tick % rig.every);
+    let mut lifted_at = None;
+    let held_from;
+    loop {
+        rig.step(None);
+        if lifted_at.is_none() && rig.sim.truth().in_contact == 0 {
+            lifted_at = Some(rig.tick);
+        }
+        if rig.tick > last_target + 1000 {
+            held_from = rig.tip_br();
+            break;
+        }
+    }
+    let lift_ms = (lifted_at.unwrap() - last_target) as f64;
+    for _ in 0..1000 {
+        rig.step(None);
+    }
+    let drift = (rig.tip_br() - held_from).norm();
+    eprintln!("stream stopped: pen off the paper after {lift_ms} ms; drift while holding {:.4} mm", drift * 1e3);
+    assert_eq!(rig.tl.phase(), LoopPhase::PenUpHold);
+    assert!(lift_ms <= 150.0, "the pen lifted after {lift_ms} ms");
+    assert!(drift < 0.5e-3, "the arm drifted {drift} m while holding");
+}

@@ -141,3 +141,41 @@ fn a_killed_child_stops_the_stack_and_the_next_draw_succeeds() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(m["tracking_rms_mm"].as_f64().unwrap() < 1.0);
 }
+
+#[test]
+fn a_recording_with_bad_samples_that_ends_mid_stroke_is_drawn_and_the_pen_lifts() {
+    let dir = scratch("recording");
+    // A stroke across the tablet at 3 cm/s over the paper's long edge, pen down from 0.5 s, and
+    // the recording simply ends while the pen is still down. Two samples are bad: a NaN and an
+    // x beyond the tablet.
+    let mut text = String::from("# avatar tablet recording v1\n# t_s x y pressure altitude_rad azimuth_rad buttons\n");
+    for i in 0..=1200 {
+        let t = i as f64 * 0.005;
+        let x = 0.3 + 0.4 * (t / 6.0);
+        let touching = t >= 0.5;
+        let buttons = if touching { 3 } else { 2 };
+        let p = if touching { 0.6 } else { 0.0 };
+        let line = match i {
+            400 => format!("{t} NaN 0.5 {p} 1.45 0.7 {buttons}\n"),
+            700 => format!("{t} 1.7 0.5 {p} 1.45 0.7 {buttons}\n"),
+            _ => format!("{t} {x} 0.5 {p} 1.45 0.7 {buttons}\n"),
+        };
+        text.push_str(&line);
+    }
+    let rec = dir.join("stroke.txt");
+    std::fs::write(&rec, text).unwrap();
+    let (o, m) = draw("recording-run", rec.to_str().unwrap());
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    // Both bad samples were rejected, named and counted; the drawing went on.
+    assert!(stdout.contains("2 samples rejected"), "{stdout}");
+    assert!(stderr.contains("not finite") && stderr.contains("x"), "{stderr}");
+    eprintln!("recording: {m}");
+    assert!(m["tracking_samples"].as_f64().unwrap() > 1000.0);
+    assert!(m["tracking_rms_mm"].as_f64().unwrap() < 1.0 && m["tracking_max_mm"].as_f64().unwrap() < 3.0);
+    assert!(m["force_rms_n"].as_f64().unwrap() < 0.3);
+    // The source stopped mid-stroke: the pen left the paper within 150 ms, no ink after.
+    assert!(m["pen_lift_max_ms"].as_f64().unwrap() <= 150.0, "{m}");
+    assert_eq!(m["ink_while_pen_up_ticks"], 0);
+}

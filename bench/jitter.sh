@@ -10,7 +10,9 @@
 #      config, overridden to CORE), with rt-control answering it on the other core; the sim records
 #      its own wake-up latency (absolute clock_nanosleep, 1 kHz) in sim_summary.json, and
 #      rt-control the latency from the state's stamp to its wake-up in rt_control_summary.json.
-# Prints p50/p99/max of each and the ratio sim p99 / cyclictest p99 (issue 3's target: <= 1.3).
+#   3. the simulator alone on the same core (no controller, the other core idle as it was for
+#      cyclictest).
+# Prints p50/p99/max of each and the ratios of the p99s to cyclictest's (issue 3's target: <= 1.3).
 # On a hypervisor with a non-RT kernel both see multi-millisecond spikes; only the ratio means
 # anything, and only within one run of this script.
 set -euo pipefail
@@ -64,15 +66,21 @@ wait "$sim"
 kill -TERM "$rtc" 2>/dev/null || true
 wait "$rtc" 2>/dev/null || true
 head -1 "$out/sim.log"
-python3 - "$out/cyclic.json" "$out/run/sim_summary.json" "$out/run/rt_control_summary.json" <<'PY'
+# 3. the simulator alone (no controller: the other core idle, as it was for cyclictest).
+AVATAR_RUN_ID="$id-alone" target/release/sim --config "$out/avatar.toml" --mode realtime --duration-s "$secs" \
+  --controller none --out "$out/alone" > /dev/null
+python3 - "$out/cyclic.json" "$out/run/sim_summary.json" "$out/run/rt_control_summary.json" "$out/alone/sim_summary.json" <<'PY'
 import json, sys
 c = json.load(open(sys.argv[1]))
 s = json.load(open(sys.argv[2]))["wakeup_latency_us"]
 r = json.load(open(sys.argv[3]))
+a = json.load(open(sys.argv[4]))["wakeup_latency_us"]
 print(f"cyclictest            p50 {c['p50']:7.1f} us  p99 {c['p99']:7.1f} us  max {c['max']:8.1f} us  ({c['count']} loops)")
 print(f"sim (realtime loop)   p50 {s['p50']:7.1f} us  p99 {s['p99']:7.1f} us  max {s['max']:8.1f} us  ({s['count']} ticks)")
 w = r["wakeup_latency_us"]
 print(f"rt-control (state to wake-up) p50 {w['p50']:.1f} us  p99 {w['p99']:.1f} us  max {w['max']:.1f} us; cycle compute p50 {r['cycle_compute_us']['p50']:.1f} us  p99 {r['cycle_compute_us']['p99']:.1f} us")
+print(f"sim alone             p50 {a['p50']:7.1f} us  p99 {a['p99']:7.1f} us  max {a['max']:8.1f} us  ({a['count']} ticks)")
 ratio = s['p99'] / max(c['p99'], 1)
-print(f"p99 ratio sim / cyclictest: {ratio:.2f} (target <= 1.3)")
+print(f"p99 ratio sim (with rt-control on the other core) / cyclictest: {ratio:.2f} (target <= 1.3)")
+print(f"p99 ratio sim alone / cyclictest: {a['p99'] / max(c['p99'], 1):.2f}")
 PY

@@ -88,6 +88,18 @@ pub fn sibling(name: &str) -> PathBuf {
     me.parent().unwrap_or(Path::new(".")).join(name)
 }
 
+/// Removes what dead processes left in iceoryx2 (before a run: from earlier crashes; after: from
+/// children that were killed) and says so when there was anything.
+pub fn clean_dead_nodes(when: &str) {
+    let (cleaned, failed) = shm_types::ipc::cleanup_dead_nodes();
+    if cleaned > 0 {
+        println!("avatar: {when}: removed what {cleaned} dead process(es) left in shared memory");
+    }
+    if failed > 0 {
+        println!("avatar: {when}: {failed} dead process(es) could not be cleaned up (permissions?)");
+    }
+}
+
 struct Running {
     name: String,
     child: Child,

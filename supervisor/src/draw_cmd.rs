@@ -18,7 +18,7 @@ use shm_types::ipc::{Ipc, Reader};
 use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH};
 use shm_types::{ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState, SimTruth, WireBytes};
 
-use crate::children::{Stack, describe, sibling};
+use crate::children::{Stack, clean_dead_nodes, describe, sibling};
 use crate::mcap::McapWriter;
 
 /// Bit of `TabletSample::buttons`: the pen is within the tablet's range.
@@ -285,10 +285,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
     let mode_s = if mode == Mode::Lockstep { "lockstep" } else { "realtime" };
     std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let run_id = format!("{stamp}-{}", std::process::id());
-    let (cleaned, _) = shm_types::ipc::cleanup_dead_nodes();
-    if cleaned > 0 {
-        println!("avatar: removed what {cleaned} dead process(es) left in shared memory");
-    }
+    clean_dead_nodes("before the run");
     shutdown::install();
     let period_ns = cfg.run.period_us * 1000;
     let ipc = Ipc::new(&run_id, "supervisor").map_err(|e| e.to_string())?;
@@ -350,10 +347,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
     let _ = rec.poll(&mut track);
     let mcap = rec.mcap.finish().map_err(|e| format!("log.mcap: {e}"))?;
     drop(mcap);
-    let (cleaned, _) = shm_types::ipc::cleanup_dead_nodes();
-    if cleaned > 0 {
-        println!("avatar: cleaned up {cleaned} dead node(s)");
-    }
+    clean_dead_nodes("after the run");
     for (name, status) in &ended {
         if !status.success() && failure.is_none() {
             return Err(format!("{name} {} while stopping", describe(status)));

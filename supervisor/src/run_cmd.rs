@@ -9,7 +9,7 @@ use avatar_core::config::{Config, Mode};
 use avatar_core::shutdown;
 use serde_json::Value;
 
-use crate::children::{Stack, describe, sibling};
+use crate::children::{Stack, clean_dead_nodes, describe, sibling};
 
 /// `runs/<UTC time>` for a run started now.
 pub fn run_stamp() -> String {
@@ -45,10 +45,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let run_id = format!("{stamp}-{}", std::process::id());
-    let (cleaned, _) = shm_types::ipc::cleanup_dead_nodes();
-    if cleaned > 0 {
-        println!("avatar: removed what {cleaned} dead process(es) left in shared memory");
-    }
+    clean_dead_nodes("before the run");
     shutdown::install();
     let mode = mode.unwrap_or(cfg.run.mode);
     let mut stack = Stack::new(&run_id);
@@ -86,13 +83,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
         }
         std::thread::sleep(Duration::from_millis(10));
     };
-    let (cleaned, failed) = shm_types::ipc::cleanup_dead_nodes();
-    if cleaned + failed > 0 {
-        println!(
-            "avatar: cleaned up {cleaned} dead node(s){}",
-            if failed > 0 { format!(", {failed} could not be") } else { String::new() }
-        );
-    }
+    clean_dead_nodes("after the run");
     result?;
     let summary_path = out.join("sim_summary.json");
     let text = std::fs::read_to_string(&summary_path).map_err(|e| format!("{}: {e}", summary_path.display()))?;

@@ -359,7 +359,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
         return Err(format!("{what}; stopped {}; results so far in {out_s}", stopped.join(", ")));
     }
     let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
-    let metrics = metrics(&cfg, &track, &shape, &out)?;
+    let metrics = metrics(&cfg, mode_s, &track, &shape, &out)?;
     std::fs::write(out.join("metrics.json"), serde_json::to_string_pretty(&metrics).unwrap_or_default())
         .map_err(|e| e.to_string())?;
     let m = &metrics;
@@ -387,7 +387,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
     Ok(())
 }
 
-fn metrics(cfg: &Config, t: &Track, shape: &str, out: &Path) -> Result<Value, String> {
+fn metrics(cfg: &Config, mode: &str, t: &Track, shape: &str, out: &Path) -> Result<Value, String> {
     let dt = cfg.run.period_us as f64 * 1e-6;
     let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
     let t_w_paper_true = cfg.scene.paper.nominal.to_isometry() * cfg.sim.paper_error.to_isometry();
@@ -452,7 +452,7 @@ fn metrics(cfg: &Config, t: &Track, shape: &str, out: &Path) -> Result<Value, St
     };
     Ok(json!({
         "shape": shape,
-        "mode": if cfg.run.mode == Mode::Lockstep { "lockstep" } else { "realtime" },
+        "mode": mode,
         "completion_time_s": completion,
         "tracking_rms_mm": rms * 1e3,
         "tracking_max_mm": max * 1e3,

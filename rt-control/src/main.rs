@@ -114,7 +114,9 @@ fn run() -> Result<(), String> {
             }
         };
         let Some(state) = state else {
-            ended = "the robot side went silent";
+            if !shutdown::requested() {
+                ended = "the robot side went silent";
+            }
             break;
         };
         let t_start = rt::now_ns();

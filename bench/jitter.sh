@@ -6,10 +6,9 @@
 # binaries, then on CORE, one after the other for SECONDS each:
 #   1. cyclictest -m -p 80 -i 1000 -a CORE -t 1 (SCHED_FIFO 80, 1 ms absolute-time loop, memory
 #      locked, /dev/cpu_dma_latency held at 0 as cyclictest does), histogram in us;
-#   2. the simulator in realtime mode on the same core at the same priority (sim.process from the
-#      config, overridden to CORE), with rt-control answering it on the other core; the sim records
-#      its own wake-up latency (absolute clock_nanosleep, 1 kHz) in sim_summary.json, and
-#      rt-control the latency from the state's stamp to its wake-up in rt_control_summary.json.
+#   2. the stack in realtime mode: rt-control (the torque loop) on CORE at its configured priority,
+#      the simulator on the other core; both wake on absolute clock_nanosleep deadlines at 1 kHz and
+#      record how late they woke (rt_control_summary.json, sim_summary.json);
 #   3. the simulator alone on the same core (no controller, the other core idle as it was for
 #      cyclictest).
 # Prints p50/p99/max of each and the ratios of the p99s to cyclictest's (issue 3's target: <= 1.3).
@@ -54,7 +53,8 @@ for line in open(sys.argv[1]):
 print(json.dumps({"p50": pct(0.5), "p99": pct(0.99), "max": mx, "count": total}))
 PY
 
-sed -e "s/^core = 0 .*/core = $core/" -e "s/^core = 1 .*/core = $other/" config/avatar.toml > "$out/avatar.toml"
+# sim.process.core is the first "core = 0", control.process.core the "core = 1  # the torque loop".
+sed -e "s/^core = 0 .*/core = $other/" -e "s/^core = 1 .*torque loop.*/core = $core/" config/avatar.toml > "$out/avatar.toml"
 sed -i "s|\"../robot-model|\"$root/robot-model|" "$out/avatar.toml"
 id="jitter-$$"
 AVATAR_RUN_ID=$id target/release/sim --config "$out/avatar.toml" --mode realtime --duration-s "$secs" --out "$out/run" > "$out/sim.log" &
@@ -76,11 +76,10 @@ s = json.load(open(sys.argv[2]))["wakeup_latency_us"]
 r = json.load(open(sys.argv[3]))
 a = json.load(open(sys.argv[4]))["wakeup_latency_us"]
 print(f"cyclictest            p50 {c['p50']:7.1f} us  p99 {c['p99']:7.1f} us  max {c['max']:8.1f} us  ({c['count']} loops)")
-print(f"sim (realtime loop)   p50 {s['p50']:7.1f} us  p99 {s['p99']:7.1f} us  max {s['max']:8.1f} us  ({s['count']} ticks)")
 w = r["wakeup_latency_us"]
-print(f"rt-control (state to wake-up) p50 {w['p50']:.1f} us  p99 {w['p99']:.1f} us  max {w['max']:.1f} us; cycle compute p50 {r['cycle_compute_us']['p50']:.1f} us  p99 {r['cycle_compute_us']['p99']:.1f} us")
-print(f"sim alone             p50 {a['p50']:7.1f} us  p99 {a['p99']:7.1f} us  max {a['max']:8.1f} us  ({a['count']} ticks)")
-ratio = s['p99'] / max(c['p99'], 1)
-print(f"p99 ratio sim (with rt-control on the other core) / cyclictest: {ratio:.2f} (target <= 1.3)")
-print(f"p99 ratio sim alone / cyclictest: {a['p99'] / max(c['p99'], 1):.2f}")
+print(f"rt-control loop       p50 {w['p50']:7.1f} us  p99 {w['p99']:7.1f} us  max {w['max']:8.1f} us  (cycle compute p50 {r['cycle_compute_us']['p50']:.1f} us, p99 {r['cycle_compute_us']['p99']:.1f} us)")
+print(f"sim (other core)      p50 {s['p50']:7.1f} us  p99 {s['p99']:7.1f} us  max {s['max']:8.1f} us  ({s['count']} ticks)")
+print(f"sim alone (other core) p50 {a['p50']:6.1f} us  p99 {a['p99']:7.1f} us  max {a['max']:8.1f} us")
+ratio = w['p99'] / max(c['p99'], 1)
+print(f"p99 ratio rt-control loop / cyclictest, same core: {ratio:.2f} (target <= 1.3)")
 PY

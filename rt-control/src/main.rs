@@ -6,8 +6,9 @@
 //! Reads `robot/state` and `tablet/pen_target`; writes `robot/command`, `control/feedback` and
 //! `control/paper_calibration`. In lockstep it answers every tick and, on ticks that carry a pen
 //! target (every `1 / (tablet.rate_hz * period)`), first waits for that target, so the whole
-//! stack advances on the simulator's tick. In realtime it answers whatever state is newest and
-//! waits for nobody. Ends on SIGTERM/SIGINT or when the robot side goes silent, and writes
+//! stack advances on the simulator's tick. In realtime it wakes on its own absolute 1 kHz clock,
+//! 0.3 ms after each robot tick boundary (the schedule taken from the first state's stamp),
+//! answers the newest state and waits for nobody. Ends on SIGTERM/SIGINT or when the robot side goes silent, and writes
 //! `rt_control_summary.json` (phases, rejections, cycle compute and wake-up latency) into `--out`.
 
 use std::io::Write;
@@ -53,6 +54,10 @@ fn row_major(t: &nalgebra::Isometry3<f64>) -> [f64; 16] {
     std::array::from_fn(|i| m[(i / 4, i % 4)])
 }
 
+/// Realtime: how long after the robot's tick boundary this loop wakes, ns. The simulator publishes
+/// the state within tens of microseconds of its boundary; the answer must be in before the next.
+const REALTIME_PHASE_NS: u64 = 300_000;
+
 /// How long the robot side may stay silent before the loop ends.
 const ROBOT_SILENT: Duration = Duration::from_secs(3);
 
@@ -97,6 +102,10 @@ fn run() -> Result<(), String> {
     let _ = std::io::stdout().flush();
 
     let mut expected_tick: Option<u64> = None;
+    let period_ns = cfg.run.period_us * 1000;
+    let mut clock: Option<u64> = None;
+    let mut silent_since: Option<std::time::Instant> = None;
+    let mut last_wakeup_ns: u64 = 0;
     let mut ticks: u64 = 0;
     let mut ended = "shutdown requested";
     while !shutdown::requested() {
@@ -108,10 +117,43 @@ fn run() -> Result<(), String> {
                 |s| expected_tick.is_none_or(|k| s.tick >= k),
                 shutdown::requested,
             ),
-            Mode::Realtime => {
-                let s = states.wait_for_unless(ROBOT_SILENT, Duration::from_micros(50), |_| true, shutdown::requested);
-                s.map(|s| states.latest().unwrap_or(s))
-            }
+            Mode::Realtime => match clock {
+                // The first state sets the schedule: the robot's tick k starts at
+                // `origin + k period`; this loop wakes `REALTIME_PHASE` later on its own absolute
+                // clock and answers the newest state.
+                None => {
+                    let s =
+                        states.wait_for_unless(ROBOT_SILENT, Duration::from_micros(50), |_| true, shutdown::requested);
+                    if let Some(s) = s {
+                        clock = Some(s.header.stamp_ns.saturating_sub(s.tick * period_ns));
+                    }
+                    s
+                }
+                Some(origin) => {
+                    let k = expected_tick.unwrap_or(0);
+                    let deadline = origin + k * period_ns + REALTIME_PHASE_NS;
+                    rt::sleep_until_ns(deadline);
+                    last_wakeup_ns = rt::now_ns().saturating_sub(deadline);
+                    wakeup.record_ns(last_wakeup_ns);
+                    match states.latest() {
+                        Some(s) => {
+                            silent_since = None;
+                            Some(s)
+                        }
+                        None => {
+                            // Nothing new this period: wait for the next one (the robot re-uses
+                            // the last command and counts it), unless it stays silent.
+                            let since = *silent_since.get_or_insert_with(std::time::Instant::now);
+                            if since.elapsed() > ROBOT_SILENT {
+                                None
+                            } else {
+                                expected_tick = Some(k + 1);
+                                continue;
+                            }
+                        }
+                    }
+                }
+            },
         };
         let Some(state) = state else {
             if !shutdown::requested() {
@@ -119,10 +161,6 @@ fn run() -> Result<(), String> {
             }
             break;
         };
-        let t_start = rt::now_ns();
-        if mode == Mode::Realtime {
-            wakeup.record_ns(t_start.saturating_sub(state.header.stamp_ns));
-        }
         if let Err(e) = state.validate() {
             invalid_messages += 1;
             eprintln!("rt-control: robot state of tick {} rejected: {e}", state.tick);
@@ -207,7 +245,8 @@ fn run() -> Result<(), String> {
             force_d_n: if out.goal.pen_down { out.goal.force_n } else { 0.0 },
             tank_energy_j: out.tank_energy_j,
             cycle_compute_ns: compute_ns,
-            wakeup_latency_ns: if mode == Mode::Realtime { t_start.saturating_sub(state.header.stamp_ns) } else { 0 },
+            // Realtime: how far after its absolute deadline this cycle woke.
+            wakeup_latency_ns: last_wakeup_ns,
             rejected_inputs: out.rejected_total + invalid_messages,
             ..Default::default()
         };

@@ -43,6 +43,7 @@ fn main() {
             camera_q: c.q,
             camera_dq: c.dq,
             target,
+            camera_target: None,
         };
         let t0 = std::time::Instant::now();
         let out = std::hint::black_box(tl.step(&input));

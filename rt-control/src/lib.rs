@@ -6,6 +6,7 @@
 //!
 //! | module | what |
 //! |---|---|
+//! | [`camera`] | the camera arm's 30 Hz joint targets, interpolated per tick, held when stale |
 //! | [`joint_impedance`] | `tau = k (q_d - q) + d (dq_d - dq)` (camera arm, holding) |
 //! | [`impedance`] | Cartesian impedance at the pen tip, normal/tangential split, null space |
 //! | [`force`] | force PI along the paper normal with anti-windup |
@@ -24,6 +25,7 @@
 //! section 4) unless documented otherwise.
 
 pub mod calibration;
+pub mod camera;
 pub mod contact;
 pub mod drawing;
 pub mod force;

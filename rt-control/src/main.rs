@@ -24,7 +24,7 @@ use robot_model::Model;
 use rt_control::{ArmMeasurement, LoopConfig, LoopInput, LoopPhase, PenTargetIn, TorqueLoop};
 use shm_types::ipc::Ipc;
 use shm_types::services::{
-    CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, RUN_ID_ENV, TORQUE_COMMAND,
+    CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, RUN_ID_ENV, TORQUE_COMMAND,
 };
 use shm_types::{
     CAMERA_ARM, ControllerFeedback, DRAWING_ARM, PaperCalibration, PenTarget, Phase, RobotMode, TorqueCommand, Validate,
@@ -85,6 +85,7 @@ fn run() -> Result<(), String> {
     let ipc = Ipc::new(&run_id, "rt-control").map_err(|e| e.to_string())?;
     let mut states = ipc.reader(&ROBOT_STATE).map_err(|e| e.to_string())?;
     let mut targets = ipc.reader(&PEN_TARGET).map_err(|e| e.to_string())?;
+    let mut camera_targets = ipc.reader(&CAMERA_TARGET).map_err(|e| e.to_string())?;
     let mut commands = ipc.writer(&TORQUE_COMMAND).map_err(|e| e.to_string())?;
     let mut feedback = ipc.writer(&CONTROLLER_FEEDBACK).map_err(|e| e.to_string())?;
     let mut calibration = ipc.writer(&PAPER_CALIBRATION).map_err(|e| e.to_string())?;
@@ -196,6 +197,18 @@ fn run() -> Result<(), String> {
             },
             None => None,
         };
+        // The camera arm's target: the newest valid one (30 Hz from the planner, if one runs).
+        let camera_target = match camera_targets.latest() {
+            Some(t) if t.valid == 1 => match t.validate() {
+                Ok(()) => Some(t.q_d),
+                Err(e) => {
+                    invalid_messages += 1;
+                    eprintln!("rt-control: camera target of tick {} rejected: {e}", t.tick);
+                    None
+                }
+            },
+            _ => None,
+        };
         let d = &state.arms[DRAWING_ARM];
         let c = &state.arms[CAMERA_ARM];
         // Compute time starts once the inputs are in (the lockstep wait for a target is not work).
@@ -206,6 +219,7 @@ fn run() -> Result<(), String> {
             camera_q: c.q,
             camera_dq: c.dq,
             target: target_in,
+            camera_target,
         });
         if let Some(r) = out.rejected
             && last_rejection_print.is_none_or(|t| k >= t + 1000)
@@ -259,6 +273,15 @@ fn run() -> Result<(), String> {
         expected_tick = Some(k + 1);
         ticks += 1;
     }
+    // The last word on the feedback topic: stopped.
+    let _ = feedback.send(ControllerFeedback {
+        tick: expected_tick.unwrap_or(0),
+        phase: Phase::Stopped as u32,
+        rejected_inputs: tl.guard().total_rejections() + invalid_messages,
+        ..Default::default()
+    });
+    eprintln!("rt-control: phase stopped ({ended})");
+    phase_ticks[Phase::Stopped as usize] += 1;
     let (c, w) = (compute.summary(), wakeup.summary());
     let phases: Vec<String> =
         [Phase::Idle, Phase::Calibration, Phase::Handshake, Phase::Teleoperation, Phase::PenUpHold, Phase::Stopped]

@@ -9,6 +9,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use robot_model::{FrameId, Model};
 
 use crate::calibration::{PlaneFit, fit_plane, paper_frame, surface_point_from_touch};
+use crate::camera::CameraFollower;
 use crate::drawing::{ArmMeasurement, DrawingConfig, DrawingController, DrawingError, PenGoal};
 use crate::guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetInterpolator, TargetStatus};
 use crate::joint_impedance::JointImpedance;
@@ -96,6 +97,8 @@ pub struct LoopInput {
     pub camera_dq: [f64; DOF],
     /// A pen target that arrived for this tick, if any.
     pub target: Option<PenTargetIn>,
+    /// A camera-arm joint target that arrived for this tick, if any (30 Hz from the planner).
+    pub camera_target: Option<[f64; DOF]>,
 }
 
 /// The paper as calibrated.
@@ -130,7 +133,7 @@ pub struct LoopOutput {
     pub tank_energy_j: f64,
     /// Why this tick's target was rejected, if it was.
     pub rejected: Option<Rejection>,
-    /// Targets rejected so far.
+    /// Targets rejected so far (pen and camera).
     pub rejected_total: u64,
     /// The tick teleoperation began (the tablet's time origin), once it has.
     pub teleoperation_since: Option<u64>,
@@ -155,6 +158,7 @@ pub struct TorqueLoop {
     cfg: LoopConfig,
     ctl: DrawingController,
     camera: JointImpedance,
+    camera_follower: CameraFollower,
     camera_limiter: TorqueLimiter,
     guard: TargetGuard,
     interp: TargetInterpolator,
@@ -179,6 +183,8 @@ impl TorqueLoop {
         let n = cfg.calibration_points.len();
         Ok(Self {
             camera: JointImpedance::default(),
+            // 30 Hz camera frames: 33 ticks each; held after three missed frames.
+            camera_follower: CameraFollower::new(cfg.camera_q_hold, 33, 100),
             camera_limiter: TorqueLimiter::new(cfg.drawing.tau_max, cfg.drawing.rate_max_nm),
             guard: TargetGuard::new(cfg.guard),
             interp: TargetInterpolator::new(cfg.target_period_ticks, cfg.dt),
@@ -354,7 +360,11 @@ impl TorqueLoop {
         let n = self.normal();
         let out = self.ctl.torque(&input.drawing, &self.goal, &n);
         let (q, dq) = (Vec7::from(input.camera_q), Vec7::from(input.camera_dq));
-        let tau_cam = self.camera.torque(&Vec7::from(self.cfg.camera_q_hold), &Vec7::zeros(), &q, &dq);
+        if let Some(q_d) = &input.camera_target {
+            self.camera_follower.push(tick, q_d);
+        }
+        let (q_cam_d, dq_cam_d) = self.camera_follower.goal(tick, self.cfg.dt);
+        let tau_cam = self.camera.torque(&q_cam_d, &dq_cam_d, &q, &dq);
         let (tau_cam, _) = self.camera_limiter.apply(&tau_cam);
         LoopOutput {
             tau_drawing: out.tau,
@@ -366,7 +376,7 @@ impl TorqueLoop {
             force_n: out.force_n,
             tank_energy_j: out.tank_energy_j,
             rejected,
-            rejected_total: self.guard.total_rejections(),
+            rejected_total: self.guard.total_rejections() + self.camera_follower.rejected(),
             teleoperation_since: self.teleoperation_since,
         }
     }

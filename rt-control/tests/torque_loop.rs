@@ -55,6 +55,7 @@ fn calibrate_handshake_draw_a_line_and_lift_when_the_stream_stops() {
             camera_q: c.q,
             camera_dq: c.dq,
             target,
+            camera_target: None,
         });
         if let Some(c) = out.calibrated {
             calibrated = Some(c);
@@ -150,6 +151,7 @@ impl Rig {
             camera_q: c.q,
             camera_dq: c.dq,
             target,
+            camera_target: None,
         });
         for k in 0..7 {
             self.max_tau_step = self.max_tau_step.max((out.tau_drawing[k] - self.prev_tau[k]).abs());

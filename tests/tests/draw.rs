@@ -179,3 +179,42 @@ fn a_recording_with_bad_samples_that_ends_mid_stroke_is_drawn_and_the_pen_lifts(
     assert!(m["pen_lift_max_ms"].as_f64().unwrap() <= 150.0, "{m}");
     assert_eq!(m["ink_while_pen_up_ticks"], 0);
 }
+
+#[test]
+fn ctrl_c_stops_a_drawing_in_order_and_keeps_the_log() {
+    let dir = scratch("sigint-draw");
+    let cfg = config(&dir, &[]);
+    let out = dir.join("run");
+    let mut child = Command::new(bin("avatar"))
+        .args(["draw", "square", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    for line in lines.by_ref() {
+        if line.unwrap().starts_with("[tablet-io] tablet-io ready") {
+            break;
+        }
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20), "avatar did not stop on SIGINT");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    eprintln!("SIGINT: avatar stopped the drawing in {:.3} s", t0.elapsed().as_secs_f64());
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(2));
+    assert!(err.contains("interrupted"), "{err}");
+    // Every child ended on SIGTERM in order and wrote what it had; the log is a complete MCAP file.
+    assert!(out.join("sim_summary.json").is_file() && out.join("rt_control_summary.json").is_file());
+    let log = std::fs::read(out.join("log.mcap")).unwrap();
+    let magic = [0x89, b'M', b'C', b'A', b'P', b'0', b'\r', b'\n'];
+    assert!(log.len() > 1000 && log[..8] == magic && log[log.len() - 8..] == magic, "log.mcap is not closed");
+}

@@ -1,0 +1,28 @@
+//! The camera planner (DESIGN.md, "One stroke sample", step 3): every 33 ms, choose the next
+//! pose of the camera carried by the camera arm so that the drawing arm hides neither the pen tip
+//! nor what was drawn.
+//!
+//! | concept | module |
+//! |---|---|
+//! | occlusion by the drawing arm's link meshes (parry3d ray casts) | [`occlusion`] |
+//! | canvas grid, memory weights, viewpoint score | [`score`] |
+//! | candidate poses from sampled accelerations (seed's Algorithm 2) | [`candidates`] |
+//! | reachability by analytical IK and the argmax | [`plan`] |
+//!
+//! Frames (DESIGN.md): `w` world, `bR` drawing arm base, `bL` camera arm base, `flange`, `cam`
+//! (optical frame, z forward, x right, y down), `paper` (corner origin, x along the long edge,
+//! z out of the paper). SI units. Everything is sized at construction; a planning step allocates
+//! nothing (tested with a counting allocator).
+//!
+//! parry3d 0.31 computes in f32 (glam types); this crate converts at the boundary and keeps
+//! nalgebra f64 everywhere else.
+
+pub mod candidates;
+pub mod occlusion;
+pub mod plan;
+pub mod score;
+
+pub use candidates::{CameraState, Candidate, CandidateParams, CandidateSet};
+pub use occlusion::{ArmOcclusion, OcclusionError};
+pub use plan::{CameraArm, PlanOutput, Planner, PlannerConfig};
+pub use score::{CanvasGrid, Fov, Score, Scorer, Weights};

@@ -1,0 +1,338 @@
+//! Occlusion of the camera's view by the drawing arm: ray (segment) casting against one parry
+//! [`TriMesh`] per link.
+//!
+//! Built once from the drawing arm's URDF collision geometry: every `<collision>` of a link is
+//! transformed by its origin and scale into the **link frame** and merged into one triangle mesh
+//! with its BVH. Each planning frame, [`ArmOcclusion::update`] runs forward kinematics and stores
+//! `T_w_link = T_w_bR * oMi` per link (no mesh is rebuilt). A query transforms the world segment
+//! into each link frame (in f64) and casts one f32 ray against that link's BVH with the segment
+//! length as the maximum time of impact, after a bounding-sphere rejection test in the world
+//! frame.
+//!
+//! Semantics: a segment is blocked when it crosses a triangle of any link mesh (the meshes are
+//! hollow surfaces: a segment entirely inside a link is *not* blocked; the camera is never inside
+//! the arm in practice). parry3d 0.31 works in f32: hits within about 1e-7 m of a triangle edge or
+//! of the segment's end may be decided either way.
+//!
+//! Nothing allocates after [`ArmOcclusion::new`] except the parry traversal stack, which is a
+//! `SmallVec` inline for trees up to 32 deep (a few hundred triangles per link are about 10 deep).
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use parry3d::math::Vec3;
+use parry3d::partitioning::TraversalAction;
+use parry3d::query::{Ray, RayCast};
+use parry3d::shape::TriMesh;
+use robot_model::mesh::{self, MeshError};
+use robot_model::{CollisionGeometry, CollisionShape, Data, FrameId, Model, fk};
+
+/// Why [`ArmOcclusion::new`] failed.
+#[derive(Debug)]
+pub enum OcclusionError {
+    /// A collision mesh file could not be loaded.
+    Mesh(MeshError),
+    /// parry refused a link's merged mesh (degenerate triangles or bad indices).
+    BadMesh {
+        /// The link's name.
+        link: String,
+        /// parry's message.
+        message: String,
+    },
+    /// The geometry list has no triangles at all (nothing would ever occlude).
+    NoGeometry,
+}
+
+impl std::fmt::Display for OcclusionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            OcclusionError::Mesh(e) => write!(f, "collision mesh: {e}"),
+            OcclusionError::BadMesh { link, message } => write!(f, "collision mesh of link {link}: {message}"),
+            OcclusionError::NoGeometry => write!(f, "the drawing arm has no collision geometry"),
+        }
+    }
+}
+
+impl std::error::Error for OcclusionError {}
+
+/// One link's occluder.
+pub struct LinkOccluder {
+    /// The link (a frame of the model).
+    pub frame: FrameId,
+    /// The merged collision mesh in the link frame, f32 metres, with its BVH.
+    pub mesh: TriMesh,
+    /// Centre of the bounding sphere in the link frame, m.
+    pub center_link: Vector3<f64>,
+    /// Radius of the bounding sphere, m (slightly inflated so f32 rounding cannot leak).
+    pub radius_m: f64,
+}
+
+/// The drawing arm's link meshes and their current world poses.
+pub struct ArmOcclusion {
+    links: Vec<LinkOccluder>,
+    /// `T_w_bR`: the drawing arm's base in the world.
+    t_w_base: Isometry3<f64>,
+    /// Per link (same order as `links`): `T_link_w`, the world expressed in the link frame.
+    t_link_w: Vec<Isometry3<f64>>,
+    /// Per link: bounding-sphere centre in the world, m.
+    center_w: Vec<Vector3<f64>>,
+}
+
+/// Per-origin scratch for many segments sharing one start point (the camera): the origin in each
+/// link frame and the sphere test terms. Sized once by [`ArmOcclusion::origin_scratch`].
+pub struct OriginScratch {
+    origin_w: Vector3<f64>,
+    /// Per link: the origin in the link frame (f32, ready for parry).
+    origin_link: Vec<Vec3>,
+    /// Per link: `c - o` in the world, m.
+    to_center_w: Vec<Vector3<f64>>,
+    /// Per link: `|c - o|^2`, m^2.
+    to_center_sq: Vec<f64>,
+    /// Segments tested since the last [`OriginScratch::reset_counters`].
+    pub segments: u64,
+    /// Ray casts into a link BVH (segments that passed a bounding-sphere test).
+    pub mesh_casts: u64,
+}
+
+impl OriginScratch {
+    /// Zeroes [`OriginScratch::segments`] and [`OriginScratch::mesh_casts`].
+    pub fn reset_counters(&mut self) {
+        self.segments = 0;
+        self.mesh_casts = 0;
+    }
+}
+
+fn shape_mesh(shape: &CollisionShape) -> Result<mesh::TriMesh, MeshError> {
+    Ok(match shape {
+        CollisionShape::Mesh { path, scale } => mesh::load_mesh(path)?.scaled(*scale),
+        CollisionShape::Box { size } => mesh::TriMesh::cuboid(size * 0.5),
+        CollisionShape::Cylinder { radius, length } => mesh::TriMesh::cylinder(*radius, *length, 24),
+        CollisionShape::Sphere { radius } => mesh::TriMesh::sphere(*radius, 12, 24),
+        CollisionShape::Capsule { radius, length } => {
+            // Cylinder plus two end spheres, overlapping (hollow surfaces: crossing any counts).
+            let mut m = mesh::TriMesh::cylinder(*radius, *length, 24);
+            for z in [-0.5 * length, 0.5 * length] {
+                let s = mesh::TriMesh::sphere(*radius, 12, 24);
+                let base = m.vertices.len() as u32;
+                m.vertices.extend(s.vertices.iter().map(|v| Point3::new(v.x, v.y, v.z + z)));
+                m.triangles.extend(s.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+            }
+            m
+        }
+    })
+}
+
+impl ArmOcclusion {
+    /// Builds one parry mesh per link from `geometry` (as returned by
+    /// [`Model::collision_geometry`]): each shape is scaled, moved by its collision origin into
+    /// the link frame and merged per link. `t_w_base` is `T_w_bR`, the arm's base in the world.
+    /// The link poses start at `q = 0`; call [`ArmOcclusion::update`] before querying.
+    ///
+    /// # Errors
+    ///
+    /// [`OcclusionError::Mesh`] if a mesh file does not load, [`OcclusionError::BadMesh`] if parry
+    /// refuses a link's mesh, [`OcclusionError::NoGeometry`] if there is no triangle at all.
+    pub fn new(
+        model: &Model,
+        geometry: &[CollisionGeometry],
+        t_w_base: Isometry3<f64>,
+    ) -> Result<Self, OcclusionError> {
+        let mut frames: Vec<FrameId> = geometry.iter().map(|g| g.frame).collect();
+        frames.sort_unstable();
+        frames.dedup();
+        // Distal links first: they are the likeliest to block a view of the pen, so an
+        // any-hit query exits earlier.
+        frames.reverse();
+        let mut links = Vec::with_capacity(frames.len());
+        for &frame in &frames {
+            let mut vertices: Vec<Vec3> = Vec::new();
+            let mut indices: Vec<[u32; 3]> = Vec::new();
+            for g in geometry.iter().filter(|g| g.frame == frame) {
+                let m = shape_mesh(&g.shape).map_err(OcclusionError::Mesh)?;
+                let base = vertices.len() as u32;
+                for v in &m.vertices {
+                    let p_link = g.origin.transform_point(&v.coords);
+                    vertices.push(Vec3::new(p_link.x as f32, p_link.y as f32, p_link.z as f32));
+                }
+                indices.extend(m.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+            }
+            if indices.is_empty() {
+                continue;
+            }
+            // Bounding sphere about the AABB centre.
+            let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+            for v in &vertices {
+                let p = Vector3::new(v.x as f64, v.y as f64, v.z as f64);
+                lo = lo.inf(&p);
+                hi = hi.sup(&p);
+            }
+            let center_link = 0.5 * (lo + hi);
+            let radius = vertices
+                .iter()
+                .map(|v| (Vector3::new(v.x as f64, v.y as f64, v.z as f64) - center_link).norm())
+                .fold(0.0, f64::max);
+            let mesh = TriMesh::new(vertices, indices).map_err(|e| OcclusionError::BadMesh {
+                link: model.bodies[frame].name.clone(),
+                message: format!("{e:?}"),
+            })?;
+            links.push(LinkOccluder { frame, mesh, center_link, radius_m: radius * (1.0 + 1e-6) + 1e-6 });
+        }
+        if links.is_empty() {
+            return Err(OcclusionError::NoGeometry);
+        }
+        let n = links.len();
+        let mut occ = ArmOcclusion {
+            links,
+            t_w_base,
+            t_link_w: vec![Isometry3::identity(); n],
+            center_w: vec![Vector3::zeros(); n],
+        };
+        let mut data = Data::new(model);
+        occ.update(model, &mut data, &vec![0.0; model.nv]);
+        Ok(occ)
+    }
+
+    /// The link occluders, distal first.
+    pub fn links(&self) -> &[LinkOccluder] {
+        &self.links
+    }
+
+    /// Total number of triangles over all links.
+    pub fn triangle_count(&self) -> usize {
+        self.links.iter().map(|l| l.mesh.indices().len()).sum()
+    }
+
+    /// `T_w_link` of occluder `i` (in [`ArmOcclusion::links`] order) as of the last update.
+    pub fn t_w_link(&self, i: usize) -> Isometry3<f64> {
+        self.t_link_w[i].inverse()
+    }
+
+    /// Places the links for the drawing arm's joint positions `q` (rad, `model.nv` values): runs
+    /// [`fk`] into `data` and stores `T_link_w = (T_w_bR * oMi)^-1` per link. Allocation-free.
+    pub fn update(&mut self, model: &Model, data: &mut Data, q: &[f64]) {
+        fk(model, data, q);
+        self.update_from_data(data);
+    }
+
+    /// As [`ArmOcclusion::update`], with `data.o_m_i` already filled by [`fk`].
+    pub fn update_from_data(&mut self, data: &Data) {
+        for (i, link) in self.links.iter().enumerate() {
+            let t_w_link = self.t_w_base * data.o_m_i[link.frame].to_isometry();
+            self.center_w[i] = t_w_link.transform_point(&Point3::from(link.center_link)).coords;
+            self.t_link_w[i] = t_w_link.inverse();
+        }
+    }
+
+    /// A scratch for [`ArmOcclusion::prepare_origin`] / [`ArmOcclusion::blocked_from`], sized for
+    /// this arm. Allocates; call once.
+    pub fn origin_scratch(&self) -> OriginScratch {
+        let n = self.links.len();
+        OriginScratch {
+            origin_w: Vector3::zeros(),
+            origin_link: vec![Vec3::ZERO; n],
+            to_center_w: vec![Vector3::zeros(); n],
+            to_center_sq: vec![0.0; n],
+            segments: 0,
+            mesh_casts: 0,
+        }
+    }
+
+    /// `true` when the segment from `p_w_from` to `p_w_to` (world, m) crosses any link mesh.
+    /// A zero-length segment is never blocked. Allocation-free.
+    pub fn segment_blocked(&self, p_w_from: &Vector3<f64>, p_w_to: &Vector3<f64>) -> bool {
+        let d = p_w_to - p_w_from;
+        let len = d.norm();
+        if len.is_nan() || len <= 0.0 {
+            return false;
+        }
+        let u = d / len;
+        for (i, link) in self.links.iter().enumerate() {
+            let w = self.center_w[i] - p_w_from;
+            let t = w.dot(&u).clamp(0.0, len);
+            if (w - u * t).norm_squared() > link.radius_m * link.radius_m {
+                continue;
+            }
+            let t_link_w = &self.t_link_w[i];
+            let o = t_link_w * Point3::from(*p_w_from);
+            let u_link = t_link_w.rotation * u;
+            let ray = Ray::new(
+                Vec3::new(o.x as f32, o.y as f32, o.z as f32),
+                Vec3::new(u_link.x as f32, u_link.y as f32, u_link.z as f32),
+            );
+            if any_hit(&link.mesh, &ray, len as f32) {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Prepares `scratch` for segments starting at `p_w_from` (world, m): the origin in every link
+    /// frame and the sphere-test terms. Allocation-free.
+    pub fn prepare_origin(&self, p_w_from: &Vector3<f64>, scratch: &mut OriginScratch) {
+        scratch.origin_w = *p_w_from;
+        for i in 0..self.links.len() {
+            let o = self.t_link_w[i] * Point3::from(*p_w_from);
+            scratch.origin_link[i] = Vec3::new(o.x as f32, o.y as f32, o.z as f32);
+            let w = self.center_w[i] - p_w_from;
+            scratch.to_center_w[i] = w;
+            scratch.to_center_sq[i] = w.norm_squared();
+        }
+    }
+
+    /// [`ArmOcclusion::segment_blocked`] from the origin last given to
+    /// [`ArmOcclusion::prepare_origin`] to `p_w_to` (world, m); the same answer, cheaper when
+    /// many segments share the origin. Counts into `scratch`. Allocation-free.
+    pub fn blocked_from(&self, scratch: &mut OriginScratch, p_w_to: &Vector3<f64>) -> bool {
+        scratch.segments += 1;
+        let d = p_w_to - scratch.origin_w;
+        let len_sq = d.norm_squared();
+        if len_sq.is_nan() || len_sq <= 0.0 {
+            return false;
+        }
+        let mut len = f64::NAN; // computed lazily: most segments miss every sphere
+        for (i, link) in self.links.iter().enumerate() {
+            let w = &scratch.to_center_w[i];
+            let r_sq = link.radius_m * link.radius_m;
+            let wd = w.dot(&d);
+            // Squared distance from the sphere centre to the segment.
+            let dist_sq = if wd <= 0.0 {
+                scratch.to_center_sq[i]
+            } else if wd >= len_sq {
+                (w - d).norm_squared()
+            } else {
+                scratch.to_center_sq[i] - wd * wd / len_sq
+            };
+            if dist_sq > r_sq {
+                continue;
+            }
+            if len.is_nan() {
+                len = len_sq.sqrt();
+            }
+            scratch.mesh_casts += 1;
+            let u_link = self.t_link_w[i].rotation * (d / len);
+            let ray = Ray::new(scratch.origin_link[i], Vec3::new(u_link.x as f32, u_link.y as f32, u_link.z as f32));
+            if any_hit(&link.mesh, &ray, len as f32) {
+                return true;
+            }
+        }
+        false
+    }
+}
+
+/// Any-hit ray cast into a mesh: depth-first BVH traversal, leaving as soon as one triangle is
+/// hit within `max_toi` (ray parameter; `ray.dir` is a unit vector, so metres).
+fn any_hit(mesh: &TriMesh, ray: &Ray, max_toi: f32) -> bool {
+    let mut hit = false;
+    mesh.bvh().traverse(|node| {
+        if node.cast_ray(ray, max_toi) == f32::MAX {
+            return TraversalAction::Prune;
+        }
+        if let Some(leaf) = node.leaf_data() {
+            if mesh.triangle(leaf).intersects_local_ray(ray, max_toi) {
+                hit = true;
+                return TraversalAction::EarlyExit;
+            }
+            return TraversalAction::Prune;
+        }
+        TraversalAction::Continue
+    });
+    hit
+}

@@ -1,0 +1,292 @@
+//! One planning step: candidates -> reachability (case-consistent analytical IK of the camera
+//! arm, joint limits, joint-velocity bound) -> score -> the best candidate's joint target.
+//!
+//! Branch and bound: every reachable candidate's field-of-view weight (an upper bound of its
+//! score, no rays) is computed first; candidates are then scored in decreasing order of that
+//! bound, each evaluation stopping once it cannot beat the best so far, and the loop stops when
+//! the next bound cannot. The argmax is the same as scoring everything
+//! ([`PlannerConfig::bound_pruning`] = `false` does that; a test checks both agree).
+
+use crate::candidates::{CameraState, CandidateParams, CandidateSet};
+use crate::occlusion::ArmOcclusion;
+use crate::score::{Bounded, CanvasGrid, Fov, Score, Scorer, Weights};
+use nalgebra::{Isometry3, Vector3};
+use robot_model::ik::PandaIk;
+
+/// Planner settings (the config file has no `[planner]` table yet; these are the defaults).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerConfig {
+    /// Candidate sampling.
+    pub candidates: CandidateParams,
+    /// Camera field of view.
+    pub fov: Fov,
+    /// Memory weights.
+    pub weights: Weights,
+    /// Canvas grid points along paper x (long edge). Default 32.
+    pub grid_nx: usize,
+    /// Canvas grid points along paper y. Default 32.
+    pub grid_ny: usize,
+    /// Joint velocity bound per joint of the camera arm, rad/s; a candidate whose IK solution
+    /// moves any joint faster over `dt` is unreachable. Default 2.175 for all.
+    pub dq_max_rad_s: [f64; 7],
+    /// Score candidates in order of their field-of-view bound and stop early (same argmax).
+    /// Default `true`.
+    pub bound_pruning: bool,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            candidates: CandidateParams::default(),
+            fov: Fov::default(),
+            weights: Weights::default(),
+            grid_nx: 32,
+            grid_ny: 32,
+            dq_max_rad_s: [2.175; 7],
+            bound_pruning: true,
+        }
+    }
+}
+
+/// The camera arm's placement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraArm {
+    /// `T_w_bL`: the camera arm's base in the world.
+    pub t_w_base: Isometry3<f64>,
+    /// `T_flange_cam`: the optical frame on the flange (`panda_link8`).
+    pub t_flange_cam: Isometry3<f64>,
+}
+
+impl CameraArm {
+    /// From the scene config (`scene.camera_arm.base`, `scene.camera.mount`).
+    pub fn from_config(config: &avatar_core::config::Config) -> Self {
+        CameraArm {
+            t_w_base: config.scene.camera_arm.base.to_isometry(),
+            t_flange_cam: config.scene.camera.mount.to_isometry(),
+        }
+    }
+}
+
+/// What a step chose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanOutput {
+    /// Camera arm joint target, rad.
+    pub q_target: [f64; 7],
+    /// `T_w_cam` of the target.
+    pub t_w_cam: Isometry3<f64>,
+    /// Score and quality of the target pose.
+    pub score: Score,
+    /// Score and quality of the current pose (before the step).
+    pub current: Score,
+    /// Index of the chosen candidate, or `None` if none was reachable (the current pose is kept).
+    pub candidate: Option<usize>,
+    /// Number of reachable candidates.
+    pub reachable: usize,
+    /// Candidates whose rays were cast (the others were pruned by their bound).
+    pub evaluated: usize,
+}
+
+/// The camera planner: a plain struct; all buffers are sized in [`Planner::new`].
+pub struct Planner {
+    config: PlannerConfig,
+    arm: CameraArm,
+    t_base_w: Isometry3<f64>,
+    ik: PandaIk,
+    state: CameraState,
+    q: [f64; 7],
+    candidates: CandidateSet,
+    scorer: Scorer,
+    /// Per candidate: IK solution (valid where `bound[i]` is finite).
+    q_sol: Vec<[f64; 7]>,
+    /// Per candidate: field-of-view bound, `-inf` if unreachable.
+    bound: Vec<f64>,
+    order: Vec<u32>,
+}
+
+impl Planner {
+    /// A planner for the camera arm at joint positions `q_start` (rad), at rest, scoring on `grid`
+    /// against `occlusion`. Allocates; call once.
+    pub fn new(
+        config: PlannerConfig,
+        arm: CameraArm,
+        q_start: [f64; 7],
+        grid: &CanvasGrid,
+        occlusion: &ArmOcclusion,
+    ) -> Self {
+        let ik = PandaIk::default();
+        let n = config.candidates.count();
+        let t_w_cam = arm.t_w_base * ik.fk_flange(&q_start) * arm.t_flange_cam;
+        Planner {
+            config,
+            arm,
+            t_base_w: arm.t_w_base.inverse(),
+            ik,
+            state: CameraState::at_rest(t_w_cam),
+            q: q_start,
+            candidates: CandidateSet::new(config.candidates),
+            scorer: Scorer::new(config.weights, config.fov, grid, occlusion),
+            q_sol: vec![[0.0; 7]; n],
+            bound: vec![f64::NEG_INFINITY; n],
+            order: (0..n as u32).collect(),
+        }
+    }
+
+    /// The current camera state (the last target, or the start).
+    pub fn state(&self) -> &CameraState {
+        &self.state
+    }
+
+    /// The current joint positions (the last target, or the start), rad.
+    pub fn q(&self) -> &[f64; 7] {
+        &self.q
+    }
+
+    /// The candidates of the last step.
+    pub fn candidates(&self) -> &CandidateSet {
+        &self.candidates
+    }
+
+    /// The scorer (its weights are those of the last step).
+    pub fn scorer(&self) -> &Scorer {
+        &self.scorer
+    }
+
+    /// The scorer, mutable (its weights are those of the last step).
+    pub fn scorer_mut(&mut self) -> &mut Scorer {
+        &mut self.scorer
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    /// Replaces the camera arm's measured joint positions (rad), at rest; the camera pose follows
+    /// by forward kinematics.
+    pub fn reset(&mut self, q: [f64; 7]) {
+        self.q = q;
+        let t_w_cam = self.arm.t_w_base * self.ik.fk_flange(&q) * self.arm.t_flange_cam;
+        self.state = CameraState::at_rest(t_w_cam);
+    }
+
+    /// Reachability of a camera pose from joint positions `q_from`: case-consistent IK with q7
+    /// tried at the current value and then moved by +-1/2 and +-1 of its velocity bound; the
+    /// solution must respect the joint limits (the solver's) and `|q - q_from| <= dq_max dt`.
+    fn reach(&self, t_w_cam: &Isometry3<f64>, q_from: &[f64; 7]) -> Option<[f64; 7]> {
+        let dt = self.config.candidates.dt_s;
+        let t_base_cam = self.t_base_w * t_w_cam;
+        let dq7 = self.config.dq_max_rad_s[6] * dt;
+        for k in [0.0, 0.5, -0.5, 1.0, -1.0] {
+            let q7 = q_from[6] + k * dq7;
+            if let Ok(q) = self.ik.solve_tool_case_consistent(&t_base_cam, &self.arm.t_flange_cam, q7, q_from)
+                && (0..7).all(|j| (q[j] - q_from[j]).abs() <= self.config.dq_max_rad_s[j] * dt)
+            {
+                return Some(q);
+            }
+        }
+        None
+    }
+
+    /// One planning step at time `now_s` (s): `occlusion` must hold the drawing arm's current
+    /// pose ([`ArmOcclusion::update`]), `grid` the drawing so far, `p_w_pen` is the pen tip in the
+    /// world (m). Chooses the best reachable candidate, moves the planner's state to it, and
+    /// marks the grid points it sees as seen at `now_s`. If none is reachable the current pose is
+    /// kept and the camera stops (velocities zeroed). Allocation-free.
+    pub fn step(
+        &mut self,
+        occlusion: &ArmOcclusion,
+        grid: &mut CanvasGrid,
+        p_w_pen: &Vector3<f64>,
+        now_s: f64,
+    ) -> PlanOutput {
+        self.scorer.prepare(grid, now_s);
+        let current = self.scorer.score(&self.state.t_w_cam, occlusion, grid);
+        self.candidates.generate(&self.state, p_w_pen);
+        let n = self.candidates.as_slice().len();
+        let mut reachable = 0;
+        for i in 0..n {
+            let c = self.candidates.as_slice()[i];
+            self.bound[i] = f64::NEG_INFINITY;
+            if !c.feasible {
+                continue;
+            }
+            if let Some(q) = self.reach(&c.next.t_w_cam, &self.q) {
+                self.q_sol[i] = q;
+                self.bound[i] = if self.config.bound_pruning {
+                    self.scorer.fov_bound(&c.next.t_w_cam, grid)
+                } else {
+                    f64::INFINITY
+                };
+                reachable += 1;
+            }
+        }
+        for (k, o) in self.order.iter_mut().enumerate() {
+            *o = k as u32;
+        }
+        if self.config.bound_pruning {
+            let bound = &self.bound;
+            // Decreasing bound; ties by index so the result is deterministic.
+            self.order.sort_unstable_by(|&a, &b| bound[b as usize].total_cmp(&bound[a as usize]).then(a.cmp(&b)));
+        }
+        let mut best: Option<(usize, f64)> = None;
+        let mut evaluated = 0;
+        for k in 0..n {
+            let i = self.order[k] as usize;
+            if self.bound[i] == f64::NEG_INFINITY {
+                if self.config.bound_pruning {
+                    break;
+                }
+                continue;
+            }
+            let best_s = best.map_or(f64::NEG_INFINITY, |b| b.1);
+            if self.bound[i] <= best_s {
+                break; // sorted: no later candidate can win
+            }
+            evaluated += 1;
+            let t = self.candidates.as_slice()[i].next.t_w_cam;
+            let s = if self.config.bound_pruning {
+                self.scorer.score_bounded(&t, occlusion, grid, best_s)
+            } else {
+                Bounded::Exact(self.scorer.score(&t, occlusion, grid).score)
+            };
+            if let Bounded::Exact(s) = s
+                && s > best_s
+            {
+                best = Some((i, s));
+            }
+        }
+        let total = self.scorer.total_weight();
+        let quality = |s: f64| if total > 0.0 { s / total } else { 0.0 };
+        let out = match best {
+            Some((i, s)) => {
+                self.state = self.candidates.as_slice()[i].next;
+                self.q = self.q_sol[i];
+                PlanOutput {
+                    q_target: self.q,
+                    t_w_cam: self.state.t_w_cam,
+                    score: Score { score: s, quality: quality(s) },
+                    current,
+                    candidate: Some(i),
+                    reachable,
+                    evaluated,
+                }
+            }
+            None => {
+                self.state.v_w = Vector3::zeros();
+                self.state.omega_w = Vector3::zeros();
+                PlanOutput {
+                    q_target: self.q,
+                    t_w_cam: self.state.t_w_cam,
+                    score: current,
+                    current,
+                    candidate: None,
+                    reachable,
+                    evaluated,
+                }
+            }
+        };
+        let t = self.state.t_w_cam;
+        self.scorer.mark_seen(&t, occlusion, grid, now_s);
+        out
+    }
+}

@@ -1,0 +1,391 @@
+//! The viewpoint score: a grid of canvas points on the paper, memory weights, and the weighted
+//! count of points a camera pose sees (DESIGN.md, "One stroke sample", step 3).
+//!
+//! A point counts when it lies in the camera's field of view (optical frame `cam`, z forward,
+//! x right, y down; REFERENCE.md section 9: about 69 x 42 degrees) and the segment camera->point
+//! misses every link mesh of the drawing arm ([`ArmOcclusion`]). A drawn point unseen for `t_l`
+//! seconds weighs `2 - exp(-c_m t_l)`; an undrawn point weighs `w_undrawn`.
+
+use crate::occlusion::{ArmOcclusion, OriginScratch};
+use nalgebra::{Isometry3, Point3, Vector3};
+
+/// The camera's field of view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fov {
+    /// Full horizontal angle (about the camera's y), rad. Default 69 deg (D435 colour).
+    pub horizontal_rad: f64,
+    /// Full vertical angle (about the camera's x), rad. Default 42 deg.
+    pub vertical_rad: f64,
+    /// Nearest depth counted (along the optical axis z), m. Default 0.05.
+    pub near_m: f64,
+}
+
+impl Default for Fov {
+    fn default() -> Self {
+        Fov { horizontal_rad: 69f64.to_radians(), vertical_rad: 42f64.to_radians(), near_m: 0.05 }
+    }
+}
+
+impl Fov {
+    /// `true` if `p_cam` (a point in the camera optical frame, m) is inside the view frustum.
+    #[inline]
+    pub fn contains(&self, p_cam: &Vector3<f64>) -> bool {
+        let (th, tv) = ((0.5 * self.horizontal_rad).tan(), (0.5 * self.vertical_rad).tan());
+        contains_tan(p_cam, th, tv, self.near_m)
+    }
+}
+
+#[inline]
+fn contains_tan(p_cam: &Vector3<f64>, tan_h: f64, tan_v: f64, near: f64) -> bool {
+    p_cam.z > near && p_cam.x.abs() <= tan_h * p_cam.z && p_cam.y.abs() <= tan_v * p_cam.z
+}
+
+/// The memory weights.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
+    /// Memory rate `c_m`, 1/s. Default 0.18 (seed paper).
+    pub c_m_per_s: f64,
+    /// Weight of an undrawn point (dimensionless). Default 0.1.
+    pub undrawn: f64,
+}
+
+impl Default for Weights {
+    fn default() -> Self {
+        Weights { c_m_per_s: 0.18, undrawn: 0.1 }
+    }
+}
+
+impl Weights {
+    /// Weight of a point: `2 - exp(-c_m t_l)` if drawn (`t_l` = seconds since it was last seen,
+    /// clamped at 0), else `undrawn`.
+    #[inline]
+    pub fn of(&self, drawn: bool, unseen_s: f64) -> f64 {
+        if drawn { 2.0 - (-self.c_m_per_s * unseen_s.max(0.0)).exp() } else { self.undrawn }
+    }
+}
+
+/// The canvas grid: `nx x ny` points at the cell centres of the paper, paper frame x along the
+/// long edge (width `size_m[0]`), y along the short edge, z out of the paper.
+#[derive(Debug, Clone)]
+pub struct CanvasGrid {
+    nx: usize,
+    ny: usize,
+    size_m: [f64; 2],
+    t_w_paper: Isometry3<f64>,
+    /// Point `i = iy * nx + ix` in the world, m.
+    points_w: Vec<Vector3<f64>>,
+    /// Whether ink was laid at the point.
+    drawn: Vec<bool>,
+    /// Time the point was last seen (or drawn, if not seen since), s on the planner's clock.
+    last_seen_s: Vec<f64>,
+}
+
+impl CanvasGrid {
+    /// A grid of `nx x ny` points (both >= 1) on a sheet of `size_m` (m) at `t_w_paper`. No point
+    /// is drawn; every last-seen time is 0. Allocates; call once.
+    pub fn new(t_w_paper: Isometry3<f64>, size_m: [f64; 2], nx: usize, ny: usize) -> Self {
+        assert!(nx >= 1 && ny >= 1, "grid needs at least one point per axis");
+        let n = nx * ny;
+        let mut g = CanvasGrid {
+            nx,
+            ny,
+            size_m,
+            t_w_paper,
+            points_w: vec![Vector3::zeros(); n],
+            drawn: vec![false; n],
+            last_seen_s: vec![0.0; n],
+        };
+        g.set_paper_pose(t_w_paper);
+        g
+    }
+
+    /// Moves the grid with the (calibrated) paper pose `t_w_paper`; keeps drawn flags and times.
+    /// Allocation-free.
+    pub fn set_paper_pose(&mut self, t_w_paper: Isometry3<f64>) {
+        self.t_w_paper = t_w_paper;
+        for iy in 0..self.ny {
+            for ix in 0..self.nx {
+                let p = self.point_paper(ix, iy);
+                self.points_w[iy * self.nx + ix] = (t_w_paper * Point3::new(p[0], p[1], 0.0)).coords;
+            }
+        }
+    }
+
+    /// Grid spacing along paper x and y, m.
+    pub fn spacing_m(&self) -> [f64; 2] {
+        [self.size_m[0] / self.nx as f64, self.size_m[1] / self.ny as f64]
+    }
+
+    /// Paper-frame (x, y) of grid point (ix, iy), m.
+    pub fn point_paper(&self, ix: usize, iy: usize) -> [f64; 2] {
+        let s = self.spacing_m();
+        [(ix as f64 + 0.5) * s[0], (iy as f64 + 0.5) * s[1]]
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.points_w.len()
+    }
+
+    /// `true` if there are no points (never: the constructor requires one).
+    pub fn is_empty(&self) -> bool {
+        self.points_w.is_empty()
+    }
+
+    /// The points in the world, m, row-major (`iy * nx + ix`).
+    pub fn points_w(&self) -> &[Vector3<f64>] {
+        &self.points_w
+    }
+
+    /// Drawn flags.
+    pub fn drawn(&self) -> &[bool] {
+        &self.drawn
+    }
+
+    /// Last-seen times, s.
+    pub fn last_seen_s(&self) -> &[f64] {
+        &self.last_seen_s
+    }
+
+    /// `T_w_paper`.
+    pub fn t_w_paper(&self) -> &Isometry3<f64> {
+        &self.t_w_paper
+    }
+
+    /// Marks ink at paper position `p_paper` (x, y, m) at time `now_s`: the nearest grid point
+    /// (if the position is on the sheet) and every point within `pen_width_m / 2`. A point newly
+    /// drawn starts its unseen time at `now_s`. Returns how many points became drawn.
+    pub fn mark_drawn(&mut self, p_paper: [f64; 2], pen_width_m: f64, now_s: f64) -> usize {
+        let s = self.spacing_m();
+        let mut newly = 0;
+        let mut mark = |g: &mut CanvasGrid, i: usize| {
+            if !g.drawn[i] {
+                g.drawn[i] = true;
+                g.last_seen_s[i] = now_s;
+                newly += 1;
+            }
+        };
+        let (fx, fy) = (p_paper[0] / s[0], p_paper[1] / s[1]);
+        if fx >= 0.0 && fy >= 0.0 && fx < self.nx as f64 && fy < self.ny as f64 {
+            mark(self, fy as usize * self.nx + fx as usize);
+        }
+        let r = 0.5 * pen_width_m;
+        if r > 0.0 {
+            let ix0 = ((p_paper[0] - r) / s[0] - 0.5).ceil().max(0.0) as usize;
+            let iy0 = ((p_paper[1] - r) / s[1] - 0.5).ceil().max(0.0) as usize;
+            let ix1 = (((p_paper[0] + r) / s[0] - 0.5).floor()).min(self.nx as f64 - 1.0);
+            let iy1 = (((p_paper[1] + r) / s[1] - 0.5).floor()).min(self.ny as f64 - 1.0);
+            if ix1 >= 0.0 && iy1 >= 0.0 {
+                for iy in iy0..=iy1 as usize {
+                    for ix in ix0..=ix1 as usize {
+                        let p = self.point_paper(ix, iy);
+                        if (p[0] - p_paper[0]).powi(2) + (p[1] - p_paper[1]).powi(2) <= r * r {
+                            mark(self, iy * self.nx + ix);
+                        }
+                    }
+                }
+            }
+        }
+        newly
+    }
+
+    /// Marks ink at a world position (a pen contact), projected onto the paper plane. Returns the
+    /// number of points newly drawn.
+    pub fn mark_drawn_w(&mut self, p_w: &Vector3<f64>, pen_width_m: f64, now_s: f64) -> usize {
+        let p_paper = self.t_w_paper.inverse_transform_point(&Point3::from(*p_w));
+        self.mark_drawn([p_paper.x, p_paper.y], pen_width_m, now_s)
+    }
+
+    /// Sets the flags and times directly (tests, replays). Panics if `i` is out of range.
+    pub fn set_point(&mut self, i: usize, drawn: bool, last_seen_s: f64) {
+        self.drawn[i] = drawn;
+        self.last_seen_s[i] = last_seen_s;
+    }
+}
+
+/// A viewpoint's score and quality.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Score {
+    /// Sum of the weights of the points seen (dimensionless).
+    pub score: f64,
+    /// `score / sum of all weights`, in [0, 1].
+    pub quality: f64,
+}
+
+/// Scoring workspace: per-point weights for the current time and the ray-origin scratch. Sized
+/// once for a grid and an arm; nothing allocates afterwards.
+pub struct Scorer {
+    weights: Weights,
+    fov: Fov,
+    tan_h: f64,
+    tan_v: f64,
+    w: Vec<f64>,
+    total: f64,
+    /// Indices of the points in the field of view of the pose being scored.
+    in_view: Vec<u32>,
+    origin: OriginScratch,
+}
+
+/// The result of a bounded evaluation ([`Scorer::score_bounded`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Bounded {
+    /// The exact score.
+    Exact(f64),
+    /// Evaluation stopped: the score is at most this, which is <= the bound given.
+    AtMost(f64),
+}
+
+impl Scorer {
+    /// A scorer for `grid` and `occlusion`. Allocates; call once.
+    pub fn new(weights: Weights, fov: Fov, grid: &CanvasGrid, occlusion: &ArmOcclusion) -> Self {
+        Scorer {
+            weights,
+            fov,
+            tan_h: (0.5 * fov.horizontal_rad).tan(),
+            tan_v: (0.5 * fov.vertical_rad).tan(),
+            w: vec![0.0; grid.len()],
+            total: 0.0,
+            in_view: Vec::with_capacity(grid.len()),
+            origin: occlusion.origin_scratch(),
+        }
+    }
+
+    /// The field of view.
+    pub fn fov(&self) -> &Fov {
+        &self.fov
+    }
+
+    /// Computes every point's weight at time `now_s` (s). Call once per planning step before
+    /// scoring. Allocation-free. Returns the sum of all weights.
+    pub fn prepare(&mut self, grid: &CanvasGrid, now_s: f64) -> f64 {
+        let mut total = 0.0;
+        for i in 0..grid.len() {
+            let w = self.weights.of(grid.drawn[i], now_s - grid.last_seen_s[i]);
+            self.w[i] = w;
+            total += w;
+        }
+        self.total = total;
+        total
+    }
+
+    /// Sum of all weights from the last [`Scorer::prepare`].
+    pub fn total_weight(&self) -> f64 {
+        self.total
+    }
+
+    /// Sum of the weights of the points inside the field of view of `t_w_cam`, ignoring
+    /// occlusion: an upper bound of [`Scorer::score`]. Allocation-free.
+    pub fn fov_bound(&self, t_w_cam: &Isometry3<f64>, grid: &CanvasGrid) -> f64 {
+        let r_cam_w = t_w_cam.rotation.to_rotation_matrix().into_inner().transpose();
+        let c = t_w_cam.translation.vector;
+        let mut s = 0.0;
+        for (i, p) in grid.points_w.iter().enumerate() {
+            if contains_tan(&(r_cam_w * (p - c)), self.tan_h, self.tan_v, self.fov.near_m) {
+                s += self.w[i];
+            }
+        }
+        s
+    }
+
+    /// The score of camera pose `t_w_cam` (`T_w_cam`, optical frame z forward) with the weights
+    /// of the last [`Scorer::prepare`], against `occlusion` as last updated. Allocation-free.
+    pub fn score(&mut self, t_w_cam: &Isometry3<f64>, occlusion: &ArmOcclusion, grid: &CanvasGrid) -> Score {
+        let s = match self.score_bounded(t_w_cam, occlusion, grid, f64::NEG_INFINITY) {
+            Bounded::Exact(s) | Bounded::AtMost(s) => s,
+        };
+        Score { score: s, quality: if self.total > 0.0 { s / self.total } else { 0.0 } }
+    }
+
+    /// As [`Scorer::score`], but stops as soon as the score can no longer exceed `bound`
+    /// (branch and bound over candidates). Allocation-free.
+    pub fn score_bounded(
+        &mut self,
+        t_w_cam: &Isometry3<f64>,
+        occlusion: &ArmOcclusion,
+        grid: &CanvasGrid,
+        bound: f64,
+    ) -> Bounded {
+        let r_cam_w = t_w_cam.rotation.to_rotation_matrix().into_inner().transpose();
+        let c = t_w_cam.translation.vector;
+        self.in_view.clear();
+        let mut upper = 0.0;
+        for (i, p) in grid.points_w.iter().enumerate() {
+            if contains_tan(&(r_cam_w * (p - c)), self.tan_h, self.tan_v, self.fov.near_m) {
+                self.in_view.push(i as u32);
+                upper += self.w[i];
+            }
+        }
+        if upper <= bound {
+            return Bounded::AtMost(upper);
+        }
+        occlusion.prepare_origin(&c, &mut self.origin);
+        let mut lost = 0.0;
+        for &i in &self.in_view {
+            let i = i as usize;
+            if occlusion.blocked_from(&mut self.origin, &grid.points_w[i]) {
+                lost += self.w[i];
+                if upper - lost <= bound {
+                    return Bounded::AtMost(upper - lost);
+                }
+            }
+        }
+        Bounded::Exact(upper - lost)
+    }
+
+    /// Sets the last-seen time of every point `t_w_cam` sees (in view, unoccluded) to `now_s`.
+    /// Returns how many. Allocation-free.
+    pub fn mark_seen(
+        &mut self,
+        t_w_cam: &Isometry3<f64>,
+        occlusion: &ArmOcclusion,
+        grid: &mut CanvasGrid,
+        now_s: f64,
+    ) -> usize {
+        let r_cam_w = t_w_cam.rotation.to_rotation_matrix().into_inner().transpose();
+        let c = t_w_cam.translation.vector;
+        occlusion.prepare_origin(&c, &mut self.origin);
+        let mut n = 0;
+        for i in 0..grid.len() {
+            let p = grid.points_w[i];
+            if contains_tan(&(r_cam_w * (p - c)), self.tan_h, self.tan_v, self.fov.near_m)
+                && !occlusion.blocked_from(&mut self.origin, &p)
+            {
+                grid.last_seen_s[i] = now_s;
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// `true` if the world point `p_w` is in view of `t_w_cam` and not occluded (e.g. the pen tip).
+    pub fn sees(&self, t_w_cam: &Isometry3<f64>, occlusion: &ArmOcclusion, p_w: &Vector3<f64>) -> bool {
+        let p_cam = t_w_cam.inverse_transform_point(&Point3::from(*p_w)).coords;
+        contains_tan(&p_cam, self.tan_h, self.tan_v, self.fov.near_m)
+            && !occlusion.segment_blocked(&t_w_cam.translation.vector, p_w)
+    }
+
+    /// Ray statistics since the last [`Scorer::reset_counters`]: (segments tested, BVH casts).
+    pub fn counters(&self) -> (u64, u64) {
+        (self.origin.segments, self.origin.mesh_casts)
+    }
+
+    /// Zeroes the ray statistics.
+    pub fn reset_counters(&mut self) {
+        self.origin.reset_counters();
+    }
+}
+
+/// One-shot score of `t_w_cam` at `now_s` (allocates a [`Scorer`]; for tests and tools, not for
+/// the planning loop).
+pub fn score(
+    t_w_cam: &Isometry3<f64>,
+    fov: Fov,
+    weights: Weights,
+    occlusion: &ArmOcclusion,
+    grid: &CanvasGrid,
+    now_s: f64,
+) -> Score {
+    let mut s = Scorer::new(weights, fov, grid, occlusion);
+    s.prepare(grid, now_s);
+    s.score(t_w_cam, occlusion, grid)
+}

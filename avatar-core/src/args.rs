@@ -86,6 +86,27 @@ impl Args {
         Some(self.rest.remove(i))
     }
 
+    /// Takes `--config FILE`, defaulting to the repository's `config/avatar.toml`.
+    pub fn config_path(&mut self) -> Result<std::path::PathBuf, ArgError> {
+        Ok(self.value("config")?.map(std::path::PathBuf::from).unwrap_or_else(crate::config::Config::default_path))
+    }
+
+    /// Takes `--run-id ID`, else the environment variable `env` (how the supervisor hands a child
+    /// its run), else `None`.
+    pub fn run_id(&mut self, env: &str) -> Result<Option<String>, ArgError> {
+        Ok(self.value("run-id")?.or_else(|| std::env::var(env).ok()))
+    }
+
+    /// Takes `--name S` as a positive, finite number of seconds.
+    pub fn seconds(&mut self, name: &str) -> Result<Option<f64>, ArgError> {
+        match self.parsed::<f64>(name)? {
+            Some(d) if !(d.is_finite() && d > 0.0) => {
+                Err(ArgError(format!("--{name} {d}: must be a positive number of seconds")))
+            }
+            d => Ok(d),
+        }
+    }
+
     /// Fails, naming them, if any arguments were not consumed.
     pub fn finish(self) -> Result<(), ArgError> {
         if self.rest.is_empty() {
@@ -129,6 +150,13 @@ mod tests {
         assert!(x.value("out").unwrap_err().0.contains("--out"));
         let x = a("--bogus 1");
         assert!(x.finish().unwrap_err().0.contains("--bogus"));
+        let mut x = a("--duration-s -3");
+        assert!(x.seconds("duration-s").unwrap_err().0.contains("--duration-s -3"));
+        let mut x = a("--duration-s 2.5 --run-id r1");
+        assert_eq!(x.seconds("duration-s").unwrap(), Some(2.5));
+        assert_eq!(x.run_id("AVATAR_TEST_UNSET_VARIABLE").unwrap().as_deref(), Some("r1"));
+        assert_eq!(a("").run_id("AVATAR_TEST_UNSET_VARIABLE").unwrap(), None);
+        assert!(a("").config_path().unwrap().ends_with("config/avatar.toml"));
         assert_eq!(float_list("q", "1, 2.5,-3").unwrap(), [1.0, 2.5, -3.0]);
         assert!(float_list("q", "1,x").unwrap_err().0.contains("element 1"));
         assert!(float_list("q", "1,NaN").unwrap_err().0.contains("not finite"));

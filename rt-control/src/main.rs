@@ -63,11 +63,8 @@ const ROBOT_SILENT: Duration = Duration::from_secs(3);
 
 fn run() -> Result<(), String> {
     let mut a = Args::new(std::env::args().skip(1));
-    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(Config::default_path);
-    let run_id = a
-        .value("run-id")?
-        .or_else(|| std::env::var(RUN_ID_ENV).ok())
-        .ok_or("--run-id ID (or AVATAR_RUN_ID) is required")?;
+    let config = a.config_path()?;
+    let run_id = a.run_id(RUN_ID_ENV)?.ok_or("--run-id ID (or AVATAR_RUN_ID) is required")?;
     let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
     let mode_arg = a.parsed::<Mode>("mode")?;
     a.finish()?;

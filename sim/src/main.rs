@@ -34,19 +34,11 @@ struct Options {
 
 fn parse_args() -> Result<Options, String> {
     let mut a = Args::new(std::env::args().skip(1));
-    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(Config::default_path);
-    let run_id = a
-        .value("run-id")?
-        .or_else(|| std::env::var(RUN_ID_ENV).ok())
-        .unwrap_or_else(|| format!("sim-{}", std::process::id()));
+    let config = a.config_path()?;
+    let run_id = a.run_id(RUN_ID_ENV)?.unwrap_or_else(|| format!("sim-{}", std::process::id()));
     let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
     let mode = a.parsed::<Mode>("mode")?;
-    let duration_s = a.parsed::<f64>("duration-s")?;
-    if let Some(d) = duration_s
-        && !(d.is_finite() && d > 0.0)
-    {
-        return Err(format!("--duration-s {d}: must be a positive number of seconds"));
-    }
+    let duration_s = a.seconds("duration-s")?;
     let external_controller = match a.value("controller")?.as_deref() {
         None | Some("external") => true,
         Some("none") => false,

@@ -33,10 +33,7 @@ pub fn run_stamp() -> String {
 
 pub fn run(mut a: Args) -> Result<(), String> {
     let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("config/avatar.toml"));
-    let duration = a.parsed::<f64>("duration-s")?.unwrap_or(10.0);
-    if !(duration.is_finite() && duration > 0.0) {
-        return Err(format!("--duration-s {duration}: must be a positive number of seconds"));
-    }
+    let duration = a.seconds("duration-s")?.unwrap_or(10.0);
     let mode = a.parsed::<Mode>("mode")?;
     let stamp = run_stamp();
     let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("runs").join(&stamp));

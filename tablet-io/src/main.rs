@@ -37,20 +37,12 @@ struct Options {
 
 fn parse_args() -> Result<Options, String> {
     let mut a = Args::new(std::env::args().skip(1));
-    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(Config::default_path);
-    let run_id = a
-        .value("run-id")?
-        .or_else(|| std::env::var(RUN_ID_ENV).ok())
-        .unwrap_or_else(|| format!("tablet-io-{}", std::process::id()));
+    let config = a.config_path()?;
+    let run_id = a.run_id(RUN_ID_ENV)?.unwrap_or_else(|| format!("tablet-io-{}", std::process::id()));
     let mode = a.parsed::<Mode>("mode")?;
     let source =
         a.parsed::<SourceSpec>("source")?.unwrap_or(SourceSpec::Shape(tablet_io::shapes::ReferenceShape::Line));
-    let duration_s = a.parsed::<f64>("duration-s")?;
-    if let Some(d) = duration_s
-        && !(d.is_finite() && d > 0.0)
-    {
-        return Err(format!("--duration-s {d}: must be a positive number of seconds"));
-    }
+    let duration_s = a.seconds("duration-s")?;
     a.finish()?;
     Ok(Options { config, run_id, mode, source, duration_s })
 }

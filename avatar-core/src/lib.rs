@@ -8,5 +8,6 @@ pub mod args;
 pub mod bench;
 pub mod config;
 pub mod histogram;
+pub mod rng;
 pub mod rt;
 pub mod shutdown;

@@ -149,7 +149,7 @@ fn occluded_scene() -> Occluded {
     let q0 = s.config.scene.camera_arm.q_start;
     let mut rng = common::SplitMix(7);
     let q_cam = (0..20_000)
-        .map(|_| -> [f64; 7] { std::array::from_fn(|j| q0[j] + rng.range(-0.6, 0.6)) })
+        .map(|_| -> [f64; 7] { std::array::from_fn(|j| q0[j] + rng.uniform(-0.6, 0.6)) })
         .find(|q| {
             let t = arm.t_w_base * ik.fk_flange(q) * arm.t_flange_cam;
             let p_cam = t.inverse_transform_point(&Point3::from(pen)).coords;

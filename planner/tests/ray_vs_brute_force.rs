@@ -96,15 +96,15 @@ fn ray_casting_agrees_with_brute_force_on_100k_segments() {
             })
             .collect();
         for k in 0..per_config {
-            let a = Vector3::new(rng.range(-0.9, 1.1), rng.range(-1.0, 1.0), rng.range(-0.2, 1.4));
+            let a = Vector3::new(rng.uniform(-0.9, 1.1), rng.uniform(-1.0, 1.0), rng.uniform(-0.2, 1.4));
             // Two in five segments aim at a triangle vertex (plus up to 2 cm of noise), so that
             // near-silhouette crossings and segment ends near the surface are well represented.
             let b = if k % 5 < 2 {
                 let tri = &world[(rng.next_u64() % world.len() as u64) as usize];
                 tri[(rng.next_u64() % 3) as usize]
-                    + Vector3::new(rng.range(-0.02, 0.02), rng.range(-0.02, 0.02), rng.range(-0.02, 0.02))
+                    + Vector3::new(rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02))
             } else {
-                Vector3::new(rng.range(-0.9, 1.1), rng.range(-1.0, 1.0), rng.range(-0.2, 1.4))
+                Vector3::new(rng.uniform(-0.9, 1.1), rng.uniform(-1.0, 1.0), rng.uniform(-0.2, 1.4))
             };
             let d = b - a;
             let len = d.norm();

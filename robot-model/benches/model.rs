@@ -4,16 +4,9 @@
 //! random configurations so branch prediction cannot learn one.
 
 use avatar_core::bench::{machine, measure, pin, report};
+use avatar_core::rng::SplitMix64;
 use robot_model::ik::PandaIk;
 use robot_model::{Data, Model, crba, fk, forward_dynamics, gravity, jacobian, rnea};
-
-fn splitmix(state: &mut u64) -> f64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-}
 
 fn main() {
     println!("robot-model benchmarks on {}", machine());
@@ -22,12 +15,12 @@ fn main() {
     let mut data = Data::new(&model);
     let flange = model.frame_id("panda_link8").unwrap();
     let lim: Vec<_> = model.joint_limits().copied().collect();
-    let mut s = 42u64;
+    let mut rng = SplitMix64(42);
     let inputs: Vec<([f64; 7], [f64; 7], [f64; 7])> = (0..256)
         .map(|_| {
-            let q = std::array::from_fn(|i| lim[i].lower + (lim[i].upper - lim[i].lower) * splitmix(&mut s));
-            let v = std::array::from_fn(|_| 4.0 * splitmix(&mut s) - 2.0);
-            let a = std::array::from_fn(|_| 10.0 * splitmix(&mut s) - 5.0);
+            let q = std::array::from_fn(|i| lim[i].lower + (lim[i].upper - lim[i].lower) * rng.unit());
+            let v = std::array::from_fn(|_| 4.0 * rng.unit() - 2.0);
+            let a = std::array::from_fn(|_| 10.0 * rng.unit() - 5.0);
             (q, v, a)
         })
         .collect();

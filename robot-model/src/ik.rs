@@ -846,27 +846,11 @@ mod tests {
     use super::*;
     use core::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
-    /// `SplitMix64`: small fixed-seed generator so the tests are reproducible without extra crates.
-    struct SplitMix64(u64);
+    use avatar_core::rng::SplitMix64;
 
-    impl SplitMix64 {
-        fn next_u64(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
-
-        /// Uniform in [lo, hi).
-        fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-            let u = (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
-            lo + (hi - lo) * u
-        }
-
-        fn config(&mut self, ik: &PandaIk) -> [f64; 7] {
-            core::array::from_fn(|i| self.uniform(ik.q_min()[i], ik.q_max()[i]))
-        }
+    /// A configuration uniform within the joint limits.
+    fn random_config(rng: &mut SplitMix64, ik: &PandaIk) -> [f64; 7] {
+        core::array::from_fn(|i| rng.uniform(ik.q_min()[i], ik.q_max()[i]))
     }
 
     const Q_READY: [f64; 7] = [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4];
@@ -957,7 +941,7 @@ mod tests {
         let (mut worst_dp, mut worst_dr, mut worst_dq) = (0.0f64, 0.0f64, 0.0f64);
         let mut count_hist = [0usize; MAX_SOLUTIONS + 1];
         for _ in 0..n {
-            let q = rng.config(&ik);
+            let q = random_config(&mut rng, &ik);
             if near_singular(&q) {
                 skipped += 1;
                 continue;
@@ -986,7 +970,7 @@ mod tests {
         let mut rng = SplitMix64(0x0BAD_5EED);
         let (mut worst_dp, mut worst_dr, mut worst_dq) = (0.0f64, 0.0f64, 0.0f64);
         for _ in 0..10_000 {
-            let mut q = rng.config(&ik);
+            let mut q = random_config(&mut rng, &ik);
             q[1] = rng.uniform(-0.1, 0.1);
             let (dp, dr, dq, _) = check_round_trip(&ik, &q);
             worst_dp = worst_dp.max(dp);
@@ -1006,7 +990,7 @@ mod tests {
         let mut rng = SplitMix64(3);
         let mut checked = 0;
         while checked < 60_000 {
-            let mut q = rng.config(&ik);
+            let mut q = random_config(&mut rng, &ik);
             let j = checked % 6;
             q[j] = if checked % 12 < 6 { ik.q_min()[j] } else { ik.q_max()[j] };
             if near_singular(&q) {
@@ -1041,7 +1025,7 @@ mod tests {
         let ik = PandaIk::default();
         let mut rng = SplitMix64(11);
         for _ in 0..20_000 {
-            let q = rng.config(&ik);
+            let q = random_config(&mut rng, &ik);
             let f = frames(&ik, &q);
             let (o2, o4, o6) = (f[2].1, f[4].1, f[6].1);
             let o_h = o4 - f[4].0.column(0) * ik.a4;
@@ -1074,7 +1058,7 @@ mod tests {
         let mut infeasible = 0;
         let mut ok = 0;
         for _ in 0..20_000 {
-            let q = rng.config(&ik);
+            let q = random_config(&mut rng, &ik);
             let t = ik.fk_flange(&q);
             let q7 = rng.uniform(ik.q_min()[6], ik.q_max()[6]);
             match ik.solve_all(&t, q7) {
@@ -1139,7 +1123,7 @@ mod tests {
         let mut rng = SplitMix64(7);
         let mut checked = 0;
         while checked < 2_000 {
-            let q = rng.config(&ik);
+            let q = random_config(&mut rng, &ik);
             if near_singular(&q) {
                 continue;
             }
@@ -1207,7 +1191,7 @@ mod tests {
         let mut rng = SplitMix64(99);
         let mut max_len = 0;
         for _ in 0..5_000 {
-            let q = rng.config(&ik);
+            let q = random_config(&mut rng, &ik);
             if let Ok(all) = ik.solve_all(&ik.fk_flange(&q), q[6]) {
                 max_len = max_len.max(all.len());
                 for w in all.cases().windows(2) {

@@ -6,25 +6,9 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use planner::ArmOcclusion;
 use robot_model::{Data, Model, PackagePaths};
 
-/// splitmix64: a fixed-seed generator (no dependency).
-pub struct SplitMix(pub u64);
-
-impl SplitMix {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-}
+/// The fixed-seed generator of the tests.
+#[allow(unused_imports)] // not every test binary draws random numbers
+pub use avatar_core::rng::SplitMix64 as SplitMix;
 
 pub struct Scene {
     pub config: Config,

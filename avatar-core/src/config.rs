@@ -286,6 +286,47 @@ pub struct ControlConfig {
     pub move_speed_m_s: f64,
 }
 
+/// `[planner]`: the camera planner and the camera conditions.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerSection {
+    /// Its core and priority.
+    pub process: ProcessConfig,
+    /// One camera frame in robot ticks (33 at 1 kHz: 30 Hz).
+    pub frame_ticks: u64,
+    /// Accelerations sampled per half axis, `n` (`(2n + 1)^3` candidates).
+    pub samples_per_half_axis: usize,
+    /// Largest translational acceleration of the camera per axis, m/s^2.
+    pub max_acceleration_m_s2: f64,
+    /// Largest angular acceleration of the camera, rad/s^2.
+    pub max_angular_acceleration_rad_s2: f64,
+    /// Largest angular velocity of the camera, rad/s.
+    pub max_angular_velocity_rad_s: f64,
+    /// Largest translational speed of the camera, m/s.
+    pub max_speed_m_s: f64,
+    /// Canvas grid points along the paper's x and y.
+    pub grid: [usize; 2],
+    /// Memory rate `c_m` of the weight `2 - exp(-c_m t)` of a drawn point unseen for `t`, 1/s.
+    pub memory_rate_per_s: f64,
+    /// Weight of an undrawn grid point.
+    pub undrawn_weight: f64,
+    /// Camera field of view, horizontal and vertical, degrees.
+    pub fov_deg: [f64; 2],
+    /// Smallest distance allowed between the camera arm and the drawing arm, m.
+    pub clearance_arm_m: f64,
+    /// Smallest distance allowed between the camera arm (above its shoulder) and the table, m.
+    pub clearance_table_m: f64,
+    /// A drawing-arm state older than this holds the camera, ms (realtime).
+    pub stale_state_ms: u64,
+    /// Lockstep: how long rt-control waits for a frame's camera target before it goes on without
+    /// the planner (and stops waiting until the planner is back), ms.
+    pub lockstep_wait_ms: u64,
+    /// Teleoperation: one key press moves the camera this far, m.
+    pub teleop_step_m: f64,
+    /// Teleoperation: one key press turns the camera this much, degrees.
+    pub teleop_step_deg: f64,
+}
+
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -302,6 +343,8 @@ pub struct Config {
     pub tablet: TabletConfig,
     /// `[control]`.
     pub control: ControlConfig,
+    /// `[planner]`.
+    pub planner: PlannerSection,
     /// The file it was read from (not in the file).
     #[serde(skip)]
     pub source: PathBuf,
@@ -431,6 +474,48 @@ impl Config {
         {
             return bad("tablet.shape_margin_m", "must be >= 0 and leave room on the paper".into());
         }
+        let p = &self.planner;
+        if p.process.priority < 0 || p.process.priority > 99 {
+            return bad("planner.process.priority", format!("{} is outside 0..=99", p.process.priority));
+        }
+        if !(1..=1000).contains(&p.frame_ticks) {
+            return bad("planner.frame_ticks", format!("{} is outside 1..=1000", p.frame_ticks));
+        }
+        if !(1..=5).contains(&p.samples_per_half_axis) {
+            return bad("planner.samples_per_half_axis", format!("{} is outside 1..=5", p.samples_per_half_axis));
+        }
+        positive("planner.max_acceleration_m_s2", p.max_acceleration_m_s2)?;
+        positive("planner.max_angular_acceleration_rad_s2", p.max_angular_acceleration_rad_s2)?;
+        positive("planner.max_angular_velocity_rad_s", p.max_angular_velocity_rad_s)?;
+        positive("planner.max_speed_m_s", p.max_speed_m_s)?;
+        if p.grid.iter().any(|n| !(2..=256).contains(n)) {
+            return bad("planner.grid", format!("{:?}: each must be within 2..=256", p.grid));
+        }
+        positive("planner.memory_rate_per_s", p.memory_rate_per_s)?;
+        if !(p.undrawn_weight.is_finite() && p.undrawn_weight >= 0.0) {
+            return bad("planner.undrawn_weight", "must be >= 0".into());
+        }
+        if p.fov_deg.iter().any(|a| !(a.is_finite() && *a > 0.0 && *a < 180.0)) {
+            return bad("planner.fov_deg", format!("{:?}: each must be within (0, 180)", p.fov_deg));
+        }
+        for (key, v) in
+            [("planner.clearance_arm_m", p.clearance_arm_m), ("planner.clearance_table_m", p.clearance_table_m)]
+        {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(key, format!("must be >= 0, is {v}"));
+            }
+        }
+        if p.stale_state_ms == 0 {
+            return bad("planner.stale_state_ms", "must be at least 1".into());
+        }
+        if p.lockstep_wait_ms == 0 || p.lockstep_wait_ms >= self.run.lockstep_timeout_ms {
+            return bad(
+                "planner.lockstep_wait_ms",
+                format!("{} must be at least 1 and below run.lockstep_timeout_ms", p.lockstep_wait_ms),
+            );
+        }
+        positive("planner.teleop_step_m", p.teleop_step_m)?;
+        positive("planner.teleop_step_deg", p.teleop_step_deg)?;
         Ok(())
     }
 

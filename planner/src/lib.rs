@@ -7,7 +7,10 @@
 //! | occlusion by the drawing arm's link meshes (parry3d ray casts) | [`occlusion`] |
 //! | canvas grid, memory weights, viewpoint score | [`score`] |
 //! | candidate poses from sampled accelerations (seed's Algorithm 2) | [`candidates`] |
+//! | clearance from the drawing arm and the table (parry distances) | [`clearance`] |
 //! | reachability by analytical IK and the argmax | [`plan`] |
+//! | keyboard teleoperation and key scripts (condition `te`) | [`teleop`] |
+//! | one camera frame of the process, in every condition | [`frame`] |
 //!
 //! Frames (DESIGN.md): `w` world, `bR` drawing arm base, `bL` camera arm base, `flange`, `cam`
 //! (optical frame, z forward, x right, y down), `paper` (corner origin, x along the long edge,
@@ -18,11 +21,16 @@
 //! nalgebra f64 everywhere else.
 
 pub mod candidates;
+pub mod clearance;
+pub mod frame;
 pub mod occlusion;
 pub mod plan;
 pub mod score;
+pub mod teleop;
 
 pub use candidates::{CameraState, Candidate, CandidateParams, CandidateSet};
+pub use clearance::{Clearance, ClearanceConfig, Violation};
+pub use frame::{CameraPlanner, Condition, FrameInput, FrameOutput, KeyRefused, Status};
 pub use occlusion::{ArmOcclusion, OcclusionError};
 pub use plan::{CameraArm, PlanOutput, Planner, PlannerConfig};
 pub use score::{CanvasGrid, Fov, Score, Scorer, Weights};

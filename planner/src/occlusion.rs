@@ -100,7 +100,7 @@ impl OriginScratch {
     }
 }
 
-fn shape_mesh(shape: &CollisionShape) -> Result<mesh::TriMesh, MeshError> {
+pub(crate) fn shape_mesh(shape: &CollisionShape) -> Result<mesh::TriMesh, MeshError> {
     Ok(match shape {
         CollisionShape::Mesh { path, scale } => mesh::load_mesh(path)?.scaled(*scale),
         CollisionShape::Box { size } => mesh::TriMesh::cuboid(size * 0.5),

@@ -8,6 +8,7 @@
 //! ([`PlannerConfig::bound_pruning`] = `false` does that; a test checks both agree).
 
 use crate::candidates::{CameraState, CandidateParams, CandidateSet};
+use crate::clearance::Clearance;
 use crate::occlusion::ArmOcclusion;
 use crate::score::{Bounded, CanvasGrid, Fov, Score, Scorer, Weights};
 use nalgebra::{Isometry3, Vector3};
@@ -32,6 +33,10 @@ pub struct PlannerConfig {
     /// Score candidates in order of their field-of-view bound and stop early (same argmax).
     /// Default `true`.
     pub bound_pruning: bool,
+    /// After choosing, mark the grid points the chosen pose sees as seen now (the camera will be
+    /// there within the frame). Default `true`; the planner process marks what the *measured*
+    /// camera pose sees instead, the same in every camera condition, and sets this `false`.
+    pub mark_target_seen: bool,
 }
 
 impl Default for PlannerConfig {
@@ -44,6 +49,7 @@ impl Default for PlannerConfig {
             grid_ny: 32,
             dq_max_rad_s: [2.175; 7],
             bound_pruning: true,
+            mark_target_seen: true,
         }
     }
 }
@@ -84,6 +90,8 @@ pub struct PlanOutput {
     pub reachable: usize,
     /// Candidates whose rays were cast (the others were pruned by their bound).
     pub evaluated: usize,
+    /// Candidates the IK reached but the clearance check refused.
+    pub too_close: usize,
 }
 
 /// The camera planner: a plain struct; all buffers are sized in [`Planner::new`].
@@ -101,6 +109,7 @@ pub struct Planner {
     /// Per candidate: field-of-view bound, `-inf` if unreachable.
     bound: Vec<f64>,
     order: Vec<u32>,
+    clearance: Option<Clearance>,
 }
 
 impl Planner {
@@ -128,7 +137,20 @@ impl Planner {
             q_sol: vec![[0.0; 7]; n],
             bound: vec![f64::NEG_INFINITY; n],
             order: (0..n as u32).collect(),
+            clearance: None,
         }
+    }
+
+    /// Adds the clearance check: from now on a candidate is reachable only if the camera arm keeps
+    /// its clearances there. Keep its drawing arm current with [`Planner::clearance_mut`].
+    pub fn with_clearance(mut self, clearance: Clearance) -> Self {
+        self.clearance = Some(clearance);
+        self
+    }
+
+    /// The clearance check, if any (to update the drawing arm's pose each frame).
+    pub fn clearance_mut(&mut self) -> Option<&mut Clearance> {
+        self.clearance.as_mut()
     }
 
     /// The current camera state (the last target, or the start).
@@ -203,7 +225,7 @@ impl Planner {
         let current = self.scorer.score(&self.state.t_w_cam, occlusion, grid);
         self.candidates.generate(&self.state, p_w_pen);
         let n = self.candidates.as_slice().len();
-        let mut reachable = 0;
+        let (mut reachable, mut too_close) = (0, 0);
         for i in 0..n {
             let c = self.candidates.as_slice()[i];
             self.bound[i] = f64::NEG_INFINITY;
@@ -211,6 +233,12 @@ impl Planner {
                 continue;
             }
             if let Some(q) = self.reach(&c.next.t_w_cam, &self.q) {
+                if let Some(cl) = self.clearance.as_mut()
+                    && cl.check(&q).is_err()
+                {
+                    too_close += 1;
+                    continue;
+                }
                 self.q_sol[i] = q;
                 self.bound[i] = if self.config.bound_pruning {
                     self.scorer.fov_bound(&c.next.t_w_cam, grid)
@@ -269,6 +297,7 @@ impl Planner {
                     candidate: Some(i),
                     reachable,
                     evaluated,
+                    too_close,
                 }
             }
             None => {
@@ -282,11 +311,14 @@ impl Planner {
                     candidate: None,
                     reachable,
                     evaluated,
+                    too_close,
                 }
             }
         };
-        let t = self.state.t_w_cam;
-        self.scorer.mark_seen(&t, occlusion, grid, now_s);
+        if self.config.mark_target_seen {
+            let t = self.state.t_w_cam;
+            self.scorer.mark_seen(&t, occlusion, grid, now_s);
+        }
         out
     }
 }

@@ -96,6 +96,11 @@ fn run() -> Result<(), String> {
     let mut target_waits_timed_out: u64 = 0;
     let mut last_rejection_print: Option<u64> = None;
     let timeout = Duration::from_millis(cfg.run.lockstep_timeout_ms);
+    let (frame_ticks, camera_wait) = (cfg.planner.frame_ticks, Duration::from_millis(cfg.planner.lockstep_wait_ms));
+    // Lockstep: wait for each camera frame's target while a planner answers; after one that did
+    // not come in time, go on without waiting until targets arrive again.
+    let mut planner_answering = true;
+    let mut camera_waits_timed_out: u64 = 0;
     println!("rt-control ready: run {run_id} mode {mode:?}, {}", rt_report.describe());
     let _ = std::io::stdout().flush();
 
@@ -194,8 +199,36 @@ fn run() -> Result<(), String> {
             },
             None => None,
         };
-        // The camera arm's target: the newest valid one (30 Hz from the planner, if one runs).
-        let camera_target = match camera_targets.latest() {
+        // The camera arm's target: in lockstep, waited for on each camera frame's tick while the
+        // planner answers (so runs repeat exactly); otherwise the newest.
+        let camera_msg = match mode {
+            Mode::Lockstep if k % frame_ticks == 0 && planner_answering => {
+                let t = camera_targets.wait_for_unless(
+                    camera_wait,
+                    Duration::from_micros(50),
+                    |t| t.tick >= k,
+                    shutdown::requested,
+                );
+                if t.is_none() && !shutdown::requested() {
+                    planner_answering = false;
+                    camera_waits_timed_out += 1;
+                    eprintln!(
+                        "rt-control: tick {k}: no camera target within {} ms; the camera holds and the loop goes on without waiting for the planner",
+                        camera_wait.as_millis()
+                    );
+                }
+                t
+            }
+            _ => {
+                let t = camera_targets.latest();
+                if t.is_some() && !planner_answering {
+                    planner_answering = true;
+                    eprintln!("rt-control: tick {k}: camera targets are back");
+                }
+                t
+            }
+        };
+        let camera_target = match camera_msg {
             Some(t) if t.valid == 1 => match t.validate() {
                 Ok(()) => Some(t.q_d),
                 Err(e) => {
@@ -286,7 +319,7 @@ fn run() -> Result<(), String> {
             .map(|p| format!("\"{}\": {}", p.as_str(), phase_ticks[*p as usize]))
             .collect();
     let json = format!(
-        "{{\n  \"ticks\": {ticks},\n  \"ended\": \"{ended}\",\n  \"phase_ticks\": {{{}}},\n  \"rejected_inputs\": {},\n  \"invalid_messages\": {invalid_messages},\n  \"target_waits_timed_out\": {target_waits_timed_out},\n  \"cycle_compute_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"wakeup_latency_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}}\n}}\n",
+        "{{\n  \"ticks\": {ticks},\n  \"ended\": \"{ended}\",\n  \"phase_ticks\": {{{}}},\n  \"rejected_inputs\": {},\n  \"invalid_messages\": {invalid_messages},\n  \"target_waits_timed_out\": {target_waits_timed_out},\n  \"camera_waits_timed_out\": {camera_waits_timed_out},\n  \"cycle_compute_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"wakeup_latency_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}}\n}}\n",
         phases.join(", "),
         tl.guard().total_rejections() + invalid_messages,
         c.p50,

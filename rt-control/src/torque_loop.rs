@@ -64,6 +64,9 @@ pub struct LoopConfig {
     pub pen_spring_n_per_m: f64,
     /// The camera arm's stationary joint target, rad.
     pub camera_q_hold: [f64; DOF],
+    /// One camera frame in ticks: camera targets arrive this often (`planner.frame_ticks`); the
+    /// camera arm holds after three frames without one.
+    pub camera_frame_ticks: u64,
     /// The drawing controller's gains.
     pub drawing: DrawingConfig,
     /// Target validation.
@@ -183,8 +186,11 @@ impl TorqueLoop {
         let n = cfg.calibration_points.len();
         Ok(Self {
             camera: JointImpedance::default(),
-            // 30 Hz camera frames: 33 ticks each; held after three missed frames.
-            camera_follower: CameraFollower::new(cfg.camera_q_hold, 33, 100),
+            camera_follower: CameraFollower::new(
+                cfg.camera_q_hold,
+                cfg.camera_frame_ticks,
+                3 * cfg.camera_frame_ticks + 1,
+            ),
             camera_limiter: TorqueLimiter::new(cfg.drawing.tau_max, cfg.drawing.rate_max_nm),
             guard: TargetGuard::new(cfg.guard),
             interp: TargetInterpolator::new(cfg.target_period_ticks, cfg.dt),
@@ -479,6 +485,7 @@ impl LoopConfig {
             move_speed_m_s: c.move_speed_m_s,
             pen_spring_n_per_m: cfg.sim.pen_spring.stiffness_n_per_m,
             camera_q_hold: cfg.scene.camera_arm.q_start,
+            camera_frame_ticks: cfg.planner.frame_ticks,
             drawing,
             guard,
         }

@@ -78,7 +78,8 @@ stamped!(
     crate::PenTarget,
     crate::PaperCalibration,
     crate::ControllerFeedback,
-    crate::CameraTarget
+    crate::CameraTarget,
+    crate::ViewpointReport
 );
 
 /// CLOCK_MONOTONIC now, ns.

@@ -411,6 +411,125 @@ pub struct CameraTarget {
     pub _pad: u32,
 }
 
+/// Which camera condition a run uses (the study's three conditions).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum CameraCondition {
+    /// `st`: the stationary pose from the config.
+    Stationary = 0,
+    /// `te`: the person steers the camera with keys.
+    Teleoperated = 1,
+    /// `au`: the planner chooses the viewpoint.
+    Autonomous = 2,
+}
+
+impl CameraCondition {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => Self::Stationary,
+            1 => Self::Teleoperated,
+            2 => Self::Autonomous,
+            _ => return None,
+        })
+    }
+
+    /// The short name used on the command line and in metrics: `st`, `te`, `au`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Stationary => "st",
+            Self::Teleoperated => "te",
+            Self::Autonomous => "au",
+        }
+    }
+
+    /// Parses `st`, `te` or `au`.
+    pub fn parse(s: &str) -> Option<Self> {
+        [Self::Stationary, Self::Teleoperated, Self::Autonomous].into_iter().find(|c| c.as_str() == s)
+    }
+}
+
+/// What the planner did in a camera frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum FrameStatus {
+    /// `au`: a reachable candidate was chosen and sent.
+    Planned = 0,
+    /// `au`: no candidate was reachable (IK, limits, velocity or clearance): the pose is held.
+    NoneReachable = 1,
+    /// The drawing arm's state is stale: the camera holds, nothing is planned.
+    StaleState = 2,
+    /// `st`: the stationary pose was sent.
+    Stationary = 3,
+    /// `te`: the teleoperated pose was sent.
+    Teleoperated = 4,
+}
+
+impl FrameStatus {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => Self::Planned,
+            1 => Self::NoneReachable,
+            2 => Self::StaleState,
+            3 => Self::Stationary,
+            4 => Self::Teleoperated,
+            _ => return None,
+        })
+    }
+
+    /// A short, stable name for logs and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Planned => "planned",
+            Self::NoneReachable => "none_reachable",
+            Self::StaleState => "stale_state",
+            Self::Stationary => "stationary",
+            Self::Teleoperated => "teleoperated",
+        }
+    }
+}
+
+/// The planner's report of one camera frame (30 Hz), in every camera condition: the viewpoint
+/// quality of the camera's actual pose, computed with the same formula whichever condition runs,
+/// so that the conditions can be compared.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::ViewpointReport")]
+#[repr(C)]
+pub struct ViewpointReport {
+    /// Message header.
+    pub header: Header,
+    /// The robot tick of the frame.
+    pub tick: u64,
+    /// Normalised viewpoint quality of the camera's measured pose (forward kinematics of the camera
+    /// arm's joint state), 0..=1.
+    pub quality: f64,
+    /// Normalised viewpoint quality of the target sent this frame, 0..=1.
+    pub quality_target: f64,
+    /// Smallest distance from the camera arm (at its measured pose) to the drawing arm, m.
+    pub clearance_arm_m: f64,
+    /// Compute time of this frame's step, ns.
+    pub step_ns: u64,
+    /// Frames whose step overran the frame period so far (each one skips the frames it overlapped).
+    pub overruns: u64,
+    /// Frames held so far because the drawing arm's state was stale.
+    pub stale_frames: u64,
+    /// Frames held so far because no candidate was reachable.
+    pub unreachable_frames: u64,
+    /// [`CameraCondition`] as u32.
+    pub condition: u32,
+    /// [`FrameStatus`] as u32.
+    pub status: u32,
+    /// 1 if the pen tip is in view and unoccluded from the measured pose.
+    pub pen_tip_visible: u32,
+    /// Candidates reachable this frame (`au`).
+    pub reachable: u32,
+    /// Canvas grid points marked drawn so far.
+    pub drawn_points: u32,
+    /// Explicit padding, always 0.
+    pub _pad: u32,
+}
+
 // SAFETY: sizes pinned in tests/layout.rs equal the sum of the fields (no implicit padding).
 unsafe impl WireBytes for PenTarget {}
 // SAFETY: as above.
@@ -419,3 +538,5 @@ unsafe impl WireBytes for PaperCalibration {}
 unsafe impl WireBytes for ControllerFeedback {}
 // SAFETY: as above.
 unsafe impl WireBytes for CameraTarget {}
+// SAFETY: as above.
+unsafe impl WireBytes for ViewpointReport {}

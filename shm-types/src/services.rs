@@ -7,7 +7,7 @@
 use core::marker::PhantomData;
 
 use crate::messages::{
-    CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, RobotState, SimTruth, TorqueCommand,
+    CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, RobotState, SimTruth, TorqueCommand, ViewpointReport,
 };
 
 /// A topic: name, payload type and the options it is created with.
@@ -58,6 +58,8 @@ pub const CONTROLLER_FEEDBACK: Topic<ControllerFeedback> = Topic::new("control/f
 pub const PAPER_CALIBRATION: Topic<PaperCalibration> = Topic::new("control/paper_calibration", 1, 4, 1, 8);
 /// planner -> rt-control: the camera arm's joint target, 30 Hz.
 pub const CAMERA_TARGET: Topic<CameraTarget> = Topic::new("planner/camera_target", 1, 8, 1, 8);
+/// planner -> recorder: the viewpoint quality and the planner's counters, every camera frame.
+pub const VIEWPOINT: Topic<ViewpointReport> = Topic::new("planner/viewpoint", 1, 256, 1, 8);
 
 /// Upper bound on processes of one stack that open the same service (sim, rt-control, planner,
 /// tablet-io, supervisor/recorder, tests).

@@ -1,8 +1,8 @@
 //! Checks a receiver runs before it uses a message: every float finite, every enum known.
 
 use crate::messages::{
-    ArmState, CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotMode, RobotState, SimTruth,
-    StopReason, TabletSample, TorqueCommand,
+    ArmState, CameraCondition, CameraTarget, ControllerFeedback, FrameStatus, PaperCalibration, PenTarget, Phase,
+    RobotMode, RobotState, SimTruth, StopReason, TabletSample, TorqueCommand, ViewpointReport,
 };
 
 /// Why a message was rejected. Carries no heap data, so it can be produced on the real-time path.
@@ -211,6 +211,20 @@ impl Validate for CameraTarget {
         rigid("t_w_cam", &self.t_w_cam)?;
         within("quality", &[self.quality], 0.0, 1.0)?;
         flag("valid", self.valid, 1)
+    }
+}
+
+impl Validate for ViewpointReport {
+    fn validate(&self) -> Result<(), ValidationError> {
+        within("quality", &[self.quality, self.quality_target], 0.0, 1.0)?;
+        finite("clearance_arm_m", &[self.clearance_arm_m])?;
+        if CameraCondition::from_u32(self.condition).is_none() {
+            return Err(ValidationError::UnknownEnum { field: "condition", value: self.condition });
+        }
+        if FrameStatus::from_u32(self.status).is_none() {
+            return Err(ValidationError::UnknownEnum { field: "status", value: self.status });
+        }
+        flag("pen_tip_visible", self.pen_tip_visible, 1)
     }
 }
 

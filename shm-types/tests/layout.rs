@@ -77,6 +77,7 @@ fn control_message_layouts_are_pinned() {
     assert_eq!(size_of::<PaperCalibration>(), 16 + 128 + 8 + 8);
     assert_eq!(size_of::<ControllerFeedback>(), 16 + 8 + 8 + 24 + 24 + 8 * 6);
     assert_eq!(size_of::<CameraTarget>(), 16 + 8 + 56 + 128 + 8 + 8);
+    assert_eq!(size_of::<ViewpointReport>(), 16 + 8 + 8 * 3 + 8 * 4 + 4 * 6);
     for p in 0..6 {
         assert_eq!(Phase::from_u32(p).map(|p| p as u32), Some(p));
     }
@@ -112,6 +113,13 @@ fn control_messages_validate_poses_ranges_and_flags() {
     assert!(PaperCalibration::default().validate().is_err(), "an all-zero pose is not rigid");
     let cam = CameraTarget { t_w_cam: identity, quality: 0.5, valid: 1, ..Default::default() };
     assert!(cam.validate().is_ok());
+    let vp = ViewpointReport { quality: 0.4, quality_target: 0.5, condition: 2, ..Default::default() };
+    assert!(vp.validate().is_ok());
+    assert!(ViewpointReport { condition: 3, ..vp }.validate().is_err());
+    assert!(ViewpointReport { quality: f64::NAN, ..vp }.validate().is_err());
+    for c in ["st", "te", "au"] {
+        assert_eq!(CameraCondition::parse(c).map(|c| c.as_str()), Some(c));
+    }
     let fb = ControllerFeedback { phase: 9, ..Default::default() };
     assert_eq!(fb.validate(), Err(ValidationError::UnknownEnum { field: "phase", value: 9 }));
 }

@@ -102,6 +102,9 @@ pub fn clean_dead_nodes(when: &str) {
 
 struct Running {
     name: String,
+    exe: PathBuf,
+    args: Vec<String>,
+    terminal: bool,
     child: Child,
     status: Option<ExitStatus>,
 }
@@ -119,21 +122,59 @@ impl Stack {
     }
 
     /// Starts `exe` as `name` and waits until it prints its ready line. Its further output is
-    /// forwarded, each line prefixed with `[name]`.
+    /// forwarded, each line prefixed with `[name]`. With `terminal` the child reads this
+    /// process's stdin (the keyboard); otherwise its stdin is empty.
     pub fn spawn(
         &mut self,
         name: &str,
         exe: &Path,
         args: &[String],
+        terminal: bool,
         ready_timeout: Duration,
     ) -> Result<(), SpawnError> {
+        let child = self.start(name, exe, args, terminal, ready_timeout)?;
+        self.children.push(Running {
+            name: name.to_string(),
+            exe: exe.to_path_buf(),
+            args: args.to_vec(),
+            terminal,
+            child,
+            status: None,
+        });
+        Ok(())
+    }
+
+    /// Starts `name` again, with the executable and arguments it was first started with, once it
+    /// has ended (and was reaped by [`Stack::poll`]); it keeps its place in the stop order.
+    pub fn restart(&mut self, name: &str, ready_timeout: Duration) -> Result<(), SpawnError> {
+        let i = self
+            .children
+            .iter()
+            .position(|r| r.name == name && r.status.is_some())
+            .ok_or_else(|| SpawnError::Io { name: name.to_string(), reason: "it is still running".into() })?;
+        let (exe, args, terminal) =
+            (self.children[i].exe.clone(), self.children[i].args.clone(), self.children[i].terminal);
+        let child = self.start(name, &exe, &args, terminal, ready_timeout)?;
+        self.children[i].child = child;
+        self.children[i].status = None;
+        Ok(())
+    }
+
+    fn start(
+        &mut self,
+        name: &str,
+        exe: &Path,
+        args: &[String],
+        terminal: bool,
+        ready_timeout: Duration,
+    ) -> Result<Child, SpawnError> {
         if !exe.is_file() {
             return Err(SpawnError::NotFound { exe: exe.to_path_buf() });
         }
         let mut child = Command::new(exe)
             .args(args)
             .env(RUN_ID_ENV, &self.run_id)
-            .stdin(Stdio::null())
+            .stdin(if terminal { Stdio::inherit() } else { Stdio::null() })
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
@@ -154,8 +195,7 @@ impl Stack {
         let start = Instant::now();
         loop {
             if rx.recv_timeout(Duration::from_millis(20)).is_ok() {
-                self.children.push(Running { name: name.to_string(), child, status: None });
-                return Ok(());
+                return Ok(child);
             }
             if let Ok(Some(status)) = child.try_wait() {
                 return Err(SpawnError::ExitedBeforeReady { name: name.to_string(), status: describe(&status) });

@@ -1,9 +1,14 @@
 //! `avatar draw`: the whole stack draws a shape or a recording in simulation.
 //!
-//! Starts `sim`, `rt-control` and `tablet-io` in that order (each waits for the previous one's
-//! ready line), records every topic into `log.mcap` while it runs, decides when the drawing is
-//! over (the pen out of the tablet's range, or up for two seconds after drawing), stops the
-//! processes in reverse order and writes `drawing.png`, `metrics.json` and a summary.
+//! Starts `sim`, `planner`, `rt-control` and `tablet-io` in that order (each waits for the
+//! previous one's ready line), records every topic into `log.mcap` while it runs, decides when the
+//! drawing is over (the pen out of the tablet's range, or up for two seconds after drawing), stops
+//! the processes in reverse order and writes `drawing.png`, `metrics.json` and a summary.
+//!
+//! The planner runs in every camera condition (`--camera st|te|au`): it publishes the camera
+//! target and, every frame, the viewpoint quality of the camera's measured pose. If it dies
+//! during the run it is started again (the drawing goes on, the camera holds meanwhile); any other
+//! child's death stops the run.
 
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -15,8 +20,13 @@ use avatar_core::shutdown;
 use nalgebra::{Isometry3, Matrix4, Point3, Vector3};
 use serde_json::{Value, json};
 use shm_types::ipc::{Ipc, Reader};
-use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH};
-use shm_types::{ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState, SimTruth, WireBytes};
+use shm_types::services::{
+    CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIEWPOINT,
+};
+use shm_types::{
+    CameraCondition, CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState, SimTruth,
+    ViewpointReport, WireBytes,
+};
 
 use crate::children::{Stack, clean_dead_nodes, describe, sibling};
 use crate::mcap::McapWriter;
@@ -29,6 +39,8 @@ const PEN_UP_DONE_S: f64 = 2.0;
 const OUT_OF_RANGE_DONE_S: f64 = 0.5;
 /// Longest run, s of simulated time (a cap for recordings that never end).
 const MAX_RUN_S: f64 = 600.0;
+/// The planner is started again at most this many times in a run.
+const MAX_PLANNER_RESTARTS: u32 = 5;
 
 fn pose(m: &[f64; 16]) -> Isometry3<f64> {
     let h = Matrix4::from_row_slice(m);
@@ -57,6 +69,10 @@ struct Track {
     phase: Option<Phase>,
     gaps: u64,
     last_ticks: [Option<u64>; 3],
+    /// Every viewpoint report, in arrival order.
+    viewpoints: Vec<ViewpointReport>,
+    /// Camera targets received.
+    camera_targets: u64,
 }
 
 /// After a pen-up target the tip needs a moment to leave the paper; ink within this many ticks
@@ -124,13 +140,15 @@ fn stats(v: &[f64]) -> (f64, f64) {
 
 struct Recorder {
     mcap: McapWriter<BufWriter<std::fs::File>>,
-    ch: [u16; 5],
-    seq: [u32; 5],
+    ch: [u16; 7],
+    seq: [u32; 7],
     states: Reader<RobotState>,
     truths: Reader<SimTruth>,
     targets: Reader<PenTarget>,
     feedback: Reader<ControllerFeedback>,
     calibrations: Reader<PaperCalibration>,
+    camera_targets: Reader<CameraTarget>,
+    viewpoints: Reader<ViewpointReport>,
     period_ns: u64,
 }
 
@@ -139,13 +157,15 @@ impl Recorder {
         let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let mut mcap =
             McapWriter::new(BufWriter::new(file), "x-avatar", "avatar supervisor").map_err(|e| e.to_string())?;
-        let mut ch = [0u16; 5];
-        let topics: [(&str, &str, usize); 5] = [
+        let mut ch = [0u16; 7];
+        let topics: [(&str, &str, usize); 7] = [
             (ROBOT_STATE.name, "shm_types::RobotState", size_of::<RobotState>()),
             (SIM_TRUTH.name, "shm_types::SimTruth", size_of::<SimTruth>()),
             (PEN_TARGET.name, "shm_types::PenTarget", size_of::<PenTarget>()),
             (CONTROLLER_FEEDBACK.name, "shm_types::ControllerFeedback", size_of::<ControllerFeedback>()),
             (PAPER_CALIBRATION.name, "shm_types::PaperCalibration", size_of::<PaperCalibration>()),
+            (CAMERA_TARGET.name, "shm_types::CameraTarget", size_of::<CameraTarget>()),
+            (VIEWPOINT.name, "shm_types::ViewpointReport", size_of::<ViewpointReport>()),
         ];
         for (i, (topic, ty, size)) in topics.iter().enumerate() {
             let schema = mcap.add_schema(ty, "", b"").map_err(|e| e.to_string())?;
@@ -160,12 +180,14 @@ impl Recorder {
         Ok(Self {
             mcap,
             ch,
-            seq: [0; 5],
+            seq: [0; 7],
             states: ipc.reader(&ROBOT_STATE).map_err(|e| e.to_string())?,
             truths: ipc.reader(&SIM_TRUTH).map_err(|e| e.to_string())?,
             targets: ipc.reader(&PEN_TARGET).map_err(|e| e.to_string())?,
             feedback: ipc.reader(&CONTROLLER_FEEDBACK).map_err(|e| e.to_string())?,
             calibrations: ipc.reader(&PAPER_CALIBRATION).map_err(|e| e.to_string())?,
+            camera_targets: ipc.reader(&CAMERA_TARGET).map_err(|e| e.to_string())?,
+            viewpoints: ipc.reader(&VIEWPOINT).map_err(|e| e.to_string())?,
             period_ns,
         })
     }
@@ -239,6 +261,16 @@ impl Recorder {
                 t.done_tick = Some(p.tick);
             }
         }
+        while let Some(c) = self.camera_targets.try_next() {
+            self.write(5, c.tick, c.header.stamp_ns, c.wire_bytes())?;
+            t.camera_targets += 1;
+            n += 1;
+        }
+        while let Some(v) = self.viewpoints.try_next() {
+            self.write(6, v.tick, v.header.stamp_ns, v.wire_bytes())?;
+            t.viewpoints.push(v);
+            n += 1;
+        }
         while let Some(s) = self.truths.try_next() {
             self.write(1, s.tick, s.header.stamp_ns, s.wire_bytes())?;
             t.note_tick(2, s.tick, 1);
@@ -274,10 +306,18 @@ pub fn run(mut a: Args) -> Result<(), String> {
     let mode = a.parsed::<Mode>("mode")?;
     let stamp = run_stamp();
     let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("runs").join(&stamp));
-    let camera = a.value("camera")?.unwrap_or_else(|| "st".into());
+    let camera = a.value("camera")?.unwrap_or_else(|| "au".into());
+    let keys = a.value("keys")?;
     a.finish()?;
-    if camera != "st" {
-        return Err(format!("draw: --camera {camera}: only the stationary camera (st) exists yet"));
+    let condition = CameraCondition::parse(&camera)
+        .ok_or_else(|| format!("draw: --camera {camera}: expected st (stationary), te (keys) or au (planner)"))?;
+    if keys.is_some() && condition != CameraCondition::Teleoperated {
+        return Err(format!("draw: --keys is for --camera te, not {camera}"));
+    }
+    if let Some(k) = &keys
+        && !Path::new(k).is_file()
+    {
+        return Err(format!("draw: --keys {k}: no such file"));
     }
     let (source, shape) = source_arg(&what)?;
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;
@@ -294,26 +334,34 @@ pub fn run(mut a: Args) -> Result<(), String> {
     let (cfg_s, out_s) = (config.display().to_string(), out.display().to_string());
     let common = ["--config", cfg_s.as_str(), "--mode", mode_s];
     let mut stack = Stack::new(&run_id);
-    println!("avatar: drawing {shape} ({mode_s}), run {run_id}, results in {out_s}");
-    let spawn = |stack: &mut Stack, name: &str, extra: &[&str]| -> Result<(), String> {
+    println!("avatar: drawing {shape} ({mode_s}, camera {camera}), run {run_id}, results in {out_s}");
+    let spawn = |stack: &mut Stack, name: &str, extra: &[&str], terminal: bool| -> Result<(), String> {
         let mut args: Vec<String> = common.iter().chain(extra).map(|s| s.to_string()).collect();
         args.push("--out".into());
         args.push(out_s.clone());
-        stack.spawn(name, &sibling(name), &args, Duration::from_secs(20)).map_err(|e| e.to_string())
+        stack.spawn(name, &sibling(name), &args, terminal, Duration::from_secs(20)).map_err(|e| e.to_string())
     };
     let max_s = MAX_RUN_S.to_string();
-    spawn(&mut stack, "sim", &["--duration-s", &max_s])?;
-    spawn(&mut stack, "rt-control", &[])?;
+    spawn(&mut stack, "sim", &["--duration-s", &max_s], false)?;
+    // The planner before rt-control: in lockstep rt-control waits for its first camera frame.
+    let mut planner_args = vec!["--camera", camera.as_str()];
+    if let Some(k) = &keys {
+        planner_args.extend(["--keys", k.as_str()]);
+    }
+    let live_keys = condition == CameraCondition::Teleoperated && keys.is_none();
+    spawn(&mut stack, "planner", &planner_args, live_keys)?;
+    spawn(&mut stack, "rt-control", &[], false)?;
     // tablet-io takes no --out.
     let tablet_args: Vec<String> =
         common.iter().map(|s| s.to_string()).chain(["--source".into(), source.clone()]).collect();
     stack
-        .spawn("tablet-io", &sibling("tablet-io"), &tablet_args, Duration::from_secs(20))
+        .spawn("tablet-io", &sibling("tablet-io"), &tablet_args, false, Duration::from_secs(20))
         .map_err(|e| e.to_string())?;
 
     let wall0 = Instant::now();
     let mut last_progress = Instant::now();
     let mut last_child_check = Instant::now();
+    let mut planner_restarts = 0u32;
     let failure: Option<String> = loop {
         let n = rec.poll(&mut track)?;
         if shutdown::requested() {
@@ -324,7 +372,22 @@ pub fn run(mut a: Args) -> Result<(), String> {
         }
         if last_child_check.elapsed() > Duration::from_millis(10) {
             if let Some((name, status)) = stack.poll() {
-                break Some(format!("{name} {}", describe(&status)));
+                if name != "planner" || planner_restarts >= MAX_PLANNER_RESTARTS || shutdown::requested() {
+                    break Some(format!("{name} {}", describe(&status)));
+                }
+                // The drawing goes on without the camera planner: rt-control holds the camera
+                // arm; a new planner takes over with the canvas memory the old one saved.
+                planner_restarts += 1;
+                println!(
+                    "avatar: planner {}; the camera holds; starting it again ({planner_restarts} of at most {MAX_PLANNER_RESTARTS})",
+                    describe(&status)
+                );
+                clean_dead_nodes("after the planner died");
+                let t0 = Instant::now();
+                if let Err(e) = stack.restart("planner", Duration::from_secs(20)) {
+                    break Some(format!("planner could not be started again: {e}"));
+                }
+                println!("avatar: planner running again after {:.0} ms", t0.elapsed().as_secs_f64() * 1e3);
             }
             last_child_check = Instant::now();
         }
@@ -359,13 +422,14 @@ pub fn run(mut a: Args) -> Result<(), String> {
         return Err(format!("{what}; stopped {}; results so far in {out_s}", stopped.join(", ")));
     }
     let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
-    let metrics = metrics(&cfg, mode_s, &track, &shape, &out)?;
+    let metrics = metrics(&cfg, mode_s, &camera, planner_restarts, &track, &shape, &out)?;
     std::fs::write(out.join("metrics.json"), serde_json::to_string_pretty(&metrics).unwrap_or_default())
         .map_err(|e| e.to_string())?;
     let m = &metrics;
     println!(
         "avatar: done in {:.1} s wall. {shape}: completion {:.2} s, tracking RMS {:.3} mm (max {:.3}), force RMS {:.3} N, contact {:.2} s, \
-         calibration {:.3} mm / {:.4} deg, lost commands {}, rejected inputs {}; cycle compute p50/p99/max {}/{}/{} us, wake-up {}/{}/{} us",
+         calibration {:.3} mm / {:.4} deg, lost commands {}, rejected inputs {}; cycle compute p50/p99/max {}/{}/{} us, wake-up {}/{}/{} us; \
+         camera {camera}: viewpoint quality {:.3}, pen tip visible {:.0} %, planner step p50/p99/max {:.2}/{:.2}/{:.2} ms",
         wall0.elapsed().as_secs_f64(),
         m["completion_time_s"].as_f64().unwrap_or(0.0),
         m["tracking_rms_mm"].as_f64().unwrap_or(0.0),
@@ -382,12 +446,34 @@ pub fn run(mut a: Args) -> Result<(), String> {
         m["wakeup_latency_us"]["p50"],
         m["wakeup_latency_us"]["p99"],
         m["wakeup_latency_us"]["max"],
+        m["viewpoint_quality_mean"].as_f64().unwrap_or(0.0),
+        m["pen_tip_visible_fraction"].as_f64().unwrap_or(0.0) * 100.0,
+        m["planner_step_ms"]["p50"].as_f64().unwrap_or(0.0),
+        m["planner_step_ms"]["p99"].as_f64().unwrap_or(0.0),
+        m["planner_step_ms"]["max"].as_f64().unwrap_or(0.0),
     );
     println!("  {}", out.join("drawing.png").display());
     Ok(())
 }
 
-fn metrics(cfg: &Config, mode: &str, t: &Track, shape: &str, out: &Path) -> Result<Value, String> {
+/// `p`-th percentile (0..=1) of `v` by nearest rank; 0 for an empty list.
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+}
+
+fn metrics(
+    cfg: &Config,
+    mode: &str,
+    camera: &str,
+    planner_restarts: u32,
+    t: &Track,
+    shape: &str,
+    out: &Path,
+) -> Result<Value, String> {
     let dt = cfg.run.period_us as f64 * 1e-6;
     let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
     let t_w_paper_true = cfg.scene.paper.nominal.to_isometry() * cfg.sim.paper_error.to_isometry();
@@ -450,9 +536,38 @@ fn metrics(cfg: &Config, mode: &str, t: &Track, shape: &str, out: &Path) -> Resu
         (Some(a), Some(b)) => (b - a) as f64 * dt,
         _ => 0.0,
     };
+    // The camera: frames within the drawing window; step times over every frame.
+    let frames: Vec<&ViewpointReport> = t.viewpoints.iter().filter(|v| v.tick >= t0 && v.tick < t1).collect();
+    let quality_mean =
+        if frames.is_empty() { 0.0 } else { frames.iter().map(|v| v.quality).sum::<f64>() / frames.len() as f64 };
+    let visible = if frames.is_empty() {
+        0.0
+    } else {
+        frames.iter().filter(|v| v.pen_tip_visible == 1).count() as f64 / frames.len() as f64
+    };
+    let mut step_ms: Vec<f64> = t.viewpoints.iter().map(|v| v.step_ns as f64 * 1e-6).collect();
+    let step_max = step_ms.iter().copied().fold(0.0, f64::max);
+    let (step_p50, step_p99) = (percentile(&mut step_ms, 0.5), percentile(&mut step_ms, 0.99));
+    let planner: Value = std::fs::read_to_string(out.join("planner_summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+        .unwrap_or(Value::Null);
+    let last_vp = t.viewpoints.last();
     Ok(json!({
         "shape": shape,
         "mode": mode,
+        "camera": camera,
+        "viewpoint_quality_mean": quality_mean,
+        "viewpoint_frames": frames.len(),
+        "pen_tip_visible_fraction": visible,
+        "planner_step_ms": {"p50": step_p50, "p99": step_p99, "max": step_max},
+        "planner_overruns": last_vp.map_or(0, |v| v.overruns),
+        "planner_stale_frames": last_vp.map_or(0, |v| v.stale_frames),
+        "planner_unreachable_frames": last_vp.map_or(0, |v| v.unreachable_frames),
+        "planner_restarts": planner_restarts,
+        "planner_refused_keys": planner["refused_keys"],
+        "camera_targets": t.camera_targets,
+        "camera_waits_timed_out": rt["camera_waits_timed_out"],
         "completion_time_s": completion,
         "tracking_rms_mm": rms * 1e3,
         "tracking_max_mm": max * 1e3,

@@ -62,7 +62,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
     .map(|s| s.to_string())
     .collect();
     println!("avatar: run {run_id}, {duration} s of simulated time, results in {}", out.display());
-    stack.spawn("sim", &sibling("sim"), &sim_args, Duration::from_secs(10)).map_err(|e| e.to_string())?;
+    stack.spawn("sim", &sibling("sim"), &sim_args, false, Duration::from_secs(10)).map_err(|e| e.to_string())?;
     let result = loop {
         if shutdown::requested() {
             let ended = stack.stop_all(Duration::from_millis(800));

@@ -1,0 +1,313 @@
+//! Clearance of the camera arm: a candidate is reachable only if the camera arm, posed by its IK
+//! solution, keeps a configured distance from the drawing arm (with its pen) and from the table.
+//!
+//! Each link's collision geometry is wrapped once in its convex hull (parry's
+//! [`ConvexPolyhedron`], f32, in the link frame): a hull contains the mesh, so a hull distance
+//! never overstates the true clearance. Beside the links, the drawing arm carries its pen (a
+//! capsule from the flange to the tip) and the camera arm its camera (a ball at the optical frame).
+//! A query runs forward kinematics of the camera arm, rejects link pairs by bounding spheres and
+//! only then asks parry for a GJK distance, with the relative pose of the pair computed in f64.
+//! The table is the plane `z = table_z` in the world; the lowest hull vertex of every camera-arm
+//! link from the upper arm (`panda_link2`) on must stay above it by the table clearance (links 0
+//! and 1 stand on the table and turn about the vertical, so they cannot come closer).
+//!
+//! Allocation-free after [`Clearance::new`].
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use parry3d::math::{Pose, Rot3, Vec3};
+use parry3d::shape::{Ball, Capsule, ConvexPolyhedron, Shape};
+use robot_model::{CollisionGeometry, Data, FrameId, Model, fk};
+
+use crate::occlusion::{OcclusionError, shape_mesh};
+
+/// The clearances and the extra bodies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClearanceConfig {
+    /// Smallest distance between the camera arm (with its camera) and the drawing arm (with its
+    /// pen), m.
+    pub min_arm_m: f64,
+    /// Smallest distance between the camera arm's links from `panda_link2` on (and the camera) and
+    /// the table top, m.
+    pub min_table_m: f64,
+    /// Height of the table top in the world, m.
+    pub table_z_m: f64,
+    /// The pen: its tip is this far along the drawing arm's flange z, m.
+    pub pen_length_m: f64,
+    /// Radius of the capsule around the pen, m.
+    pub pen_radius_m: f64,
+    /// Radius of the ball around the camera body, centred on the optical frame, m.
+    pub camera_radius_m: f64,
+}
+
+impl Default for ClearanceConfig {
+    fn default() -> Self {
+        ClearanceConfig {
+            min_arm_m: 0.05,
+            min_table_m: 0.05,
+            table_z_m: -0.05,
+            pen_length_m: 0.2,
+            pen_radius_m: 0.01,
+            camera_radius_m: 0.05,
+        }
+    }
+}
+
+/// Which clearance a pose violates, with the distance found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Violation {
+    /// Closer than `min_arm_m` to the drawing arm.
+    Arm {
+        /// Distance found, m (0 when touching or overlapping).
+        distance_m: f64,
+    },
+    /// Closer than `min_table_m` to the table.
+    Table {
+        /// Height of the lowest point above the table, m (negative below it).
+        distance_m: f64,
+    },
+}
+
+/// One convex body on a frame of an arm.
+struct Body {
+    frame: FrameId,
+    shape: Box<dyn Shape>,
+    /// Hull vertices in the frame (for the table test), m.
+    vertices: Vec<Vector3<f64>>,
+    /// The body reaches this far beyond its vertices (a ball's radius), m.
+    inflate_m: f64,
+    /// Bounding sphere in the frame, m.
+    center: Vector3<f64>,
+    radius_m: f64,
+    /// Checked against the table (camera arm).
+    table: bool,
+}
+
+fn bounding_sphere(points: &[Vector3<f64>]) -> (Vector3<f64>, f64) {
+    let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+    for p in points {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    let c = 0.5 * (lo + hi);
+    let r = points.iter().map(|p| (p - c).norm()).fold(0.0, f64::max);
+    (c, r * (1.0 + 1e-6) + 1e-6)
+}
+
+fn to_pose(t: &Isometry3<f64>) -> Pose {
+    let (v, q) = (t.translation.vector, t.rotation.coords);
+    Pose::from_parts(
+        Vec3::new(v.x as f32, v.y as f32, v.z as f32),
+        Rot3::from_xyzw(q.x as f32, q.y as f32, q.z as f32, q.w as f32),
+    )
+}
+
+/// The two arms' convex bodies and the table, for clearance queries.
+pub struct Clearance {
+    config: ClearanceConfig,
+    model: Model,
+    data: Data,
+    t_w_drawing: Isometry3<f64>,
+    t_w_camera: Isometry3<f64>,
+    drawing: Vec<Body>,
+    camera: Vec<Body>,
+    /// Per drawing body: its pose in the world, as of the last update.
+    drawing_w: Vec<Isometry3<f64>>,
+    /// Per drawing body: bounding-sphere centre in the world.
+    drawing_c: Vec<Vector3<f64>>,
+    /// Per camera body, scratch: pose in the world.
+    camera_w: Vec<Isometry3<f64>>,
+}
+
+impl Clearance {
+    /// Builds the hulls of every link with collision geometry (both arms are Pandas of the same
+    /// `model`), the pen on the drawing arm's `flange` and the camera at `t_flange_cam` on the camera
+    /// arm's flange. `t_w_drawing` / `t_w_camera` are the arms' bases in the world. Allocates; call
+    /// once. The drawing arm starts at `q = 0`: call [`Clearance::update_drawing_arm`].
+    ///
+    /// # Errors
+    ///
+    /// As [`crate::ArmOcclusion::new`]: a mesh that does not load, a link whose hull parry
+    /// refuses, no geometry at all.
+    pub fn new(
+        config: ClearanceConfig,
+        model: &Model,
+        geometry: &[CollisionGeometry],
+        flange: FrameId,
+        t_w_drawing: Isometry3<f64>,
+        t_w_camera: Isometry3<f64>,
+        t_flange_cam: Isometry3<f64>,
+    ) -> Result<Self, OcclusionError> {
+        let mut frames: Vec<FrameId> = geometry.iter().map(|g| g.frame).collect();
+        frames.sort_unstable();
+        frames.dedup();
+        let first_table_link = model.frame_id("panda_link2");
+        let mut links = Vec::new();
+        for &frame in &frames {
+            let mut points: Vec<Vector3<f64>> = Vec::new();
+            for g in geometry.iter().filter(|g| g.frame == frame) {
+                let m = shape_mesh(&g.shape).map_err(OcclusionError::Mesh)?;
+                points.extend(m.vertices.iter().map(|v| g.origin.transform_point(&v.coords)));
+            }
+            if points.is_empty() {
+                continue;
+            }
+            let f32s: Vec<Vec3> = points.iter().map(|p| Vec3::new(p.x as f32, p.y as f32, p.z as f32)).collect();
+            let hull = ConvexPolyhedron::from_convex_hull(&f32s).ok_or_else(|| OcclusionError::BadMesh {
+                link: model.bodies[frame].name.clone(),
+                message: "no convex hull (degenerate points)".into(),
+            })?;
+            let vertices: Vec<Vector3<f64>> =
+                hull.points().iter().map(|p| Vector3::new(p.x as f64, p.y as f64, p.z as f64)).collect();
+            let (center, radius_m) = bounding_sphere(&vertices);
+            // Links below panda_link2 in the chain (link0, link1) never change height.
+            let table = first_table_link.is_some_and(|l2| frame >= l2);
+            links.push((frame, hull, vertices, center, radius_m, table));
+        }
+        if links.is_empty() {
+            return Err(OcclusionError::NoGeometry);
+        }
+        let body = |(frame, hull, vertices, center, radius_m, table): &(
+            FrameId,
+            ConvexPolyhedron,
+            Vec<Vector3<f64>>,
+            Vector3<f64>,
+            f64,
+            bool,
+        )| Body {
+            frame: *frame,
+            shape: Box::new(hull.clone()),
+            vertices: vertices.clone(),
+            inflate_m: 0.0,
+            center: *center,
+            radius_m: *radius_m,
+            table: *table,
+        };
+        let mut drawing: Vec<Body> = links.iter().map(body).collect();
+        let mut camera: Vec<Body> = links.iter().map(body).collect();
+        let l = config.pen_length_m;
+        drawing.push(Body {
+            frame: flange,
+            shape: Box::new(Capsule::new(Vec3::ZERO, Vec3::new(0.0, 0.0, l as f32), config.pen_radius_m as f32)),
+            vertices: vec![Vector3::zeros(), Vector3::new(0.0, 0.0, l)],
+            inflate_m: config.pen_radius_m,
+            center: Vector3::new(0.0, 0.0, 0.5 * l),
+            radius_m: 0.5 * l + config.pen_radius_m + 1e-6,
+            table: false,
+        });
+        let c = t_flange_cam.translation.vector;
+        let r = config.camera_radius_m;
+        camera.push(Body {
+            frame: flange,
+            shape: Box::new(Ball::new(r as f32)),
+            vertices: vec![c],
+            inflate_m: r,
+            center: c,
+            radius_m: r + 1e-6,
+            table: true,
+        });
+        let (nd, nc) = (drawing.len(), camera.len());
+        let mut cl = Clearance {
+            config,
+            model: model.clone(),
+            data: Data::new(model),
+            t_w_drawing,
+            t_w_camera,
+            drawing,
+            camera,
+            drawing_w: vec![Isometry3::identity(); nd],
+            drawing_c: vec![Vector3::zeros(); nd],
+            camera_w: vec![Isometry3::identity(); nc],
+        };
+        cl.update_drawing_arm(&vec![0.0; model.nv]);
+        Ok(cl)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ClearanceConfig {
+        &self.config
+    }
+
+    /// Places the drawing arm at joint positions `q` (rad). Allocation-free.
+    pub fn update_drawing_arm(&mut self, q: &[f64]) {
+        fk(&self.model, &mut self.data, q);
+        for (i, b) in self.drawing.iter().enumerate() {
+            let t = self.t_w_drawing * self.data.o_m_i[b.frame].to_isometry();
+            self.drawing_c[i] = t.transform_point(&Point3::from(b.center)).coords;
+            self.drawing_w[i] = t;
+        }
+    }
+
+    fn pose_camera_arm(&mut self, q_cam: &[f64; 7]) {
+        let q = vec_q::<16>(q_cam, self.model.nv);
+        fk(&self.model, &mut self.data, &q[..self.model.nv]);
+        for (i, b) in self.camera.iter().enumerate() {
+            self.camera_w[i] = self.t_w_camera * self.data.o_m_i[b.frame].to_isometry();
+        }
+    }
+
+    /// Checks the camera arm at joint positions `q_cam` (rad) against both clearances, with
+    /// the drawing arm as last updated. Stops at the first violation. Allocation-free.
+    pub fn check(&mut self, q_cam: &[f64; 7]) -> Result<(), Violation> {
+        self.measure(q_cam, true).map(|_| ())
+    }
+
+    /// The camera arm's distances at `q_cam`: `(to the drawing arm, above the table)`, m. Pairs
+    /// whose bounding spheres are more than half a metre apart count as half a metre.
+    /// Allocation-free.
+    pub fn distances(&mut self, q_cam: &[f64; 7]) -> (f64, f64) {
+        match self.measure(q_cam, false) {
+            Ok(d) => d,
+            Err(_) => unreachable!("measure without early exit reports distances"),
+        }
+    }
+
+    fn measure(&mut self, q_cam: &[f64; 7], early_exit: bool) -> Result<(f64, f64), Violation> {
+        self.pose_camera_arm(q_cam);
+        let cfg = self.config;
+        // Table first: a few hundred vertex heights.
+        let mut table = f64::INFINITY;
+        for (b, t) in self.camera.iter().zip(&self.camera_w) {
+            if !b.table {
+                continue;
+            }
+            let r = t.rotation.to_rotation_matrix();
+            let row = r.matrix().row(2).transpose();
+            let low = b.vertices.iter().map(|v| row.dot(v)).fold(f64::INFINITY, f64::min) - b.inflate_m;
+            table = table.min(t.translation.vector.z + low - cfg.table_z_m);
+        }
+        if early_exit && table < cfg.min_table_m {
+            return Err(Violation::Table { distance_m: table });
+        }
+        // Pairs whose spheres are farther apart than this need no exact distance.
+        let reach = if early_exit { cfg.min_arm_m } else { 0.5 };
+        let mut arm = f64::INFINITY;
+        for (cb, ct) in self.camera.iter().zip(&self.camera_w) {
+            let cc = ct.transform_point(&Point3::from(cb.center)).coords;
+            for (j, db) in self.drawing.iter().enumerate() {
+                let gap = (cc - self.drawing_c[j]).norm() - cb.radius_m - db.radius_m;
+                if gap >= reach {
+                    arm = arm.min(gap.min(0.5));
+                    continue;
+                }
+                // Relative pose in f64, then to f32 for parry: exact near the arms.
+                let rel = ct.inverse() * self.drawing_w[j];
+                let d = parry3d::query::distance(&Pose::IDENTITY, &*cb.shape, &to_pose(&rel), &*db.shape)
+                    .map(|d| d.distance as f64)
+                    .unwrap_or(0.0);
+                arm = arm.min(d);
+                if early_exit && arm < cfg.min_arm_m {
+                    return Err(Violation::Arm { distance_m: arm });
+                }
+            }
+        }
+        Ok((arm, table))
+    }
+}
+
+/// `q_cam` padded with zeros to the model's `nv` (a Panda model has 7; a URDF with fingers more).
+fn vec_q<const N: usize>(q_cam: &[f64; 7], nv: usize) -> [f64; N] {
+    debug_assert!(nv <= N, "models up to {N} joints");
+    let mut q = [0.0; N];
+    q[..7].copy_from_slice(q_cam);
+    q
+}

@@ -1,0 +1,387 @@
+//! One camera frame of the planner process, whatever the camera condition: what the planner
+//! process does every 33 ms, without its shared memory and clocks (so tests can drive it).
+//!
+//! Every frame, in every condition, the camera's **measured** pose (forward kinematics of the
+//! camera arm's joint state) is scored with the same formula: its viewpoint quality, whether it
+//! sees the pen tip, and the canvas points it sees, which reset their memory weights. Then the
+//! condition chooses the joint target:
+//!
+//! - [`Condition::Stationary`] (`st`): the configured pose.
+//! - [`Condition::Teleoperated`] (`te`): the pose the keys stepped to ([`CameraPlanner::press`]).
+//! - [`Condition::Autonomous`] (`au`): the planner's best reachable candidate
+//!   ([`Planner::step`]); none reachable keeps the last target; a stale drawing-arm state holds it
+//!   without planning.
+//!
+//! Drawn points come from the pen's contact history ([`CameraPlanner::note_contact`]); the canvas
+//! lies on the calibrated paper once rt-control has published it ([`CameraPlanner::set_paper`]).
+
+use avatar_core::config::Config;
+use nalgebra::{Isometry3, Point3, Vector3};
+use robot_model::ik::PandaIk;
+use robot_model::{Data, FrameId, Model, PackagePaths, fk};
+
+use crate::CandidateParams;
+use crate::clearance::{Clearance, ClearanceConfig, Violation};
+use crate::occlusion::ArmOcclusion;
+use crate::plan::{CameraArm, Planner, PlannerConfig};
+use crate::score::{CanvasGrid, Fov, Scorer, Weights};
+use crate::teleop::{self, Step};
+
+/// The camera condition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Condition {
+    /// `st`: the stationary pose from the config.
+    Stationary,
+    /// `te`: keyboard teleoperation.
+    Teleoperated,
+    /// `au`: the planner.
+    Autonomous,
+}
+
+impl Condition {
+    /// Parses `st`, `te` or `au`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "st" => Some(Self::Stationary),
+            "te" => Some(Self::Teleoperated),
+            "au" => Some(Self::Autonomous),
+            _ => None,
+        }
+    }
+}
+
+/// What a frame did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// `au`: a candidate was chosen.
+    Planned,
+    /// `au`: none was reachable; the last target holds.
+    NoneReachable,
+    /// `au`: the drawing arm's state is stale; the last target holds, nothing was planned.
+    StaleState,
+    /// `st`.
+    Stationary,
+    /// `te`.
+    Teleoperated,
+}
+
+/// The inputs of one frame.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameInput {
+    /// Time of the frame (the robot tick's simulated or real time), s.
+    pub now_s: f64,
+    /// The drawing arm's latest joint positions, rad.
+    pub drawing_q: [f64; 7],
+    /// `false` when that state is older than the staleness limit.
+    pub drawing_fresh: bool,
+    /// The camera arm's measured joint positions, rad.
+    pub camera_q: [f64; 7],
+}
+
+/// The result of one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameOutput {
+    /// The camera arm's joint target, rad.
+    pub q_target: [f64; 7],
+    /// `T_w_cam` of the target.
+    pub t_w_cam_target: Isometry3<f64>,
+    /// Viewpoint quality of the measured pose, 0..=1.
+    pub quality: f64,
+    /// Viewpoint quality of the target pose, 0..=1.
+    pub quality_target: f64,
+    /// The measured pose sees the pen tip.
+    pub pen_tip_visible: bool,
+    /// What the frame did.
+    pub status: Status,
+    /// Candidates reachable (`au`), else 0.
+    pub reachable: usize,
+    /// Candidates refused for clearance (`au`), else 0.
+    pub too_close: usize,
+    /// Distance from the measured camera arm to the drawing arm, m (capped at 0.5).
+    pub clearance_arm_m: f64,
+}
+
+/// Why a key press was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum KeyRefused {
+    /// Not one of the twelve keys.
+    NotAKey,
+    /// The stepped pose has no IK solution within the joint limits near the current joints.
+    Unreachable,
+    /// The stepped pose breaks a clearance.
+    TooClose(Violation),
+}
+
+impl std::fmt::Display for KeyRefused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            KeyRefused::NotAKey => write!(f, "not a camera key"),
+            KeyRefused::Unreachable => write!(f, "the camera arm cannot reach that pose"),
+            KeyRefused::TooClose(Violation::Arm { distance_m }) => {
+                write!(f, "the camera arm would come within {:.0} mm of the drawing arm", distance_m * 1e3)
+            }
+            KeyRefused::TooClose(Violation::Table { distance_m }) => {
+                write!(f, "the camera arm would come within {:.0} mm of the table", distance_m * 1e3)
+            }
+        }
+    }
+}
+
+/// The planner configuration from the config file's `[planner]` table.
+pub fn planner_config(cfg: &Config) -> PlannerConfig {
+    let p = &cfg.planner;
+    PlannerConfig {
+        candidates: CandidateParams {
+            n: p.samples_per_half_axis,
+            a_max_m_s2: p.max_acceleration_m_s2,
+            dt_s: p.frame_ticks as f64 * cfg.run.period_us as f64 * 1e-6,
+            alpha_max_rad_s2: p.max_angular_acceleration_rad_s2,
+            omega_max_rad_s: p.max_angular_velocity_rad_s,
+            v_max_m_s: p.max_speed_m_s,
+        },
+        fov: Fov { horizontal_rad: p.fov_deg[0].to_radians(), vertical_rad: p.fov_deg[1].to_radians(), near_m: 0.05 },
+        weights: Weights { c_m_per_s: p.memory_rate_per_s, undrawn: p.undrawn_weight },
+        grid_nx: p.grid[0],
+        grid_ny: p.grid[1],
+        ..PlannerConfig::default()
+    }
+}
+
+/// The clearance configuration from the config file.
+pub fn clearance_config(cfg: &Config) -> ClearanceConfig {
+    ClearanceConfig {
+        min_arm_m: cfg.planner.clearance_arm_m,
+        min_table_m: cfg.planner.clearance_table_m,
+        table_z_m: cfg.scene.table_height_m,
+        pen_length_m: cfg.scene.pen.length_m,
+        ..ClearanceConfig::default()
+    }
+}
+
+/// The planner process's state: scene, canvas memory, the condition's target.
+pub struct CameraPlanner {
+    condition: Condition,
+    model: Model,
+    data: Data,
+    flange: FrameId,
+    t_w_br: Isometry3<f64>,
+    pen_length_m: f64,
+    pen_width_m: f64,
+    step_m: f64,
+    step_rad: f64,
+    arm: CameraArm,
+    ik: PandaIk,
+    occlusion: ArmOcclusion,
+    grid: CanvasGrid,
+    planner: Planner,
+    scorer: Scorer,
+    q_stationary: [f64; 7],
+    q_target: [f64; 7],
+    t_target: Isometry3<f64>,
+    pen_w: Vector3<f64>,
+    /// Frames held because the drawing arm's state was stale.
+    pub stale_frames: u64,
+    /// Frames in which no candidate was reachable.
+    pub unreachable_frames: u64,
+    /// Key presses refused.
+    pub refused_keys: u64,
+}
+
+impl CameraPlanner {
+    /// Loads the scene of `cfg` (URDF, collision meshes) for `condition`, the camera arm at
+    /// `scene.camera_arm.q_start`. Allocates; call once.
+    ///
+    /// # Errors
+    ///
+    /// A message naming what failed to load.
+    pub fn new(cfg: &Config, condition: Condition) -> Result<Self, String> {
+        let model = Model::from_urdf(&cfg.robot.urdf).map_err(|e| e.to_string())?;
+        let paths = PackagePaths(cfg.robot.package_paths.clone());
+        let geometry = model.collision_geometry(&cfg.robot.urdf, &paths).map_err(|e| e.to_string())?;
+        let flange = model
+            .frame_id(&cfg.robot.flange_frame)
+            .ok_or_else(|| format!("robot.flange_frame '{}' is not in the URDF", cfg.robot.flange_frame))?;
+        let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
+        let occlusion = ArmOcclusion::new(&model, &geometry, t_w_br).map_err(|e| e.to_string())?;
+        let arm = CameraArm::from_config(cfg);
+        let clearance =
+            Clearance::new(clearance_config(cfg), &model, &geometry, flange, t_w_br, arm.t_w_base, arm.t_flange_cam)
+                .map_err(|e| e.to_string())?;
+        let pc = PlannerConfig { mark_target_seen: false, ..planner_config(cfg) };
+        let paper = &cfg.scene.paper;
+        let grid = CanvasGrid::new(paper.nominal.to_isometry(), paper.size_m, pc.grid_nx, pc.grid_ny);
+        let q0 = cfg.scene.camera_arm.q_start;
+        let planner = Planner::new(pc, arm, q0, &grid, &occlusion).with_clearance(clearance);
+        let scorer = Scorer::new(pc.weights, pc.fov, &grid, &occlusion);
+        let ik = PandaIk::default();
+        let t_target = arm.t_w_base * ik.fk_flange(&q0) * arm.t_flange_cam;
+        let data = Data::new(&model);
+        Ok(CameraPlanner {
+            condition,
+            model,
+            data,
+            flange,
+            t_w_br,
+            pen_length_m: cfg.scene.pen.length_m,
+            pen_width_m: cfg.scene.pen.width_m,
+            step_m: cfg.planner.teleop_step_m,
+            step_rad: cfg.planner.teleop_step_deg.to_radians(),
+            arm,
+            ik,
+            occlusion,
+            grid,
+            planner,
+            scorer,
+            q_stationary: q0,
+            q_target: q0,
+            t_target,
+            pen_w: Vector3::zeros(),
+            stale_frames: 0,
+            unreachable_frames: 0,
+            refused_keys: 0,
+        })
+    }
+
+    /// The condition.
+    pub fn condition(&self) -> Condition {
+        self.condition
+    }
+
+    /// The canvas grid (drawn points, last-seen times).
+    pub fn grid(&self) -> &CanvasGrid {
+        &self.grid
+    }
+
+    /// The canvas grid, mutable (to restore a saved memory).
+    pub fn grid_mut(&mut self) -> &mut CanvasGrid {
+        &mut self.grid
+    }
+
+    /// The last joint target, rad.
+    pub fn q_target(&self) -> &[f64; 7] {
+        &self.q_target
+    }
+
+    /// `T_w_cam` of camera-arm joint positions `q`.
+    pub fn camera_pose(&self, q: &[f64; 7]) -> Isometry3<f64> {
+        self.arm.t_w_base * self.ik.fk_flange(q) * self.arm.t_flange_cam
+    }
+
+    /// Starts from the camera arm's measured joints `q` (at rest): the first frame of a process,
+    /// or after a restart.
+    pub fn start_from(&mut self, q: [f64; 7]) {
+        self.planner.reset(q);
+        self.q_target = q;
+        self.t_target = self.camera_pose(&q);
+    }
+
+    /// The calibrated paper (`T_bR_paper`): the canvas moves onto it, keeping its memory.
+    pub fn set_paper(&mut self, t_br_paper: &Isometry3<f64>) {
+        self.grid.set_paper_pose(self.t_w_br * t_br_paper);
+    }
+
+    /// A pen contact at `p_br_pen` (drawing arm base frame, m) at `now_s`: the grid points under
+    /// it become drawn. Returns how many did.
+    pub fn note_contact(&mut self, p_br_pen: &[f64; 3], now_s: f64) -> usize {
+        let p_w = self.t_w_br * Point3::from(Vector3::from(*p_br_pen));
+        self.grid.mark_drawn_w(&p_w.coords, self.pen_width_m, now_s)
+    }
+
+    /// `te`: one key press steps the target pose, if the camera arm can reach the stepped pose
+    /// (case-consistent IK from the current target, joint limits, clearances).
+    ///
+    /// # Errors
+    ///
+    /// Why the key was refused (the target stays).
+    pub fn press(&mut self, key: u8) -> Result<Step, KeyRefused> {
+        let refuse = |s: &mut Self, r| {
+            s.refused_keys += 1;
+            Err(r)
+        };
+        let Some(step) = teleop::step_of(key) else {
+            return refuse(self, KeyRefused::NotAKey);
+        };
+        let t = teleop::apply(&self.t_target, step, self.step_m, self.step_rad);
+        let t_base_cam = self.arm.t_w_base.inverse() * t;
+        let Ok(q) =
+            self.ik.solve_tool_case_consistent(&t_base_cam, &self.arm.t_flange_cam, self.q_target[6], &self.q_target)
+        else {
+            return refuse(self, KeyRefused::Unreachable);
+        };
+        if let Some(cl) = self.planner.clearance_mut()
+            && let Err(v) = cl.check(&q)
+        {
+            return refuse(self, KeyRefused::TooClose(v));
+        }
+        self.q_target = q;
+        self.t_target = t;
+        Ok(step)
+    }
+
+    /// The pen tip in the world as of the last frame, m.
+    pub fn pen_tip_w(&self) -> Vector3<f64> {
+        self.pen_w
+    }
+
+    /// One camera frame. Allocation-free.
+    pub fn frame(&mut self, input: &FrameInput) -> FrameOutput {
+        let now = input.now_s;
+        if input.drawing_fresh {
+            fk(&self.model, &mut self.data, &input.drawing_q);
+            self.occlusion.update_from_data(&self.data);
+            let t_w_flange = self.t_w_br * self.data.o_m_i[self.flange].to_isometry();
+            self.pen_w = (t_w_flange * Point3::new(0.0, 0.0, self.pen_length_m)).coords;
+            if let Some(cl) = self.planner.clearance_mut() {
+                cl.update_drawing_arm(&input.drawing_q);
+            }
+        }
+        // The measured pose, scored the same way in every condition, then its view resets the
+        // memory of what it sees.
+        let t_actual = self.camera_pose(&input.camera_q);
+        self.scorer.prepare(&self.grid, now);
+        let actual = self.scorer.score(&t_actual, &self.occlusion, &self.grid);
+        let pen_tip_visible = self.scorer.sees(&t_actual, &self.occlusion, &self.pen_w);
+        let clearance_arm_m = self.planner.clearance_mut().map_or(f64::INFINITY, |c| c.distances(&input.camera_q).0);
+        self.scorer.mark_seen(&t_actual, &self.occlusion, &mut self.grid, now);
+        let (mut reachable, mut too_close) = (0, 0);
+        let status = match self.condition {
+            Condition::Stationary => {
+                self.q_target = self.q_stationary;
+                self.t_target = self.camera_pose(&self.q_stationary);
+                Status::Stationary
+            }
+            Condition::Teleoperated => Status::Teleoperated,
+            Condition::Autonomous if !input.drawing_fresh => {
+                self.stale_frames += 1;
+                Status::StaleState
+            }
+            Condition::Autonomous => {
+                let out = self.planner.step(&self.occlusion, &mut self.grid, &self.pen_w, now);
+                reachable = out.reachable;
+                too_close = out.too_close;
+                self.q_target = out.q_target;
+                self.t_target = out.t_w_cam;
+                if out.candidate.is_some() {
+                    Status::Planned
+                } else {
+                    self.unreachable_frames += 1;
+                    Status::NoneReachable
+                }
+            }
+        };
+        // The target's quality with this frame's weights (after the measured view was marked).
+        self.scorer.prepare(&self.grid, now);
+        let quality_target = self.scorer.score(&self.t_target, &self.occlusion, &self.grid).quality;
+        FrameOutput {
+            q_target: self.q_target,
+            t_w_cam_target: self.t_target,
+            quality: actual.quality,
+            quality_target,
+            pen_tip_visible,
+            status,
+            reachable,
+            too_close,
+            clearance_arm_m: clearance_arm_m.min(0.5),
+        }
+    }
+}

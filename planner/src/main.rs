@@ -1,0 +1,420 @@
+//! `planner`: the camera planner, as its own process, one camera frame (33 ticks) at a time.
+//!
+//! ```text
+//! planner [--config FILE] [--run-id ID] [--out DIR] [--mode lockstep|realtime]
+//!         [--camera st|te|au] [--keys FILE]
+//! ```
+//! Reads `robot/state`, `control/feedback` (pen contacts: the drawn points) and
+//! `control/paper_calibration`; writes `planner/camera_target` (the camera arm's joint target)
+//! and `planner/viewpoint` (the viewpoint quality of the camera's measured pose and the counters)
+//! every frame, in every camera condition.
+//!
+//! - Lockstep: waits for the state of each frame tick (a multiple of `planner.frame_ticks`);
+//!   rt-control waits for this frame's target before it answers that tick, so runs repeat exactly.
+//! - Realtime: wakes on its own absolute clock at each frame boundary (the schedule taken from
+//!   the first state's stamp) and plans from the newest state. A state older than
+//!   `planner.stale_state_ms` holds the camera. A step that overruns its frame is counted and the
+//!   frames it overlapped are skipped, never queued.
+//!
+//! `te` reads keys live from the terminal (stdin, unbuffered, no echo; Ctrl-C still stops the
+//! stack), or from a key script with `--keys` (see `planner::teleop`). The canvas memory (drawn
+//! points, when each was last seen) is saved to `--out`/`planner_canvas.json` every second and
+//! restored when the planner starts again in the same run directory, so a restarted planner
+//! keeps what was drawn. At the end it writes `planner_summary.json`.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::mpsc;
+use std::time::Duration;
+
+use avatar_core::args::Args;
+use avatar_core::config::{Config, Mode};
+use avatar_core::histogram::Histogram;
+use avatar_core::{rt, shutdown};
+use nalgebra::{Isometry3, Matrix4};
+use planner::teleop::KeyScript;
+use planner::{CameraPlanner, Condition, FrameInput, Status};
+use shm_types::ipc::Ipc;
+use shm_types::services::{CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, ROBOT_STATE, RUN_ID_ENV, VIEWPOINT};
+use shm_types::{
+    CAMERA_ARM, CameraCondition, CameraTarget, DRAWING_ARM, FrameStatus, RobotMode, Validate, ViewpointReport,
+};
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("planner: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// How long the robot side may stay silent before the planner ends.
+const ROBOT_SILENT: Duration = Duration::from_secs(3);
+/// Realtime: the planner wakes this long after a frame's tick boundary, ns.
+const REALTIME_PHASE_NS: u64 = 500_000;
+/// The canvas memory is saved every this many frames.
+const SAVE_EVERY_FRAMES: u64 = 30;
+
+fn row_major(t: &Isometry3<f64>) -> [f64; 16] {
+    let m = t.to_homogeneous();
+    std::array::from_fn(|i| m[(i / 4, i % 4)])
+}
+
+fn pose(m: &[f64; 16]) -> Option<Isometry3<f64>> {
+    nalgebra::try_convert(Matrix4::from_row_slice(m))
+}
+
+fn wire_condition(c: Condition) -> CameraCondition {
+    match c {
+        Condition::Stationary => CameraCondition::Stationary,
+        Condition::Teleoperated => CameraCondition::Teleoperated,
+        Condition::Autonomous => CameraCondition::Autonomous,
+    }
+}
+
+fn wire_status(s: Status) -> FrameStatus {
+    match s {
+        Status::Planned => FrameStatus::Planned,
+        Status::NoneReachable => FrameStatus::NoneReachable,
+        Status::StaleState => FrameStatus::StaleState,
+        Status::Stationary => FrameStatus::Stationary,
+        Status::Teleoperated => FrameStatus::Teleoperated,
+    }
+}
+
+/// The terminal in unbuffered, no-echo mode while the planner reads keys from it; restored on drop.
+/// Signals stay on, so Ctrl-C still reaches the whole stack.
+struct RawTerminal {
+    saved: libc::termios,
+}
+
+impl RawTerminal {
+    fn enable() -> Option<Self> {
+        // SAFETY: isatty/tcgetattr/tcsetattr on fd 0 with a properly sized termios.
+        unsafe {
+            if libc::isatty(0) != 1 {
+                return None;
+            }
+            let mut t: libc::termios = std::mem::zeroed();
+            if libc::tcgetattr(0, &mut t) != 0 {
+                return None;
+            }
+            let saved = t;
+            t.c_lflag &= !(libc::ICANON | libc::ECHO);
+            t.c_cc[libc::VMIN] = 1;
+            t.c_cc[libc::VTIME] = 0;
+            if libc::tcsetattr(0, libc::TCSANOW, &t) != 0 {
+                return None;
+            }
+            Some(RawTerminal { saved })
+        }
+    }
+}
+
+impl Drop for RawTerminal {
+    fn drop(&mut self) {
+        // SAFETY: restores the attributes read in `enable`.
+        unsafe { libc::tcsetattr(0, libc::TCSANOW, &self.saved) };
+    }
+}
+
+/// Where `te` keys come from.
+enum Keys {
+    None,
+    Script(KeyScript),
+    /// Keys from the reader thread; the terminal is restored when this is dropped.
+    Live(mpsc::Receiver<u8>, #[allow(dead_code)] RawTerminal),
+}
+
+fn save_canvas(cp: &CameraPlanner, path: &Path) -> Result<(), String> {
+    let g = cp.grid();
+    let drawn: Vec<u8> = g.drawn().iter().map(|&d| d as u8).collect();
+    let json = serde_json::json!({
+        "grid_points": g.len(),
+        "drawn": drawn,
+        "last_seen_s": g.last_seen_s(),
+    });
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, json.to_string()).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn restore_canvas(cp: &mut CameraPlanner, path: &Path) -> Result<usize, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let n = cp.grid().len();
+    let drawn = v["drawn"].as_array().filter(|a| a.len() == n);
+    let seen = v["last_seen_s"].as_array().filter(|a| a.len() == n);
+    let (Some(drawn), Some(seen)) = (drawn, seen) else {
+        return Err(format!("{}: not a canvas of {n} points (another grid size?)", path.display()));
+    };
+    let mut count = 0;
+    for i in 0..n {
+        let d = drawn[i].as_u64() == Some(1);
+        let t = seen[i].as_f64().filter(|t| t.is_finite()).unwrap_or(0.0);
+        cp.grid_mut().set_point(i, d, t);
+        count += d as usize;
+    }
+    Ok(count)
+}
+
+fn run() -> Result<(), String> {
+    let mut a = Args::new(std::env::args().skip(1));
+    let config = a.config_path()?;
+    let run_id = a.run_id(RUN_ID_ENV)?.ok_or("--run-id ID (or AVATAR_RUN_ID) is required")?;
+    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
+    let mode_arg = a.parsed::<Mode>("mode")?;
+    let camera = a.value("camera")?.unwrap_or_else(|| "au".into());
+    let keys_path = a.value("keys")?.map(PathBuf::from);
+    a.finish()?;
+    let condition = Condition::parse(&camera).ok_or_else(|| format!("--camera {camera}: expected st, te or au"))?;
+    if keys_path.is_some() && condition != Condition::Teleoperated {
+        return Err(format!("--keys only applies to --camera te, not {camera}"));
+    }
+    let cfg = Config::load(&config).map_err(|e| e.to_string())?;
+    let mode = mode_arg.unwrap_or(cfg.run.mode);
+    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create --out {}: {e}", out.display()))?;
+    let mut cp = CameraPlanner::new(&cfg, condition)?;
+    let canvas_path = out.join("planner_canvas.json");
+    if canvas_path.is_file() {
+        match restore_canvas(&mut cp, &canvas_path) {
+            Ok(n) => eprintln!("planner: restarted: canvas memory restored, {n} points drawn so far"),
+            Err(e) => eprintln!("planner: canvas memory not restored ({e}); starting with an empty canvas"),
+        }
+    }
+    let mut keys = match (condition, &keys_path) {
+        (Condition::Teleoperated, Some(p)) => Keys::Script(KeyScript::load(p)?),
+        (Condition::Teleoperated, None) => match RawTerminal::enable() {
+            Some(raw) => {
+                let (tx, rx) = mpsc::channel();
+                std::thread::spawn(move || {
+                    let mut b = [0u8; 1];
+                    while std::io::stdin().read(&mut b).is_ok_and(|n| n == 1) {
+                        if tx.send(b[0]).is_err() {
+                            break;
+                        }
+                    }
+                });
+                eprintln!("planner: camera keys: w/s a/d r/f move x/y/z, q/e i/k j/l roll/pitch/yaw");
+                Keys::Live(rx, raw)
+            }
+            None => {
+                eprintln!("planner: --camera te without --keys and stdin is not a terminal: the camera holds");
+                Keys::None
+            }
+        },
+        _ => Keys::None,
+    };
+
+    let ipc = Ipc::new(&run_id, "planner").map_err(|e| e.to_string())?;
+    let mut states = ipc.reader(&ROBOT_STATE).map_err(|e| e.to_string())?;
+    let mut feedback = ipc.reader(&CONTROLLER_FEEDBACK).map_err(|e| e.to_string())?;
+    let mut calibrations = ipc.reader(&PAPER_CALIBRATION).map_err(|e| e.to_string())?;
+    let mut targets = ipc.writer(&CAMERA_TARGET).map_err(|e| e.to_string())?;
+    let mut reports = ipc.writer(&VIEWPOINT).map_err(|e| e.to_string())?;
+    shutdown::install();
+    let rt_report = rt::apply(&cfg.planner.process.rt_request(mode));
+    println!("planner ready: run {run_id} mode {mode:?} camera {camera}, {}", rt_report.describe());
+    let _ = std::io::stdout().flush();
+
+    let period_ns = cfg.run.period_us * 1000;
+    let dt = period_ns as f64 * 1e-9;
+    let frame_ticks = cfg.planner.frame_ticks;
+    let stale_ns = cfg.planner.stale_state_ms * 1_000_000;
+    let mut steps = Histogram::new(1_000_000);
+    let (mut frames, mut overruns, mut invalid, mut skipped_frames) = (0u64, 0u64, 0u64, 0u64);
+    let (mut quality_sum, mut drawn_marks) = (0.0, 0u64);
+    let mut started = false;
+    let mut last: Option<shm_types::RobotState> = None;
+    // The next frame's tick (a multiple of frame_ticks) and, in realtime, the clock's origin.
+    let mut next_frame: Option<u64> = None;
+    let mut clock: Option<u64> = None;
+    let up_to_frame = |tick: u64| tick.div_ceil(frame_ticks) * frame_ticks;
+    let mut ended = "shutdown requested";
+    while !shutdown::requested() {
+        // This frame's tick and state.
+        let (frame, fresh) = match (mode, clock, next_frame) {
+            (Mode::Lockstep, _, _) | (Mode::Realtime, None, _) | (Mode::Realtime, _, None) => {
+                let s = states.wait_for_unless(
+                    ROBOT_SILENT,
+                    Duration::from_micros(50),
+                    |s| next_frame.is_none_or(|f| s.tick >= f),
+                    shutdown::requested,
+                );
+                let Some(s) = s else {
+                    if !shutdown::requested() {
+                        ended = "the robot side went silent";
+                    }
+                    break;
+                };
+                let f = up_to_frame(s.tick);
+                last = Some(s);
+                if mode == Mode::Realtime {
+                    clock = Some(s.header.stamp_ns.saturating_sub(s.tick * period_ns));
+                    next_frame = Some(f);
+                    continue;
+                }
+                if s.tick != f {
+                    // Joined between frames (a restart): wait for the next frame's tick.
+                    next_frame = Some(f);
+                    continue;
+                }
+                (f, true)
+            }
+            (Mode::Realtime, Some(origin), Some(f)) => {
+                rt::sleep_until_ns(origin + f * period_ns + REALTIME_PHASE_NS);
+                if let Some(s) = states.latest() {
+                    last = Some(s);
+                }
+                let now = rt::now_ns();
+                let age = last.map_or(u64::MAX, |s| now.saturating_sub(s.header.stamp_ns));
+                if age > ROBOT_SILENT.as_nanos() as u64 {
+                    ended = "the robot side went silent";
+                    break;
+                }
+                (f, age <= stale_ns)
+            }
+        };
+        let t_frame = rt::now_ns();
+        let Some(state) = last else { continue };
+        next_frame = Some(frame + frame_ticks);
+        if let Err(e) = state.validate() {
+            invalid += 1;
+            eprintln!("planner: robot state of tick {} rejected: {e}; the camera holds", state.tick);
+            continue;
+        }
+        if !started {
+            cp.start_from(state.arms[CAMERA_ARM].q);
+            started = true;
+        }
+        // The drawing so far: every pen contact since the last frame.
+        while let Some(f) = feedback.try_next() {
+            if f.validate().is_err() {
+                invalid += 1;
+                continue;
+            }
+            if f.contact == 1 {
+                drawn_marks += cp.note_contact(&f.p_br_pen, f.tick as f64 * dt) as u64;
+            }
+        }
+        while let Some(c) = calibrations.try_next() {
+            match (c.validate(), pose(&c.t_br_paper)) {
+                (Ok(()), Some(t)) if c.valid == 1 => {
+                    cp.set_paper(&t);
+                    eprintln!("planner: canvas moved onto the calibrated paper");
+                }
+                _ => invalid += 1,
+            }
+        }
+        let now_s = frame as f64 * dt;
+        let press = |cp: &mut CameraPlanner, k: u8| {
+            if let Err(why) = cp.press(k) {
+                eprintln!("planner: key '{}' refused: {why}", (k as char).escape_default());
+            }
+        };
+        match &mut keys {
+            Keys::None => {}
+            Keys::Script(script) => {
+                let due: Vec<u8> = script.due(now_s).collect();
+                for k in due {
+                    press(&mut cp, k);
+                }
+            }
+            Keys::Live(rx, _) => {
+                while let Ok(k) = rx.try_recv() {
+                    press(&mut cp, k);
+                }
+            }
+        }
+        let drawing = &state.arms[DRAWING_ARM];
+        let o = cp.frame(&FrameInput {
+            now_s,
+            drawing_q: drawing.q,
+            drawing_fresh: fresh,
+            camera_q: state.arms[CAMERA_ARM].q,
+        });
+        let _ = targets.send(CameraTarget {
+            tick: frame,
+            q_d: o.q_target,
+            t_w_cam: row_major(&o.t_w_cam_target),
+            quality: o.quality_target.clamp(0.0, 1.0),
+            valid: 1,
+            ..Default::default()
+        });
+        let step_ns = rt::now_ns() - t_frame;
+        steps.record_ns(step_ns);
+        frames += 1;
+        quality_sum += o.quality;
+        if let (Mode::Realtime, Some(origin)) = (mode, clock) {
+            // Overran into the next frame: count it, and skip every frame boundary already past.
+            let now = rt::now_ns();
+            let wake = |f: u64| origin + f * period_ns + REALTIME_PHASE_NS;
+            if now > wake(frame + frame_ticks) {
+                overruns += 1;
+                let mut f = frame + frame_ticks;
+                while wake(f) < now {
+                    f += frame_ticks;
+                    skipped_frames += 1;
+                }
+                next_frame = Some(f);
+            }
+        }
+        let _ = reports.send(ViewpointReport {
+            tick: frame,
+            quality: o.quality.clamp(0.0, 1.0),
+            quality_target: o.quality_target.clamp(0.0, 1.0),
+            clearance_arm_m: o.clearance_arm_m,
+            step_ns,
+            overruns,
+            stale_frames: cp.stale_frames,
+            unreachable_frames: cp.unreachable_frames,
+            condition: wire_condition(condition) as u32,
+            status: wire_status(o.status) as u32,
+            pen_tip_visible: o.pen_tip_visible as u32,
+            reachable: o.reachable as u32,
+            drawn_points: cp.grid().drawn().iter().filter(|d| **d).count() as u32,
+            ..Default::default()
+        });
+        if frames % SAVE_EVERY_FRAMES == 0
+            && let Err(e) = save_canvas(&cp, &canvas_path)
+        {
+            eprintln!("planner: canvas memory not saved: {e}");
+        }
+        if drawing.robot_mode() == RobotMode::Stopped && frames % SAVE_EVERY_FRAMES == 0 {
+            eprintln!("planner: the drawing arm is stopped; the camera keeps its view");
+        }
+    }
+    drop(keys); // restores the terminal
+    if let Err(e) = save_canvas(&cp, &canvas_path) {
+        eprintln!("planner: canvas memory not saved: {e}");
+    }
+    let st = steps.summary();
+    let json = serde_json::json!({
+        "camera": camera,
+        "ended": ended,
+        "frames": frames,
+        "viewpoint_quality_mean": if frames > 0 { quality_sum / frames as f64 } else { 0.0 },
+        "step_ms": {"p50": st.p50 * 1e-3, "p99": st.p99 * 1e-3, "max": st.max * 1e-3},
+        "overruns": overruns,
+        "skipped_frames": skipped_frames,
+        "stale_frames": cp.stale_frames,
+        "unreachable_frames": cp.unreachable_frames,
+        "refused_keys": cp.refused_keys,
+        "invalid_messages": invalid,
+        "drawn_points": cp.grid().drawn().iter().filter(|d| **d).count(),
+        "drawn_marks": drawn_marks,
+    });
+    let path = out.join("planner_summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&json).unwrap_or_default())
+        .map_err(|e| format!("writing {}: {e}", path.display()))?;
+    println!(
+        "planner done: {frames} frames, {ended}; step p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms, {overruns} overruns",
+        st.p50 * 1e-3,
+        st.p99 * 1e-3,
+        st.max * 1e-3
+    );
+    Ok(())
+}

@@ -157,6 +157,12 @@ fn occluded_scene() -> Occluded {
                 && fov.contains(&p_cam)
                 && p_cam.norm() > 0.4
                 && s.occlusion.segment_blocked(&t.translation.vector, &pen)
+                // Robustly hidden: also from 2 cm off along every axis, not just grazing.
+                && (0..6).all(|k| {
+                    let mut d = Vector3::zeros();
+                    d[k / 2] = if k % 2 == 0 { 0.02 } else { -0.02 };
+                    s.occlusion.segment_blocked(&(t.translation.vector + d), &pen)
+                })
         })
         .expect("an occluded camera configuration");
     Occluded { s, grid, pen, q_cam }

@@ -108,6 +108,9 @@ pub enum KeyRefused {
     NotAKey,
     /// The stepped pose has no IK solution within the joint limits near the current joints.
     Unreachable,
+    /// The stepped pose needs a joint to move faster than the velocity bound within one frame
+    /// (near a singularity).
+    TooFast,
     /// The stepped pose breaks a clearance.
     TooClose(Violation),
 }
@@ -117,6 +120,7 @@ impl std::fmt::Display for KeyRefused {
         match self {
             KeyRefused::NotAKey => write!(f, "not a camera key"),
             KeyRefused::Unreachable => write!(f, "the camera arm cannot reach that pose"),
+            KeyRefused::TooFast => write!(f, "the camera arm would have to move a joint too fast"),
             KeyRefused::TooClose(Violation::Arm { distance_m }) => {
                 write!(f, "the camera arm would come within {:.0} mm of the drawing arm", distance_m * 1e3)
             }
@@ -308,6 +312,11 @@ impl CameraPlanner {
         else {
             return refuse(self, KeyRefused::Unreachable);
         };
+        // One step per frame: no joint may move faster than the planner's velocity bound.
+        let (dq_max, dt) = (self.planner.config().dq_max_rad_s, self.planner.config().candidates.dt_s);
+        if (0..7).any(|j| (q[j] - self.q_target[j]).abs() > dq_max[j] * dt) {
+            return refuse(self, KeyRefused::TooFast);
+        }
         if let Some(cl) = self.planner.clearance_mut()
             && let Err(v) = cl.check(&q)
         {

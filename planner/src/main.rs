@@ -17,7 +17,8 @@
 //!   frames it overlapped are skipped, never queued.
 //!
 //! `te` reads keys live from the terminal (stdin, unbuffered, no echo; Ctrl-C still stops the
-//! stack), or from a key script with `--keys` (see `planner::teleop`). The canvas memory (drawn
+//! stack), or from a key script with `--keys` (see `planner::teleop`); keys queue and take effect
+//! one per frame. The canvas memory (drawn
 //! points, when each was last seen) is saved to `--out`/`planner_canvas.json` every second and
 //! restored when the planner starts again in the same run directory, so a restarted planner
 //! keeps what was drawn. At the end it writes `planner_summary.json`.
@@ -228,6 +229,7 @@ fn run() -> Result<(), String> {
     let (mut frames, mut overruns, mut invalid, mut skipped_frames) = (0u64, 0u64, 0u64, 0u64);
     let (mut quality_sum, mut drawn_marks) = (0.0, 0u64);
     let mut started = false;
+    let mut pending: std::collections::VecDeque<u8> = std::collections::VecDeque::new();
     let mut last: Option<shm_types::RobotState> = None;
     // The next frame's tick (a multiple of frame_ticks) and, in realtime, the clock's origin.
     let mut next_frame: Option<u64> = None;
@@ -310,24 +312,17 @@ fn run() -> Result<(), String> {
             }
         }
         let now_s = frame as f64 * dt;
-        let press = |cp: &mut CameraPlanner, k: u8| {
-            if let Err(why) = cp.press(k) {
-                eprintln!("planner: key '{}' refused: {why}", (k as char).escape_default());
-            }
-        };
+        // Keys queue up and take effect one per frame (30 steps/s however fast they come), so a
+        // burst never asks the camera arm for a jump.
         match &mut keys {
             Keys::None => {}
-            Keys::Script(script) => {
-                let due: Vec<u8> = script.due(now_s).collect();
-                for k in due {
-                    press(&mut cp, k);
-                }
-            }
-            Keys::Live(rx, _) => {
-                while let Ok(k) = rx.try_recv() {
-                    press(&mut cp, k);
-                }
-            }
+            Keys::Script(script) => pending.extend(script.due(now_s)),
+            Keys::Live(rx, _) => pending.extend(rx.try_iter()),
+        }
+        if let Some(k) = pending.pop_front()
+            && let Err(why) = cp.press(k)
+        {
+            eprintln!("planner: key '{}' refused: {why}", (k as char).escape_default());
         }
         let drawing = &state.arms[DRAWING_ARM];
         let o = cp.frame(&FrameInput {

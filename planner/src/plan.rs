@@ -28,7 +28,9 @@ pub struct PlannerConfig {
     /// Canvas grid points along paper y. Default 32.
     pub grid_ny: usize,
     /// Joint velocity bound per joint of the camera arm, rad/s; a candidate whose IK solution
-    /// moves any joint faster over `dt` is unreachable. Default 2.175 for all.
+    /// moves any joint faster over `dt` is unreachable. Default 1.5 for all: 70 % of the Panda's
+    /// 2.175 (joints 1-4), leaving the joint impedance room to track without tripping the robot's
+    /// velocity reflex.
     pub dq_max_rad_s: [f64; 7],
     /// Score candidates in order of their field-of-view bound and stop early (same argmax).
     /// Default `true`.
@@ -47,7 +49,7 @@ impl Default for PlannerConfig {
             weights: Weights::default(),
             grid_nx: 32,
             grid_ny: 32,
-            dq_max_rad_s: [2.175; 7],
+            dq_max_rad_s: [1.5; 7],
             bound_pruning: true,
             mark_target_seen: true,
         }

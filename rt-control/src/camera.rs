@@ -1,10 +1,23 @@
 //! The camera arm's joint target: targets arrive at 30 Hz (one camera frame); the arm follows a
-//! smooth per-tick interpolation between the last two, and holds where it is when they stop.
+//! smooth reference through them, and holds where it is when they stop.
+//!
+//! The targets are first joined by straight segments, one frame behind (so the follower always
+//! interpolates between two known targets). That piecewise-linear path has a velocity step at
+//! every target, and a joint impedance fed such steps (through the robot's torque filter and rate
+//! limit) rings: in simulation the camera arm's joints oscillated past their velocity limits and
+//! the reflex stopped the arm. So the goal is the path through a critically damped second-order
+//! filter (natural frequency `omega_n`): position and velocity are continuous, the velocity never
+//! overshoots the path's (monotone response to a velocity step), and a ramp is followed with a
+//! lag of `2 v / omega_n` (33 ms at the default 60 rad/s).
 
 use crate::{DOF, Vec7};
 
-/// Follows joint targets arriving every `period_ticks`, one target behind (so it always
-/// interpolates between two known targets), and holds when none came for `stale_ticks`.
+/// Default natural frequency of the reference filter, rad/s (about 10 Hz: settles within two
+/// camera frames).
+pub const REFERENCE_OMEGA_RAD_S: f64 = 60.0;
+
+/// Follows joint targets arriving every `period_ticks` (see the module docs), and holds when none
+/// came for `stale_ticks`.
 #[derive(Debug, Clone)]
 pub struct CameraFollower {
     period_ticks: u64,
@@ -13,7 +26,12 @@ pub struct CameraFollower {
     to: Vec7,
     since: u64,
     last_target_tick: Option<u64>,
-    /// The most a target may differ from the current goal per joint, rad (a larger jump is
+    /// The filtered reference and its velocity.
+    q_ref: Vec7,
+    v_ref: Vec7,
+    /// Natural frequency of the reference filter, rad/s.
+    pub omega_rad_s: f64,
+    /// The most a target may differ from the current path per joint, rad (a larger jump is
     /// refused and counted).
     pub max_jump_rad: f64,
     rejected: u64,
@@ -30,6 +48,9 @@ impl CameraFollower {
             to: q,
             since: 0,
             last_target_tick: None,
+            q_ref: q,
+            v_ref: Vec7::zeros(),
+            omega_rad_s: REFERENCE_OMEGA_RAD_S,
             max_jump_rad: 0.5,
             rejected: 0,
         }
@@ -40,6 +61,7 @@ impl CameraFollower {
         self.rejected
     }
 
+    /// The piecewise-linear path at `tick`.
     fn at(&self, tick: u64) -> Vec7 {
         let s = ((tick.saturating_sub(self.since)) as f64 / self.period_ticks as f64).min(1.0);
         self.from + (self.to - self.from) * s
@@ -60,19 +82,22 @@ impl CameraFollower {
         true
     }
 
-    /// The joint goal and its velocity for `tick`, dt s per tick. Holds (zero velocity) at the
-    /// reached goal when the targets went stale.
+    /// The joint goal and its velocity for `tick`, one call per tick of `dt` s. When the targets
+    /// went stale the path stops where the reference is, and the reference comes to rest there.
     pub fn goal(&mut self, tick: u64, dt: f64) -> (Vec7, Vec7) {
         let stale = self.last_target_tick.is_some_and(|t| tick.saturating_sub(t) > self.stale_ticks);
         if stale {
-            let here = self.at(tick);
-            self.from = here;
-            self.to = here;
+            self.from = self.q_ref;
+            self.to = self.q_ref;
             self.last_target_tick = None;
         }
-        let moving = tick.saturating_sub(self.since) < self.period_ticks && self.from != self.to;
-        let v = if moving { (self.to - self.from) / (self.period_ticks as f64 * dt) } else { Vec7::zeros() };
-        (self.at(tick), v)
+        let path = self.at(tick);
+        // Critically damped: a = w^2 (path - q) - 2 w v, semi-implicit Euler (stable for w dt < 1).
+        let w = self.omega_rad_s;
+        let a = (path - self.q_ref) * (w * w) - self.v_ref * (2.0 * w);
+        self.v_ref += a * dt;
+        self.q_ref += self.v_ref * dt;
+        (self.q_ref, self.v_ref)
     }
 }
 
@@ -81,31 +106,45 @@ mod tests {
     use super::*;
 
     #[test]
-    fn interpolates_between_targets_and_holds_when_they_stop() {
+    fn follows_targets_smoothly_and_holds_when_they_stop() {
+        let dt = 1e-3;
         let mut f = CameraFollower::new([0.0; 7], 33, 100);
-        assert_eq!(f.goal(0, 1e-3).0, Vec7::zeros());
+        assert_eq!(f.goal(0, dt).0, Vec7::zeros());
+        // A target every frame, 0.033 rad apart: a ramp at 1 rad/s.
+        let (mut v_max, mut dv_max, mut v_prev) = (0.0f64, 0.0f64, 0.0);
         let mut q = [0.0; 7];
-        q[0] = 0.033;
-        assert!(f.push(10, &q));
-        // Halfway through the frame, halfway there; velocity = step / frame.
-        let (g, v) = f.goal(10 + 16, 1e-3);
-        assert!((g[0] - 0.016).abs() < 1e-12 && (v[0] - 1.0).abs() < 1e-12);
-        assert!((f.goal(10 + 33, 1e-3).0[0] - 0.033).abs() < 1e-12);
-        // A jump and a NaN are refused; the goal stays smooth.
+        for k in 1..400u64 {
+            if k % 33 == 0 && k <= 330 {
+                q[0] = 0.033 * (k / 33) as f64;
+                assert!(f.push(k, &q));
+            }
+            let (g, v) = f.goal(k, dt);
+            v_max = v_max.max(v[0]);
+            dv_max = dv_max.max((v[0] - v_prev).abs());
+            v_prev = v[0];
+            if k == 300 {
+                // Steady ramp: velocity 1 rad/s, lagging the path by 2 v / w (and one frame).
+                assert!((v[0] - 1.0).abs() < 0.02, "v {}", v[0]);
+                let path = 0.033 * (k as f64 / 33.0 - 1.0);
+                assert!((path - g[0] - 2.0 / REFERENCE_OMEGA_RAD_S).abs() < 0.003, "lag {}", path - g[0]);
+            }
+        }
+        assert!(v_max <= 1.0 + 1e-9, "the velocity overshot: {v_max}");
+        // Continuous velocity: no step larger than w^2 * lag * dt-ish (here < 0.07 rad/s per tick).
+        assert!(dv_max < 0.07, "velocity step {dv_max} rad/s in one tick");
+        // A jump and a NaN are refused.
         q[1] = 2.0;
-        assert!(!f.push(50, &q));
+        assert!(!f.push(401, &q));
         q[1] = f64::NAN;
-        assert!(!f.push(51, &q));
+        assert!(!f.push(402, &q));
         assert_eq!(f.rejected(), 2);
-        // A new target mid-way continues from where the goal is, without a step.
-        q[1] = 0.0;
-        q[0] = 0.066;
-        assert!(f.push(60, &q));
-        let before = f.goal(60, 1e-3).0;
-        assert!((before[0] - 0.033).abs() < 1e-12);
-        // Stale: no target for more than 100 ticks: hold where it is, at rest.
-        let (g, v) = f.goal(300, 1e-3);
-        assert!((g[0] - 0.066).abs() < 1e-12 && v == Vec7::zeros());
-        assert_eq!(f.goal(400, 1e-3).0, g);
+        // Stale: no target for more than 100 ticks: it comes to rest where the reference was then
+        // (within millimetres of the last target).
+        let mut g = Vec7::zeros();
+        let mut v = Vec7::zeros();
+        for k in 402..1500 {
+            (g, v) = f.goal(k, dt);
+        }
+        assert!((g[0] - 0.33).abs() < 3e-3 && v.amax() < 1e-6, "{g:?} {v:?}");
     }
 }

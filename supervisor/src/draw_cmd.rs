@@ -314,10 +314,12 @@ pub fn run(mut a: Args) -> Result<(), String> {
     if keys.is_some() && condition != CameraCondition::Teleoperated {
         return Err(format!("draw: --keys is for --camera te, not {camera}"));
     }
-    if let Some(k) = &keys
-        && !Path::new(k).is_file()
-    {
-        return Err(format!("draw: --keys {k}: no such file"));
+    if let Some(k) = &keys {
+        if !Path::new(k).is_file() {
+            return Err(format!("draw: --keys {k}: no such file"));
+        }
+        // Checked here too, so that a bad script stops the start before anything runs.
+        planner::teleop::KeyScript::load(Path::new(k)).map_err(|e| format!("draw: --keys: {e}"))?;
     }
     let (source, shape) = source_arg(&what)?;
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;
@@ -553,6 +555,16 @@ fn metrics(
         .and_then(|s| serde_json::from_str(&s).ok())
         .unwrap_or(Value::Null);
     let last_vp = t.viewpoints.last();
+    // An arm the robot stopped (a reflex, a fault) by the end of the run, with why.
+    let arms_stopped: Vec<Value> = t
+        .last_state
+        .iter()
+        .flat_map(|s| s.arms.iter().enumerate().map(|(i, a)| (i, *a)).collect::<Vec<_>>())
+        .filter(|(_, a)| a.robot_mode() == shm_types::RobotMode::Stopped)
+        .map(|(i, a)| json!({"arm": if i == 0 { "drawing" } else { "camera" }, "reason": shm_types::StopReason::from_u32(a.stop_reason).map_or("unknown", |r| r.as_str())}))
+        .collect();
+    // The longest time the camera went without a frame (a planner restart, say), s.
+    let hold_ticks = t.viewpoints.windows(2).map(|w| w[1].tick.saturating_sub(w[0].tick)).max().unwrap_or(0);
     Ok(json!({
         "shape": shape,
         "mode": mode,
@@ -565,8 +577,11 @@ fn metrics(
         "planner_stale_frames": last_vp.map_or(0, |v| v.stale_frames),
         "planner_unreachable_frames": last_vp.map_or(0, |v| v.unreachable_frames),
         "planner_restarts": planner_restarts,
+        "camera_hold_max_s": hold_ticks as f64 * dt,
+        "camera_clearance_min_m": t.viewpoints.iter().map(|v| v.clearance_arm_m).fold(0.5, f64::min),
         "planner_refused_keys": planner["refused_keys"],
         "camera_targets": t.camera_targets,
+        "arms_stopped": arms_stopped,
         "camera_waits_timed_out": rt["camera_waits_timed_out"],
         "completion_time_s": completion,
         "tracking_rms_mm": rms * 1e3,

@@ -1,5 +1,5 @@
-//! `avatar draw` end to end: the real sim, rt-control and tablet-io processes over shared memory,
-//! in lockstep (issue 3, section 4).
+//! `avatar draw` end to end: the real sim, planner, rt-control and tablet-io processes over shared
+//! memory, in lockstep (issue 3, section 4; issue 4's camera conditions on every shape).
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -9,11 +9,16 @@ use serde_json::Value;
 use tests::{bin, config, scratch};
 
 fn draw(tag: &str, what: &str) -> (std::process::Output, Value) {
+    draw_with(tag, what, &[])
+}
+
+fn draw_with(tag: &str, what: &str, extra: &[&str]) -> (std::process::Output, Value) {
     let dir = scratch(tag);
     let cfg = config(&dir, &[]);
     let out = dir.join("run");
     let o = Command::new(bin("avatar"))
         .args(["draw", what, "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(extra)
         .output()
         .unwrap();
     let metrics = std::fs::read_to_string(out.join("metrics.json"))
@@ -22,11 +27,35 @@ fn draw(tag: &str, what: &str) -> (std::process::Output, Value) {
     (o, metrics)
 }
 
+/// Draws `shape` with the stationary camera and with the planner: both drawings within the
+/// targets, and the planner's mean viewpoint quality above the stationary camera's (issue 4).
 fn check_shape(shape: &str) {
-    let (o, m) = draw(shape, shape);
+    let st = check_drawing(shape, "st");
+    let au = check_drawing(shape, "au");
+    let q = |m: &Value| m["viewpoint_quality_mean"].as_f64().unwrap();
+    eprintln!("{shape}: viewpoint quality st {:.4}, au {:.4}", q(&st), q(&au));
+    assert!(q(&au) > q(&st), "{shape}: au {} is not above st {}", q(&au), q(&st));
+    // The planner's frames covered the drawing (one every 33 ms) and none was skipped or stale.
+    let frames = au["viewpoint_frames"].as_f64().unwrap();
+    assert!(frames >= au["completion_time_s"].as_f64().unwrap() / 0.033 - 2.0, "{au}");
+    assert_eq!(au["planner_stale_frames"], 0);
+    assert_eq!(au["camera_waits_timed_out"], 0, "lockstep waited for every camera frame");
+    // The planner checks 5 cm at each target against the drawing arm's pose of that frame; the
+    // measured camera arm, a frame behind while the drawing arm moves on, stays well clear.
+    assert!(au["camera_clearance_min_m"].as_f64().unwrap() > 0.03, "{au}");
+}
+
+fn check_drawing(shape: &str, camera: &str) -> Value {
+    let (o, m) = draw_with(&format!("{shape}-{camera}"), shape, &["--camera", camera]);
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
-    eprintln!("{shape}: {m}");
+    eprintln!("{shape} ({camera}): {m}");
+    assert_eq!(m["camera"], camera);
+    assert_eq!(m["arms_stopped"], serde_json::json!([]), "an arm was stopped: {m}");
+    for key in ["p50", "p99", "max"] {
+        assert!(m["planner_step_ms"][key].as_f64().is_some_and(|v| v > 0.0), "{m}");
+    }
+    assert!(m["viewpoint_quality_mean"].as_f64().is_some_and(|q| q > 0.0 && q <= 1.0), "{m}");
     let f = |k: &str| m[k].as_f64().unwrap_or_else(|| panic!("metrics.json lacks {k}: {m}"));
     // The ink path against the commanded path.
     assert!(f("tracking_samples") > 1000.0, "the shape was drawn");
@@ -48,25 +77,26 @@ fn check_shape(shape: &str) {
     for key in ["p50", "p99", "max"] {
         assert!(m["cycle_compute_us"][key].as_f64().is_some());
     }
+    m
 }
 
 #[test]
-fn a_line_is_drawn_within_the_targets() {
+fn a_line_is_drawn_within_the_targets_and_the_planner_sees_more() {
     check_shape("line");
 }
 
 #[test]
-fn a_square_is_drawn_within_the_targets() {
+fn a_square_is_drawn_within_the_targets_and_the_planner_sees_more() {
     check_shape("square");
 }
 
 #[test]
-fn a_triangle_is_drawn_within_the_targets() {
+fn a_triangle_is_drawn_within_the_targets_and_the_planner_sees_more() {
     check_shape("triangle");
 }
 
 #[test]
-fn a_circle_is_drawn_within_the_targets() {
+fn a_circle_is_drawn_within_the_targets_and_the_planner_sees_more() {
     check_shape("circle");
 }
 

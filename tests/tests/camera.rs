@@ -1,0 +1,168 @@
+//! The camera conditions over the real processes (issue 4): the planner killed and restarted
+//! mid-drawing, keyboard teleoperation from a key script, and bad camera arguments.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use robot_model::ik::PandaIk;
+use serde_json::Value;
+use shm_types::{CAMERA_ARM, RobotState};
+use tests::{bin, config, scratch};
+
+fn metrics(out: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics.json")).unwrap()
+}
+
+/// The pid of `parent`'s child named `name` (from /proc).
+fn child_pid(parent: u32, name: &str) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
+        let ppid: u32 = stat[close + 2..].split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
+        if ppid == parent && &stat[open + 1..close] == name {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+/// The robot state of tick `k` from the simulator's `states.bin` (one `RobotState` per tick).
+fn state_at(out: &Path, k: usize) -> RobotState {
+    let bytes = std::fs::read(out.join("states.bin")).unwrap();
+    let n = size_of::<RobotState>();
+    assert!(bytes.len() >= (k + 1) * n, "states.bin has {} records", bytes.len() / n);
+    // SAFETY: RobotState is repr(C), Copy, every bit pattern of its fields is a valid value, and
+    // the record is exactly its size (read unaligned).
+    let s: RobotState = unsafe { std::ptr::read_unaligned(bytes[k * n..].as_ptr() as *const RobotState) };
+    assert_eq!(s.tick, k as u64);
+    s
+}
+
+#[test]
+fn the_planner_killed_mid_drawing_is_restarted_and_the_drawing_goes_on() {
+    let dir = scratch("kill-planner");
+    // rt-control waits only 20 ms for a camera frame here, so that it goes on before the new
+    // planner is up (with the default 250 ms a restart can land within the wait, no frame lost).
+    let cfg = config(&dir, &[("lockstep_wait_ms = 250", "lockstep_wait_ms = 20")]);
+    let out = dir.join("run");
+    let mut child = Command::new(bin("avatar"))
+        .args(["draw", "circle", "--camera", "au", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    // Kill it once the person is drawing.
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        if line.contains("teleoperation") && line.starts_with("avatar: ") {
+            break;
+        }
+    }
+    let pid = child_pid(child.id(), "planner").expect("a planner child");
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let rest: Vec<String> = lines.map_while(Result::ok).collect();
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    let stdout = rest.join("\n");
+    assert!(status.success(), "{stdout}\n{err}");
+    assert!(stdout.contains("planner was killed by signal 9"), "{stdout}");
+    assert!(stdout.contains("planner running again"), "{stdout}");
+    assert!(err.contains("canvas memory restored"), "the new planner took over the drawing's memory: {err}");
+    let m = metrics(&out);
+    eprintln!("planner killed: {m}");
+    // The drawing went on, within its targets, without a lost command.
+    assert!(m["tracking_samples"].as_f64().unwrap() > 1000.0);
+    assert!(m["tracking_rms_mm"].as_f64().unwrap() < 1.0 && m["force_rms_n"].as_f64().unwrap() < 0.3, "{m}");
+    assert_eq!(m["lost_commands"], 0);
+    assert_eq!(m["planner_restarts"], 1);
+    // The camera held (one lockstep wait ran out, then rt-control went on without the planner)...
+    assert_eq!(m["camera_waits_timed_out"], 1);
+    let hold = m["camera_hold_max_s"].as_f64().unwrap();
+    assert!(hold > 0.1, "no gap in the camera frames: {m}");
+    // ... and resumed: frames cover the drawing except the hold.
+    let frames = m["viewpoint_frames"].as_f64().unwrap();
+    let expected = (m["completion_time_s"].as_f64().unwrap() - hold) / 0.033;
+    assert!(frames >= 0.9 * expected, "{frames} frames, expected about {expected:.0}: {m}");
+    assert!(m["viewpoint_quality_mean"].as_f64().unwrap() > 0.2);
+}
+
+#[test]
+fn keys_from_a_script_steer_the_camera_and_a_step_too_close_is_refused() {
+    let dir = scratch("teleop");
+    let cfg_path = config(&dir, &[]);
+    let out = dir.join("run");
+    // 5 cm up at 0.5 s, turn 4 degrees at 1.0 s; from 2.0 s, down until a clearance stops it
+    // (keys take effect one per 33 ms frame).
+    let keys = dir.join("keys.txt");
+    std::fs::write(&keys, format!("# test\n0.5 rrrrr\n1.0 jj\n2.0 {}\n", "f".repeat(80))).unwrap();
+    let o = Command::new(bin("avatar"))
+        .args(["draw", "line", "--camera", "te", "--keys", keys.to_str().unwrap()])
+        .args(["--config", cfg_path.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{}\n{err}", String::from_utf8_lossy(&o.stdout));
+    let m = metrics(&out);
+    eprintln!("teleoperated: {m}");
+    assert_eq!(m["camera"], "te");
+    assert!(m["planner_refused_keys"].as_u64().unwrap() > 0, "{m}");
+    assert!(err.contains("key 'f' refused: the camera arm would come within"), "{err}");
+    assert!(m["tracking_rms_mm"].as_f64().unwrap() < 1.0);
+    // Where the camera really went: forward kinematics of the measured camera arm.
+    let cfg = avatar_core::config::Config::load(&cfg_path).unwrap();
+    let ik = PandaIk::default();
+    let t_w_bl = cfg.scene.camera_arm.base.to_isometry();
+    let mount = cfg.scene.camera.mount.to_isometry();
+    let cam = |k: usize| -> Isometry3<f64> { t_w_bl * ik.fk_flange(&state_at(&out, k).arms[CAMERA_ARM].q) * mount };
+    let (t0, t1, t2) = (cam(400), cam(900), cam(1900));
+    let up = t1.translation.vector - t0.translation.vector;
+    eprintln!("after rrrrr the camera moved by {up:?}");
+    assert!((up - Vector3::new(0.0, 0.0, 0.05)).norm() < 0.003, "moved {up:?}");
+    let turn: UnitQuaternion<f64> = t2.rotation * t1.rotation.inverse();
+    assert!((turn.angle() - 4f64.to_radians()).abs() < 0.3f64.to_radians(), "turned {} deg", turn.angle().to_degrees());
+    // The descent went on until a clearance stopped it.
+    let low = cam(6000).translation.vector.z;
+    assert!(low < t2.translation.vector.z - 0.05, "the camera went down ({low} m)");
+}
+
+#[test]
+fn bad_camera_arguments_are_refused_by_name_before_anything_starts() {
+    let dir = scratch("camera-args");
+    let cfg = config(&dir, &[]);
+    let bad_script = dir.join("bad.txt");
+    std::fs::write(&bad_script, "0.5 w\n0.2 s\n").unwrap();
+    let cases: [(&[&str], &str); 3] = [
+        (&["--camera", "xy"], "--camera xy"),
+        (&["--camera", "au", "--keys", "k.txt"], "--keys is for --camera te"),
+        (&["--camera", "te", "--keys", "/nonexistent/keys.txt"], "no such file"),
+    ];
+    for (args, expect) in cases {
+        let t0 = Instant::now();
+        let o = Command::new(bin("avatar"))
+            .args(["draw", "line", "--config", cfg.to_str().unwrap(), "--out", dir.join("run").to_str().unwrap()])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expect), "{args:?}: {err}");
+        assert!(!String::from_utf8_lossy(&o.stdout).contains("[sim]"), "{args:?} started the stack");
+        assert!(t0.elapsed() < Duration::from_secs(10));
+    }
+    // A key script with a time going back: refused naming the line, before anything runs.
+    let o = Command::new(bin("avatar"))
+        .args(["draw", "line", "--config", cfg.to_str().unwrap(), "--out", dir.join("run2").to_str().unwrap()])
+        .args(["--camera", "te", "--keys", bad_script.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_eq!(o.status.code(), Some(2), "{text}");
+    assert!(text.contains("bad.txt:2: time 0.2 is before the previous line's 0.5"), "{text}");
+    assert!(!text.contains("[sim]"), "{text}");
+}

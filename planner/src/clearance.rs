@@ -271,6 +271,21 @@ impl Clearance {
         }
     }
 
+    /// The worse of the two margins at `q_cam`, m: `min(arm - min_arm, table - min_table)`;
+    /// negative when a clearance is broken. Allocation-free.
+    pub fn margin(&mut self, q_cam: &[f64; 7]) -> f64 {
+        let (arm, table) = self.distances(q_cam);
+        (arm - self.config.min_arm_m).min(table - self.config.min_table_m)
+    }
+
+    /// Whether the camera arm may go to `q_cam` from a pose whose [`Clearance::margin`] is
+    /// `margin_from`: when that pose keeps its clearances, `q_cam` must keep them too; when it
+    /// does not (the drawing arm came closer), `q_cam` must improve the margin, so the camera can
+    /// always back out instead of freezing where it is.
+    pub fn allows(&mut self, q_cam: &[f64; 7], margin_from: f64) -> bool {
+        if margin_from >= 0.0 { self.check(q_cam).is_ok() } else { self.margin(q_cam) > margin_from }
+    }
+
     fn measure(&mut self, q_cam: &[f64; 7], early_exit: bool) -> Result<(f64, f64), Violation> {
         self.pose_camera_arm(q_cam);
         let cfg = self.config;

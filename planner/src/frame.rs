@@ -271,12 +271,17 @@ impl CameraPlanner {
         self.arm.t_w_base * self.ik.fk_flange(q) * self.arm.t_flange_cam
     }
 
-    /// Starts from the camera arm's measured joints `q` (at rest): the first frame of a process,
-    /// or after a restart.
-    pub fn start_from(&mut self, q: [f64; 7]) {
-        self.planner.reset(q);
+    /// Starts from the camera arm's measured joints `q` (rad) and velocities `dq` (rad/s): the
+    /// first frame of a process, or a restart while the arm moves.
+    pub fn start_from(&mut self, q: [f64; 7], dq: [f64; 7]) {
+        // The camera's twist by a 1 ms forward difference of its pose.
+        let h = 1e-3;
+        let (t0, t1) = (self.camera_pose(&q), self.camera_pose(&std::array::from_fn(|j| q[j] + dq[j] * h)));
+        let v_w = (t1.translation.vector - t0.translation.vector) / h;
+        let omega_w = (t1.rotation * t0.rotation.inverse()).scaled_axis() / h;
+        self.planner.reset_moving(q, v_w, omega_w);
         self.q_target = q;
-        self.t_target = self.camera_pose(&q);
+        self.t_target = t0;
     }
 
     /// The calibrated paper (`T_bR_paper`): the canvas moves onto it, keeping its memory.
@@ -317,10 +322,13 @@ impl CameraPlanner {
         if (0..7).any(|j| (q[j] - self.q_target[j]).abs() > dq_max[j] * dt) {
             return refuse(self, KeyRefused::TooFast);
         }
-        if let Some(cl) = self.planner.clearance_mut()
-            && let Err(v) = cl.check(&q)
-        {
-            return refuse(self, KeyRefused::TooClose(v));
+        let q_now = self.q_target;
+        if let Some(cl) = self.planner.clearance_mut() {
+            let margin_now = cl.margin(&q_now);
+            if !cl.allows(&q, margin_now) {
+                let v = cl.check(&q).err().unwrap_or(Violation::Arm { distance_m: 0.0 });
+                return refuse(self, KeyRefused::TooClose(v));
+            }
         }
         self.q_target = q;
         self.t_target = t;

@@ -289,7 +289,7 @@ fn run() -> Result<(), String> {
             continue;
         }
         if !started {
-            cp.start_from(state.arms[CAMERA_ARM].q);
+            cp.start_from(state.arms[CAMERA_ARM].q, state.arms[CAMERA_ARM].dq);
             started = true;
         }
         // The drawing so far: every pen contact since the last frame.

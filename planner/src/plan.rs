@@ -28,9 +28,9 @@ pub struct PlannerConfig {
     /// Canvas grid points along paper y. Default 32.
     pub grid_ny: usize,
     /// Joint velocity bound per joint of the camera arm, rad/s; a candidate whose IK solution
-    /// moves any joint faster over `dt` is unreachable. Default 1.5 for all: 70 % of the Panda's
-    /// 2.175 (joints 1-4), leaving the joint impedance room to track without tripping the robot's
-    /// velocity reflex.
+    /// moves any joint faster over `dt` is unreachable. Default 1.0 for all: under half the
+    /// Panda's 2.175 (joints 1-4). With 1.5 the camera arm's joint impedance, moving several joints
+    /// at once, overshot past 2.175 rad/s and the robot's velocity reflex stopped the arm.
     pub dq_max_rad_s: [f64; 7],
     /// Score candidates in order of their field-of-view bound and stop early (same argmax).
     /// Default `true`.
@@ -49,7 +49,7 @@ impl Default for PlannerConfig {
             weights: Weights::default(),
             grid_nx: 32,
             grid_ny: 32,
-            dq_max_rad_s: [1.5; 7],
+            dq_max_rad_s: [1.0; 7],
             bound_pruning: true,
             mark_target_seen: true,
         }
@@ -193,6 +193,15 @@ impl Planner {
         self.state = CameraState::at_rest(t_w_cam);
     }
 
+    /// As [`Planner::reset`], with the camera moving at `v_w` (m/s) and `omega_w` (rad/s, world
+    /// frame): a planner taking over a moving arm (a restart) plans on from its motion instead of
+    /// asking it to stop within a frame.
+    pub fn reset_moving(&mut self, q: [f64; 7], v_w: Vector3<f64>, omega_w: Vector3<f64>) {
+        self.reset(q);
+        self.state.v_w = v_w;
+        self.state.omega_w = omega_w;
+    }
+
     /// Reachability of a camera pose from joint positions `q_from`: case-consistent IK with q7
     /// tried at the current value and then moved by +-1/2 and +-1 of its velocity bound; the
     /// solution must respect the joint limits (the solver's) and `|q - q_from| <= dq_max dt`.
@@ -228,6 +237,8 @@ impl Planner {
         self.candidates.generate(&self.state, p_w_pen);
         let n = self.candidates.as_slice().len();
         let (mut reachable, mut too_close) = (0, 0);
+        let q_now = self.q;
+        let margin_now = self.clearance.as_mut().map_or(0.0, |cl| cl.margin(&q_now));
         for i in 0..n {
             let c = self.candidates.as_slice()[i];
             self.bound[i] = f64::NEG_INFINITY;
@@ -236,7 +247,7 @@ impl Planner {
             }
             if let Some(q) = self.reach(&c.next.t_w_cam, &self.q) {
                 if let Some(cl) = self.clearance.as_mut()
-                    && cl.check(&q).is_err()
+                    && !cl.allows(&q, margin_now)
                 {
                     too_close += 1;
                     continue;

@@ -134,7 +134,7 @@ fn a_stale_drawing_arm_state_holds_the_autonomous_camera() {
     let s = common::scene();
     let mut cp = CameraPlanner::new(&s.config, Condition::Autonomous).unwrap();
     let q0 = s.config.scene.camera_arm.q_start;
-    cp.start_from(q0);
+    cp.start_from(q0, [0.0; 7]);
     let o1 = cp.frame(&input(&s, 1.0, q0, true));
     assert_eq!(o1.status, Status::Planned);
     assert!(o1.reachable > 0);
@@ -151,7 +151,7 @@ fn keys_step_the_teleoperated_camera_and_unreachable_steps_are_refused() {
     let s = common::scene();
     let mut cp = CameraPlanner::new(&s.config, Condition::Teleoperated).unwrap();
     let q0 = s.config.scene.camera_arm.q_start;
-    cp.start_from(q0);
+    cp.start_from(q0, [0.0; 7]);
     let t0 = cp.camera_pose(&q0);
     for _ in 0..3 {
         cp.press(b'r').unwrap();

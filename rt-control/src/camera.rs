@@ -8,13 +8,20 @@
 //! the reflex stopped the arm. So the goal is the path through a critically damped second-order
 //! filter (natural frequency `omega_n`): position and velocity are continuous, the velocity never
 //! overshoots the path's (monotone response to a velocity step), and a ramp is followed with a
-//! lag of `2 v / omega_n` (33 ms at the default 60 rad/s).
+//! lag of `2 v / omega_n` (33 ms at the default 60 rad/s). Before the filter the path is
+//! slew-limited to `v_max` per joint; the filter's impulse response is non-negative with unit
+//! area, so the reference velocity never exceeds `v_max` whatever the targets do (a planner
+//! restarting from a moving arm, a teleoperation burst).
 
 use crate::{DOF, Vec7};
 
 /// Default natural frequency of the reference filter, rad/s (about 10 Hz: settles within two
 /// camera frames).
 pub const REFERENCE_OMEGA_RAD_S: f64 = 60.0;
+/// Default joint speed limit of the reference, rad/s (the Panda's limits are 2.175 for joints 1-4
+/// and 2.61 for 5-7; the rest is room for the impedance's tracking error; the planner asks for at
+/// most 1.0).
+pub const REFERENCE_V_MAX_RAD_S: f64 = 1.3;
 
 /// Follows joint targets arriving every `period_ticks` (see the module docs), and holds when none
 /// came for `stale_ticks`.
@@ -26,11 +33,15 @@ pub struct CameraFollower {
     to: Vec7,
     since: u64,
     last_target_tick: Option<u64>,
+    /// The slew-limited path.
+    q_path: Vec7,
     /// The filtered reference and its velocity.
     q_ref: Vec7,
     v_ref: Vec7,
     /// Natural frequency of the reference filter, rad/s.
     pub omega_rad_s: f64,
+    /// Largest joint speed of the reference, rad/s.
+    pub v_max_rad_s: f64,
     /// The most a target may differ from the current path per joint, rad (a larger jump is
     /// refused and counted).
     pub max_jump_rad: f64,
@@ -48,9 +59,11 @@ impl CameraFollower {
             to: q,
             since: 0,
             last_target_tick: None,
+            q_path: q,
             q_ref: q,
             v_ref: Vec7::zeros(),
             omega_rad_s: REFERENCE_OMEGA_RAD_S,
+            v_max_rad_s: REFERENCE_V_MAX_RAD_S,
             max_jump_rad: 0.5,
             rejected: 0,
         }
@@ -89,9 +102,13 @@ impl CameraFollower {
         if stale {
             self.from = self.q_ref;
             self.to = self.q_ref;
+            self.q_path = self.q_ref;
             self.last_target_tick = None;
         }
-        let path = self.at(tick);
+        let step = self.v_max_rad_s * dt;
+        let towards = self.at(tick) - self.q_path;
+        self.q_path += towards.map(|d| d.clamp(-step, step));
+        let path = self.q_path;
         // Critically damped: a = w^2 (path - q) - 2 w v, semi-implicit Euler (stable for w dt < 1).
         let w = self.omega_rad_s;
         let a = (path - self.q_ref) * (w * w) - self.v_ref * (2.0 * w);
@@ -132,17 +149,25 @@ mod tests {
         assert!(v_max <= 1.0 + 1e-9, "the velocity overshot: {v_max}");
         // Continuous velocity: no step larger than w^2 * lag * dt-ish (here < 0.07 rad/s per tick).
         assert!(dv_max < 0.07, "velocity step {dv_max} rad/s in one tick");
+        // A target 0.4 rad away (accepted: below the jump limit) is approached at v_max at most.
+        q[2] = 0.4;
+        assert!(f.push(400, &q));
+        let mut v2 = 0.0f64;
+        for k in 400..700 {
+            v2 = v2.max(f.goal(k, dt).1[2].abs());
+        }
+        assert!(v2 <= REFERENCE_V_MAX_RAD_S + 1e-9 && v2 > 0.9 * REFERENCE_V_MAX_RAD_S, "v {v2}");
         // A jump and a NaN are refused.
         q[1] = 2.0;
-        assert!(!f.push(401, &q));
+        assert!(!f.push(701, &q));
         q[1] = f64::NAN;
-        assert!(!f.push(402, &q));
+        assert!(!f.push(702, &q));
         assert_eq!(f.rejected(), 2);
         // Stale: no target for more than 100 ticks: it comes to rest where the reference was then
         // (within millimetres of the last target).
         let mut g = Vec7::zeros();
         let mut v = Vec7::zeros();
-        for k in 402..1500 {
+        for k in 702..1800 {
             (g, v) = f.goal(k, dt);
         }
         assert!((g[0] - 0.33).abs() < 3e-3 && v.amax() < 1e-6, "{g:?} {v:?}");

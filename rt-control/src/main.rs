@@ -101,6 +101,7 @@ fn run() -> Result<(), String> {
     // not come in time, go on without waiting until targets arrive again.
     let mut planner_answering = true;
     let mut camera_waits_timed_out: u64 = 0;
+    let mut camera_held_ticks: u64 = 0;
     println!("rt-control ready: run {run_id} mode {mode:?}, {}", rt_report.describe());
     let _ = std::io::stdout().flush();
 
@@ -228,6 +229,9 @@ fn run() -> Result<(), String> {
                 t
             }
         };
+        if !planner_answering {
+            camera_held_ticks += 1;
+        }
         let camera_target = match camera_msg {
             Some(t) if t.valid == 1 => match t.validate() {
                 Ok(()) => Some(t.q_d),
@@ -319,7 +323,7 @@ fn run() -> Result<(), String> {
             .map(|p| format!("\"{}\": {}", p.as_str(), phase_ticks[*p as usize]))
             .collect();
     let json = format!(
-        "{{\n  \"ticks\": {ticks},\n  \"ended\": \"{ended}\",\n  \"phase_ticks\": {{{}}},\n  \"rejected_inputs\": {},\n  \"invalid_messages\": {invalid_messages},\n  \"target_waits_timed_out\": {target_waits_timed_out},\n  \"camera_waits_timed_out\": {camera_waits_timed_out},\n  \"cycle_compute_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"wakeup_latency_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}}\n}}\n",
+        "{{\n  \"ticks\": {ticks},\n  \"ended\": \"{ended}\",\n  \"phase_ticks\": {{{}}},\n  \"rejected_inputs\": {},\n  \"invalid_messages\": {invalid_messages},\n  \"target_waits_timed_out\": {target_waits_timed_out},\n  \"camera_waits_timed_out\": {camera_waits_timed_out},\n  \"camera_held_ticks\": {camera_held_ticks},\n  \"cycle_compute_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"wakeup_latency_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}}\n}}\n",
         phases.join(", "),
         tl.guard().total_rejections() + invalid_messages,
         c.p50,

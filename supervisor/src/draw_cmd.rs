@@ -583,6 +583,7 @@ fn metrics(
         "camera_targets": t.camera_targets,
         "arms_stopped": arms_stopped,
         "camera_waits_timed_out": rt["camera_waits_timed_out"],
+        "camera_held_s": rt["camera_held_ticks"].as_f64().map(|t| t * dt),
         "completion_time_s": completion,
         "tracking_rms_mm": rms * 1e3,
         "tracking_max_mm": max * 1e3,

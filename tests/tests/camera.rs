@@ -45,9 +45,7 @@ fn state_at(out: &Path, k: usize) -> RobotState {
 #[test]
 fn the_planner_killed_mid_drawing_is_restarted_and_the_drawing_goes_on() {
     let dir = scratch("kill-planner");
-    // rt-control waits only 20 ms for a camera frame here, so that it goes on before the new
-    // planner is up (with the default 250 ms a restart can land within the wait, no frame lost).
-    let cfg = config(&dir, &[("lockstep_wait_ms = 250", "lockstep_wait_ms = 20")]);
+    let cfg = config(&dir, &[]);
     let out = dir.join("run");
     let mut child = Command::new(bin("avatar"))
         .args(["draw", "circle", "--camera", "au", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
@@ -63,7 +61,12 @@ fn the_planner_killed_mid_drawing_is_restarted_and_the_drawing_goes_on() {
             break;
         }
     }
+    // The planner hangs (SIGSTOP) long enough for rt-control's 250 ms lockstep wait to run out,
+    // then dies (SIGKILL); a restart alone takes tens of milliseconds and would land within the
+    // wait, with no frame lost.
     let pid = child_pid(child.id(), "planner").expect("a planner child");
+    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_millis(600));
     unsafe { libc::kill(pid, libc::SIGKILL) };
     let rest: Vec<String> = lines.map_while(Result::ok).collect();
     let status = child.wait().unwrap();
@@ -81,24 +84,28 @@ fn the_planner_killed_mid_drawing_is_restarted_and_the_drawing_goes_on() {
     assert!(m["tracking_rms_mm"].as_f64().unwrap() < 1.0 && m["force_rms_n"].as_f64().unwrap() < 0.3, "{m}");
     assert_eq!(m["lost_commands"], 0);
     assert_eq!(m["planner_restarts"], 1);
-    // The camera held (one lockstep wait ran out, then rt-control went on without the planner)...
+    assert_eq!(m["arms_stopped"], serde_json::json!([]), "the new planner took over the moving arm safely: {m}");
+    // The camera held: one lockstep wait ran out and rt-control went on without the planner...
     assert_eq!(m["camera_waits_timed_out"], 1);
-    let hold = m["camera_hold_max_s"].as_f64().unwrap();
-    assert!(hold > 0.1, "no gap in the camera frames: {m}");
+    let held = m["camera_held_s"].as_f64().unwrap();
+    assert!(held > 0.1, "the camera did not hold: {m}");
+    assert!(err.contains("the camera holds") && err.contains("camera targets are back"), "{err}");
     // ... and resumed: frames cover the drawing except the hold.
+    let hold = m["camera_hold_max_s"].as_f64().unwrap();
+    assert!(hold > 0.1 && hold < 20.0, "{m}");
     let frames = m["viewpoint_frames"].as_f64().unwrap();
     let expected = (m["completion_time_s"].as_f64().unwrap() - hold) / 0.033;
-    assert!(frames >= 0.9 * expected, "{frames} frames, expected about {expected:.0}: {m}");
+    assert!(frames >= expected - 3.0, "{frames} frames, expected about {expected:.0}: {m}");
     assert!(m["viewpoint_quality_mean"].as_f64().unwrap() > 0.2);
 }
 
 #[test]
-fn keys_from_a_script_steer_the_camera_and_a_step_too_close_is_refused() {
+fn keys_from_a_script_steer_the_camera_and_unsafe_steps_are_refused() {
     let dir = scratch("teleop");
     let cfg_path = config(&dir, &[]);
     let out = dir.join("run");
-    // 5 cm up at 0.5 s, turn 4 degrees at 1.0 s; from 2.0 s, down until a clearance stops it
-    // (keys take effect one per 33 ms frame).
+    // 5 cm up at 0.5 s, turn 4 degrees at 1.0 s; from 2.0 s, down until a step is refused (a
+    // clearance, or a joint that would have to move too fast; keys take effect one per frame).
     let keys = dir.join("keys.txt");
     std::fs::write(&keys, format!("# test\n0.5 rrrrr\n1.0 jj\n2.0 {}\n", "f".repeat(80))).unwrap();
     let o = Command::new(bin("avatar"))
@@ -111,8 +118,9 @@ fn keys_from_a_script_steer_the_camera_and_a_step_too_close_is_refused() {
     let m = metrics(&out);
     eprintln!("teleoperated: {m}");
     assert_eq!(m["camera"], "te");
+    assert_eq!(m["arms_stopped"], serde_json::json!([]), "{m}");
     assert!(m["planner_refused_keys"].as_u64().unwrap() > 0, "{m}");
-    assert!(err.contains("key 'f' refused: the camera arm would come within"), "{err}");
+    assert!(err.contains("key 'f' refused: the camera arm would"), "{err}");
     assert!(m["tracking_rms_mm"].as_f64().unwrap() < 1.0);
     // Where the camera really went: forward kinematics of the measured camera arm.
     let cfg = avatar_core::config::Config::load(&cfg_path).unwrap();
@@ -126,7 +134,7 @@ fn keys_from_a_script_steer_the_camera_and_a_step_too_close_is_refused() {
     assert!((up - Vector3::new(0.0, 0.0, 0.05)).norm() < 0.003, "moved {up:?}");
     let turn: UnitQuaternion<f64> = t2.rotation * t1.rotation.inverse();
     assert!((turn.angle() - 4f64.to_radians()).abs() < 0.3f64.to_radians(), "turned {} deg", turn.angle().to_degrees());
-    // The descent went on until a clearance stopped it.
+    // The descent went on until steps were refused.
     let low = cam(6000).translation.vector.z;
     assert!(low < t2.translation.vector.z - 0.05, "the camera went down ({low} m)");
 }

@@ -159,11 +159,11 @@ fn keys_step_the_teleoperated_camera_and_unreachable_steps_are_refused() {
     cp.press(b'j').unwrap();
     let o = cp.frame(&input(&s, 1.0, q0, true));
     assert_eq!(o.status, Status::Teleoperated);
-    // The joint target really puts the camera 3 cm higher, turned 2 degrees about its y.
+    // The joint target really puts the camera 3 cm higher, turned 1 degree about its y.
     let t = cp.camera_pose(&o.q_target);
     let dz = t.translation.vector - t0.translation.vector;
     assert!((dz - Vector3::new(0.0, 0.0, 0.03)).norm() < 1e-9, "moved by {dz:?}");
-    assert!((t.rotation.angle_to(&t0.rotation) - 2f64.to_radians()).abs() < 1e-9);
+    assert!((t.rotation.angle_to(&t0.rotation) - s.config.planner.teleop_step_deg.to_radians()).abs() < 1e-9);
     assert!((t.rotation * Vector3::z()).dot(&(t0.rotation * Vector3::z())) < 1.0 - 1e-6);
     assert_eq!(cp.press(b'x'), Err(KeyRefused::NotAKey));
     // Down towards the table until a step is refused; the target stays a reachable one.

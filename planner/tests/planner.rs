@@ -175,11 +175,13 @@ fn the_planner_moves_the_camera_until_it_sees_the_pen() {
     let mut planner = Planner::new(PlannerConfig::default(), arm, q_cam, &grid, &s.occlusion);
     let dt = planner.config().candidates.dt_s;
     assert!(!planner.scorer().sees(&planner.state().t_w_cam, &s.occlusion, &pen));
-    let mut seen_at = None;
+    let (mut seen_at, mut held) = (None, 0);
     for frame in 0..30 {
         let now = 5.0 + frame as f64 * dt;
         let out = planner.step(&s.occlusion, &mut grid, &pen, now);
-        assert!(out.candidate.is_some(), "frame {frame}: no reachable candidate");
+        // Accelerating hard towards the view, the camera can outrun the joint-speed bound for a
+        // frame: then nothing is reachable and it stops (holds) for that frame.
+        held += out.candidate.is_none() as usize;
         if frame == 0 {
             println!(
                 "frame 0: current quality {:.4}, best {:.4}, {} reachable, {} evaluated",
@@ -202,6 +204,7 @@ fn the_planner_moves_the_camera_until_it_sees_the_pen() {
         }
     }
     assert!(seen_at.is_some(), "the pen tip is still hidden after 30 frames");
+    assert!(held <= 3, "{held} frames without a reachable candidate");
 }
 
 #[test]

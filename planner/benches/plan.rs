@@ -48,14 +48,31 @@ fn main() {
     );
     let arm = CameraArm::from_config(&config);
     let q_cam = config.scene.camera_arm.q_start;
+    let flange = model.frame_id("panda_link8").unwrap();
     for (n, target_ms) in [(2usize, 8.0), (3, 20.0)] {
-        for bound_pruning in [false, true] {
+        // Scoring every candidate; with bound pruning; and as the planner process runs it, with
+        // pruning and the clearance check of every IK-reachable candidate.
+        for (bound_pruning, with_clearance) in [(false, false), (true, false), (true, true)] {
             let cfg = PlannerConfig {
                 bound_pruning,
                 candidates: CandidateParams { n, ..CandidateParams::default() },
                 ..PlannerConfig::default()
             };
             let mut planner = Planner::new(cfg, arm, q_cam, &grid, &occlusion);
+            if with_clearance {
+                let mut cl = Clearance::new(
+                    frame::clearance_config(&config),
+                    &model,
+                    &geometry,
+                    flange,
+                    t_w_br,
+                    arm.t_w_base,
+                    arm.t_flange_cam,
+                )
+                .unwrap();
+                cl.update_drawing_arm(&qd);
+                planner = planner.with_clearance(cl);
+            }
             let mut g = grid.clone();
             // Count the rays of one step.
             planner.scorer_mut().reset_counters();
@@ -67,9 +84,10 @@ fn main() {
                 planner.step(&occlusion, &mut g, &pen, 5.0).score.score
             });
             let name = format!(
-                "plan step n={n} ({} cand.){}",
+                "plan step n={n} ({} cand.){}{}",
                 cfg.candidates.count(),
-                if bound_pruning { ", bound pruning" } else { "" }
+                if bound_pruning { ", bound pruning" } else { "" },
+                if with_clearance { ", clearance" } else { "" }
             );
             report(&name, &m, Some(target_ms * 1e6));
             println!(

@@ -42,7 +42,10 @@ fn two_lockstep_runs_with_the_same_inputs_give_identical_state_logs() {
 fn lockstep_counts_a_dead_controller_and_stops_the_arm() {
     let mut run = SimRun::start(
         "lockstep_counts_a_dead_c",
-        &[("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 100")],
+        &[
+            ("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 100"),
+            ("lockstep_wait_ms = 250", "lockstep_wait_ms = 20"),
+        ],
         "1.0",
         &[],
     );
@@ -100,7 +103,10 @@ fn a_nan_command_stops_the_arm_with_its_reason_and_the_run_completes() {
 fn a_malformed_enabled_flag_is_rejected_and_counted() {
     let mut run = SimRun::start(
         "a_malformed_enabled_flag",
-        &[("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 50")],
+        &[
+            ("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 50"),
+            ("lockstep_wait_ms = 250", "lockstep_wait_ms = 20"),
+        ],
         "0.3",
         &[],
     );

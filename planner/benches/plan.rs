@@ -78,6 +78,7 @@ fn main() {
             planner.scorer_mut().reset_counters();
             let out = planner.step(&occlusion, &mut g, &pen, 5.0);
             let (segments, casts) = planner.scorer().counters();
+            let (clear, blocked, undecided) = planner.shared_visibility_counts();
             let m = measure(15, 60.0, || {
                 planner.reset(q_cam);
                 g.clone_from(&grid);
@@ -90,6 +91,9 @@ fn main() {
                 if with_clearance { ", clearance" } else { "" }
             );
             report(&name, &m, Some(target_ms * 1e6));
+            println!(
+                "    grid points for all candidates at once: {clear} clear, {blocked} blocked, {undecided} cast per candidate"
+            );
             println!(
                 "    {} reachable, {} evaluated, {segments} segments ({casts} BVH casts) per step: {:.1} Msegments/s, {:.1} M BVH casts/s; quality {:.3} -> {:.3}",
                 out.reachable,

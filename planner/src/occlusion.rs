@@ -18,10 +18,10 @@
 //! `SmallVec` inline for trees up to 32 deep (a few hundred triangles per link are about 10 deep).
 
 use nalgebra::{Isometry3, Point3, Vector3};
-use parry3d::math::Vec3;
+use parry3d::math::{Pose, Vec3};
 use parry3d::partitioning::TraversalAction;
-use parry3d::query::{Ray, RayCast};
-use parry3d::shape::TriMesh;
+use parry3d::query::{PointQuery, Ray, RayCast, ShapeCastOptions};
+use parry3d::shape::{Ball, TriMesh};
 use robot_model::mesh::{self, MeshError};
 use robot_model::{CollisionGeometry, CollisionShape, Data, FrameId, Model, fk};
 
@@ -63,6 +63,9 @@ pub struct LinkOccluder {
     pub center_link: Vector3<f64>,
     /// Radius of the bounding sphere, m (slightly inflated so f32 rounding cannot leak).
     pub radius_m: f64,
+    /// Every edge of the merged mesh is shared by an even number of triangles (vertices matched
+    /// by position): its surfaces are closed, so inside and outside are defined.
+    pub closed: bool,
 }
 
 /// The drawing arm's link meshes and their current world poses.
@@ -82,10 +85,14 @@ pub struct OriginScratch {
     origin_w: Vector3<f64>,
     /// Per link: the origin in the link frame (f32, ready for parry).
     origin_link: Vec<Vec3>,
+    /// Per link: the origin in the link frame, f64.
+    origin_link_f64: Vec<Vector3<f64>>,
     /// Per link: `c - o` in the world, m.
     to_center_w: Vec<Vector3<f64>>,
     /// Per link: `|c - o|^2`, m^2.
     to_center_sq: Vec<f64>,
+    /// Per link: distance from the origin to the link's mesh, m (NaN until needed).
+    origin_depth: Vec<f64>,
     /// Segments tested since the last [`OriginScratch::reset_counters`].
     pub segments: u64,
     /// Ray casts into a link BVH (segments that passed a bounding-sphere test).
@@ -173,7 +180,8 @@ impl ArmOcclusion {
                 link: model.bodies[frame].name.clone(),
                 message: format!("{e:?}"),
             })?;
-            links.push(LinkOccluder { frame, mesh, center_link, radius_m: radius * (1.0 + 1e-6) + 1e-6 });
+            let closed = is_closed(mesh.vertices(), mesh.indices());
+            links.push(LinkOccluder { frame, mesh, center_link, radius_m: radius * (1.0 + 1e-6) + 1e-6, closed });
         }
         if links.is_empty() {
             return Err(OcclusionError::NoGeometry);
@@ -228,8 +236,10 @@ impl ArmOcclusion {
         OriginScratch {
             origin_w: Vector3::zeros(),
             origin_link: vec![Vec3::ZERO; n],
+            origin_link_f64: vec![Vector3::zeros(); n],
             to_center_w: vec![Vector3::zeros(); n],
             to_center_sq: vec![0.0; n],
+            origin_depth: vec![f64::NAN; n],
             segments: 0,
             mesh_casts: 0,
         }
@@ -271,9 +281,11 @@ impl ArmOcclusion {
         for i in 0..self.links.len() {
             let o = self.t_link_w[i] * Point3::from(*p_w_from);
             scratch.origin_link[i] = Vec3::new(o.x as f32, o.y as f32, o.z as f32);
+            scratch.origin_link_f64[i] = o.coords;
             let w = self.center_w[i] - p_w_from;
             scratch.to_center_w[i] = w;
             scratch.to_center_sq[i] = w.norm_squared();
+            scratch.origin_depth[i] = f64::NAN;
         }
     }
 
@@ -315,6 +327,179 @@ impl ArmOcclusion {
         }
         false
     }
+}
+
+/// A segment's answer for every origin within a distance `delta` of a given one (the candidate
+/// camera positions of one planning step lie within millimetres of each other), from
+/// [`ArmOcclusion::classify_from`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Robust {
+    /// Clear from every such origin: the segment stays farther than `delta` from every triangle.
+    Clear,
+    /// Blocked from every such origin: it crosses a triangle far enough inside its edges (and
+    /// starts far enough from its plane) that a segment moved by `delta` at the origin end
+    /// crosses it too.
+    Blocked,
+    /// Neither could be shown: cast from each origin.
+    Undecided,
+}
+
+impl ArmOcclusion {
+    /// Classifies the segment from the origin last given to [`ArmOcclusion::prepare_origin`] to
+    /// `p_w_to` (world, m) for every origin within `delta` (m) of it, the end fixed (see
+    /// [`Robust`]). Exact decisions, no sampling: a segment from an origin `c + e`, `|e| <=
+    /// delta`, to `p` stays within `delta` of the segment from `c`, and crosses a triangle's plane
+    /// within `delta (1 + 1 / cos theta)` of where it does (`theta` between the ray and the
+    /// normal). Allocation-free.
+    pub fn classify_from(&self, scratch: &mut OriginScratch, p_w_to: &Vector3<f64>, delta: f64) -> Robust {
+        scratch.segments += 1;
+        let d = p_w_to - scratch.origin_w;
+        let len_sq = d.norm_squared();
+        if len_sq.is_nan() || len_sq <= 0.0 {
+            return Robust::Undecided;
+        }
+        let len = len_sq.sqrt();
+        let mut near = false;
+        for (i, link) in self.links.iter().enumerate() {
+            let w = &scratch.to_center_w[i];
+            let r = link.radius_m + delta;
+            let wd = w.dot(&d);
+            let dist_sq = if wd <= 0.0 {
+                scratch.to_center_sq[i]
+            } else if wd >= len_sq {
+                (w - d).norm_squared()
+            } else {
+                scratch.to_center_sq[i] - wd * wd / len_sq
+            };
+            if dist_sq > r * r {
+                continue;
+            }
+            scratch.mesh_casts += 1;
+            let u = d / len;
+            let u_link = self.t_link_w[i].rotation * u;
+            let ray = Ray::new(scratch.origin_link[i], Vec3::new(u_link.x as f32, u_link.y as f32, u_link.z as f32));
+            if let Some(tri) = first_hit(&link.mesh, &ray, len as f32) {
+                let o = scratch.origin_link_f64[i];
+                let t = link.mesh.triangle(tri);
+                let f = |v: Vec3| Vector3::new(v.x as f64, v.y as f64, v.z as f64);
+                if robust_crossing([f(t.a), f(t.b), f(t.c)], &o, &u_link, len, delta)
+                    || (link.closed && self.deep_chord(i, scratch, &ray, len, delta))
+                {
+                    return Robust::Blocked;
+                }
+                return Robust::Undecided;
+            }
+            // Missed this link: is it within `delta` of the segment anywhere?
+            if !near {
+                let ball = Ball::new(delta as f32);
+                let cast = parry3d::query::cast_shapes(
+                    &Pose::from_translation(scratch.origin_link[i]),
+                    ray.dir,
+                    &ball,
+                    &Pose::IDENTITY,
+                    Vec3::ZERO,
+                    &link.mesh,
+                    ShapeCastOptions {
+                        max_time_of_impact: len as f32,
+                        stop_at_penetration: true,
+                        ..ShapeCastOptions::default()
+                    },
+                );
+                near = !matches!(cast, Ok(None));
+            }
+        }
+        if near { Robust::Undecided } else { Robust::Clear }
+    }
+}
+
+impl ArmOcclusion {
+    /// For a closed link mesh the segment crosses: the origin is farther than `delta` from the
+    /// surface, and the midpoint between the ray's first two crossings lies deeper than `delta`
+    /// (on the far side of the first crossing from the origin). Then every origin within `delta`
+    /// is on the origin's side of the surface and every segment from one passes within `delta`
+    /// of the midpoint, on the other side: each crosses the surface.
+    fn deep_chord(&self, i: usize, scratch: &mut OriginScratch, ray: &Ray, len: f64, delta: f64) -> bool {
+        let mesh = &self.links[i].mesh;
+        if scratch.origin_depth[i].is_nan() {
+            scratch.origin_depth[i] = mesh.distance_to_local_point(scratch.origin_link[i], false) as f64;
+        }
+        if scratch.origin_depth[i] <= delta + 1e-6 {
+            return false;
+        }
+        let Some(t1) = mesh.cast_local_ray(ray, len as f32, false) else { return false };
+        let start = ray.point_at(t1 + 1e-6);
+        let Some(t2) = mesh.cast_local_ray(&Ray::new(start, ray.dir), len as f32 - t1, false) else { return false };
+        let mid = ray.point_at(t1 + 1e-6 + 0.5 * t2);
+        mesh.distance_to_local_point(mid, false) as f64 > delta + 1e-6
+    }
+}
+
+/// Whether every edge of a triangle mesh is shared by an even number of triangles, vertices
+/// matched by position (to 1e-7 m): closed surfaces, possibly several and overlapping.
+fn is_closed(vertices: &[Vec3], indices: &[[u32; 3]]) -> bool {
+    use std::collections::HashMap;
+    let key = |v: Vec3| ((v.x * 1e7).round() as i64, (v.y * 1e7).round() as i64, (v.z * 1e7).round() as i64);
+    let mut ids: HashMap<(i64, i64, i64), u32> = HashMap::new();
+    let id: Vec<u32> = vertices
+        .iter()
+        .map(|v| {
+            let n = ids.len() as u32;
+            *ids.entry(key(*v)).or_insert(n)
+        })
+        .collect();
+    let mut edges: HashMap<(u32, u32), u32> = HashMap::new();
+    for t in indices {
+        for k in 0..3 {
+            let (a, b) = (id[t[k] as usize], id[t[(k + 1) % 3] as usize]);
+            if a != b {
+                *edges.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+            }
+        }
+    }
+    edges.values().all(|c| c % 2 == 0)
+}
+
+/// Whether a segment from `o` along unit `u` (link frame, m) for `len` that crosses triangle `v`
+/// still crosses it from any origin within `delta` of `o` (the end fixed): the origin is farther
+/// than `delta` from the triangle's plane and the crossing point is farther than
+/// `delta (1 + 1 / cos theta)` inside every edge.
+fn robust_crossing(v: [Vector3<f64>; 3], o: &Vector3<f64>, u: &Vector3<f64>, len: f64, delta: f64) -> bool {
+    let Some(n) = (v[1] - v[0]).cross(&(v[2] - v[0])).try_normalize(1e-15) else { return false };
+    let (h_o, cos) = (n.dot(&(o - v[0])), n.dot(u));
+    if h_o.abs() <= delta || cos.abs() < 1e-6 {
+        return false;
+    }
+    let t = -h_o / cos;
+    if !(0.0..=len).contains(&t) {
+        return false;
+    }
+    let q = o + u * t;
+    let margin = delta * (1.0 + 1.0 / cos.abs());
+    (0..3).all(|k| {
+        let (a, b) = (v[k], v[(k + 1) % 3]);
+        // Inward normal of edge a-b within the plane (the triangle is on its left about n).
+        let Some(inward) = n.cross(&(b - a)).try_normalize(1e-15) else { return false };
+        inward.dot(&(q - a)) > margin
+    })
+}
+
+/// The first triangle found crossing the ray within `max_toi` (any hit, not the nearest).
+fn first_hit(mesh: &TriMesh, ray: &Ray, max_toi: f32) -> Option<u32> {
+    let mut hit = None;
+    mesh.bvh().traverse(|node| {
+        if node.cast_ray(ray, max_toi) == f32::MAX {
+            return TraversalAction::Prune;
+        }
+        if let Some(leaf) = node.leaf_data() {
+            if mesh.triangle(leaf).intersects_local_ray(ray, max_toi) {
+                hit = Some(leaf);
+                return TraversalAction::EarlyExit;
+            }
+            return TraversalAction::Prune;
+        }
+        TraversalAction::Continue
+    });
+    hit
 }
 
 /// Any-hit ray cast into a mesh: depth-first BVH traversal, leaving as soon as one triangle is

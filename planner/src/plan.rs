@@ -39,6 +39,10 @@ pub struct PlannerConfig {
     /// there within the frame). Default `true`; the planner process marks what the *measured*
     /// camera pose sees instead, the same in every camera condition, and sets this `false`.
     pub mark_target_seen: bool,
+    /// Classify every grid point once per step for all candidate positions (they lie within
+    /// millimetres of each other; [`Scorer::prepare_region`]) and cast rays per candidate only
+    /// for the undecided ones. The same scores exactly. Default `true`.
+    pub shared_visibility: bool,
 }
 
 impl Default for PlannerConfig {
@@ -52,6 +56,7 @@ impl Default for PlannerConfig {
             dq_max_rad_s: [1.0; 7],
             bound_pruning: true,
             mark_target_seen: true,
+            shared_visibility: true,
         }
     }
 }
@@ -112,6 +117,8 @@ pub struct Planner {
     bound: Vec<f64>,
     order: Vec<u32>,
     clearance: Option<Clearance>,
+    /// (clear, blocked, undecided) grid points of the last step's shared classification.
+    region: (usize, usize, usize),
 }
 
 impl Planner {
@@ -140,7 +147,14 @@ impl Planner {
             bound: vec![f64::NEG_INFINITY; n],
             order: (0..n as u32).collect(),
             clearance: None,
+            region: (0, 0, 0),
         }
+    }
+
+    /// (clear, blocked, undecided) grid points of the last step's shared visibility
+    /// classification ([`PlannerConfig::shared_visibility`]).
+    pub fn shared_visibility_counts(&self) -> (usize, usize, usize) {
+        self.region
     }
 
     /// Adds the clearance check: from now on a candidate is reachable only if the camera arm keeps
@@ -236,6 +250,20 @@ impl Planner {
         let current = self.scorer.score(&self.state.t_w_cam, occlusion, grid);
         self.candidates.generate(&self.state, p_w_pen);
         let n = self.candidates.as_slice().len();
+        if self.config.shared_visibility {
+            // The zero-acceleration candidate is the middle one; every feasible candidate lies
+            // within `delta` of it (plus a margin for f32 rounding).
+            let c0 = self.candidates.as_slice()[n / 2].next.t_w_cam.translation.vector;
+            let delta = self
+                .candidates
+                .as_slice()
+                .iter()
+                .filter(|c| c.feasible)
+                .map(|c| (c.next.t_w_cam.translation.vector - c0).norm())
+                .fold(0.0, f64::max)
+                + 1e-5;
+            self.region = self.scorer.prepare_region(occlusion, grid, &c0, delta);
+        }
         let (mut reachable, mut too_close) = (0, 0);
         let q_now = self.q;
         let margin_now = self.clearance.as_mut().map_or(0.0, |cl| cl.margin(&q_now));
@@ -328,6 +356,7 @@ impl Planner {
                 }
             }
         };
+        self.scorer.clear_region();
         if self.config.mark_target_seen {
             let t = self.state.t_w_cam;
             self.scorer.mark_seen(&t, occlusion, grid, now_s);

@@ -6,7 +6,7 @@
 //! misses every link mesh of the drawing arm ([`ArmOcclusion`]). A drawn point unseen for `t_l`
 //! seconds weighs `2 - exp(-c_m t_l)`; an undrawn point weighs `w_undrawn`.
 
-use crate::occlusion::{ArmOcclusion, OriginScratch};
+use crate::occlusion::{ArmOcclusion, OriginScratch, Robust};
 use nalgebra::{Isometry3, Point3, Vector3};
 
 /// The camera's field of view.
@@ -224,6 +224,9 @@ pub struct Scorer {
     /// Indices of the points in the field of view of the pose being scored.
     in_view: Vec<u32>,
     origin: OriginScratch,
+    /// Per point, for the origins of one planning step ([`Scorer::prepare_region`]).
+    region: Vec<Robust>,
+    region_on: bool,
 }
 
 /// The result of a bounded evaluation ([`Scorer::score_bounded`]).
@@ -247,7 +250,42 @@ impl Scorer {
             total: 0.0,
             in_view: Vec::with_capacity(grid.len()),
             origin: occlusion.origin_scratch(),
+            region: vec![Robust::Undecided; grid.len()],
+            region_on: false,
         }
+    }
+
+    /// Classifies every grid point once for all camera positions within `delta_m` of `c_w` (the
+    /// candidates of one step; [`ArmOcclusion::classify_from`]): until
+    /// [`Scorer::clear_region`], scoring casts rays only for the points left undecided, and the
+    /// field-of-view bound leaves out the points blocked for all. The same scores, exactly, as
+    /// casting every ray; only for camera positions within `delta_m` of `c_w`. Allocation-free.
+    /// Returns (clear, blocked, undecided) counts.
+    pub fn prepare_region(
+        &mut self,
+        occlusion: &ArmOcclusion,
+        grid: &CanvasGrid,
+        c_w: &Vector3<f64>,
+        delta_m: f64,
+    ) -> (usize, usize, usize) {
+        occlusion.prepare_origin(c_w, &mut self.origin);
+        let mut n = (0, 0, 0);
+        for (i, p) in grid.points_w.iter().enumerate() {
+            let r = occlusion.classify_from(&mut self.origin, p, delta_m);
+            match r {
+                Robust::Clear => n.0 += 1,
+                Robust::Blocked => n.1 += 1,
+                Robust::Undecided => n.2 += 1,
+            }
+            self.region[i] = r;
+        }
+        self.region_on = true;
+        n
+    }
+
+    /// Ends [`Scorer::prepare_region`]: every point is cast again.
+    pub fn clear_region(&mut self) {
+        self.region_on = false;
     }
 
     /// The field of view.
@@ -280,7 +318,9 @@ impl Scorer {
         let c = t_w_cam.translation.vector;
         let mut s = 0.0;
         for (i, p) in grid.points_w.iter().enumerate() {
-            if contains_tan(&(r_cam_w * (p - c)), self.tan_h, self.tan_v, self.fov.near_m) {
+            if contains_tan(&(r_cam_w * (p - c)), self.tan_h, self.tan_v, self.fov.near_m)
+                && !(self.region_on && self.region[i] == Robust::Blocked)
+            {
                 s += self.w[i];
             }
         }
@@ -311,13 +351,18 @@ impl Scorer {
         let mut upper = 0.0;
         for (i, p) in grid.points_w.iter().enumerate() {
             if contains_tan(&(r_cam_w * (p - c)), self.tan_h, self.tan_v, self.fov.near_m) {
-                self.in_view.push(i as u32);
+                match (self.region_on, self.region[i]) {
+                    (true, Robust::Blocked) => continue,
+                    (true, Robust::Clear) => {}
+                    _ => self.in_view.push(i as u32),
+                }
                 upper += self.w[i];
             }
         }
         if upper <= bound {
             return Bounded::AtMost(upper);
         }
+        // Only the points that need a ray (all of them without a region).
         occlusion.prepare_origin(&c, &mut self.origin);
         let mut lost = 0.0;
         for &i in &self.in_view {

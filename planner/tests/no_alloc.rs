@@ -31,3 +31,25 @@ fn planning_steps_do_not_allocate() {
     });
     assert_eq!(allocations, 0);
 }
+
+#[test]
+fn camera_frames_with_clearance_do_not_allocate() {
+    let s = common::scene();
+    let mut cp = CameraPlanner::new(&s.config, Condition::Autonomous).unwrap();
+    let q0 = s.config.scene.drawing_arm.q_start;
+    let mut q_cam = s.config.scene.camera_arm.q_start;
+    cp.start_from(q_cam, [0.0; 7]);
+    let paper = s.config.scene.paper.nominal.to_isometry();
+    let ((), allocations) = count(|| {
+        for k in 0..200 {
+            let t = k as f64 * 0.033;
+            let mut q = q0;
+            q[0] += 0.3 * (0.5 * t).sin();
+            let p = paper * nalgebra::Point3::new(0.1 + 0.001 * k as f64, 0.15, 0.0);
+            cp.note_contact(&[p.x, p.y, p.z], t);
+            let out = cp.frame(&FrameInput { now_s: t, drawing_q: q, drawing_fresh: k % 7 != 3, camera_q: q_cam });
+            q_cam = out.q_target;
+        }
+    });
+    assert_eq!(allocations, 0);
+}

@@ -250,3 +250,49 @@ fn mark_drawn_marks_the_nearest_point_and_the_pen_disc() {
     assert_eq!(grid.mark_drawn([-0.01, 0.1], 0.0008, 3.0), 0, "off the sheet");
     assert_eq!(grid.mark_drawn_w(&Vector3::new(0.105, 0.105, 0.0), 0.0008, 4.0), 1);
 }
+
+#[test]
+fn shared_visibility_gives_every_candidate_exactly_its_own_score() {
+    let Occluded { mut s, grid, pen, q_cam } = occluded_scene();
+    let arm = CameraArm::from_config(&s.config);
+    let ik = PandaIk::default();
+    let params = CandidateParams::default();
+    let mut set = CandidateSet::new(params);
+    let mut scorer = Scorer::new(Weights::default(), Fov::default(), &grid, &s.occlusion);
+    scorer.prepare(&grid, 6.0);
+    let mut rng = common::SplitMix(21);
+    let (mut compared, mut undecided, mut blocked) = (0, 0, 0);
+    for trial in 0..12 {
+        // Drawing arm moved a little, camera arm near the occluded pose, moving.
+        let q_draw: [f64; 7] = std::array::from_fn(|j| s.config.scene.drawing_arm.q_start[j] + rng.uniform(-0.3, 0.3));
+        if trial > 0 {
+            s.pose_drawing_arm(&q_draw);
+        }
+        let q: [f64; 7] = std::array::from_fn(|j| q_cam[j] + rng.uniform(-0.2, 0.2));
+        let state = CameraState {
+            t_w_cam: arm.t_w_base * ik.fk_flange(&q) * arm.t_flange_cam,
+            v_w: Vector3::new(rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5)),
+            omega_w: Vector3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)),
+        };
+        set.generate(&state, &pen);
+        let c = set.as_slice();
+        let c0 = c[c.len() / 2].next.t_w_cam.translation.vector;
+        let delta = c.iter().map(|k| (k.next.t_w_cam.translation.vector - c0).norm()).fold(0.0, f64::max) + 1e-5;
+        scorer.clear_region();
+        let plain: Vec<f64> = c.iter().map(|k| scorer.score(&k.next.t_w_cam, &s.occlusion, &grid).score).collect();
+        let (_, b, u) = scorer.prepare_region(&s.occlusion, &grid, &c0, delta);
+        blocked += b;
+        undecided += u;
+        for (k, want) in c.iter().zip(&plain) {
+            let got = scorer.score(&k.next.t_w_cam, &s.occlusion, &grid).score;
+            assert!((got - want).abs() < 1e-9, "trial {trial}: shared {got} vs own rays {want}");
+            compared += 1;
+        }
+    }
+    println!(
+        "{compared} candidate scores equal; per step {:.0} of 1024 points blocked for all, {:.0} undecided",
+        blocked as f64 / 12.0,
+        undecided as f64 / 12.0
+    );
+    assert!(blocked > 0, "the scene blocks something");
+}

@@ -2,7 +2,10 @@
 //! 32 x 32 canvas grid and the drawing arm's full link meshes, in the occluded scene of the tests
 //! (drawing arm's pen on the paper's centre, a stroke around it, the camera arm at its start
 //! pose). Targets: < 8 ms (n = 2) and < 20 ms (n = 3) on one core. Each call restores the same
-//! planner and grid state, so every sample plans the same frame.
+//! planner and grid state, so every sample plans the same frame. Variants: scoring every
+//! candidate; bound pruning with rays cast per candidate for every point; bound pruning with the
+//! grid classified once for all candidates (the default); and that with the clearance check (what
+//! the planner process runs).
 
 use avatar_core::bench::{machine, measure, pin, report};
 use avatar_core::config::Config;
@@ -52,9 +55,12 @@ fn main() {
     for (n, target_ms) in [(2usize, 8.0), (3, 20.0)] {
         // Scoring every candidate; with bound pruning; and as the planner process runs it, with
         // pruning and the clearance check of every IK-reachable candidate.
-        for (bound_pruning, with_clearance) in [(false, false), (true, false), (true, true)] {
+        for (bound_pruning, with_clearance, shared_visibility) in
+            [(false, false, true), (true, false, false), (true, false, true), (true, true, true)]
+        {
             let cfg = PlannerConfig {
                 bound_pruning,
+                shared_visibility,
                 candidates: CandidateParams { n, ..CandidateParams::default() },
                 ..PlannerConfig::default()
             };
@@ -85,9 +91,10 @@ fn main() {
                 planner.step(&occlusion, &mut g, &pen, 5.0).score.score
             });
             let name = format!(
-                "plan step n={n} ({} cand.){}{}",
+                "plan step n={n} ({} cand.){}{}{}",
                 cfg.candidates.count(),
                 if bound_pruning { ", bound pruning" } else { "" },
+                if shared_visibility { "" } else { ", rays per candidate" },
                 if with_clearance { ", clearance" } else { "" }
             );
             report(&name, &m, Some(target_ms * 1e6));

@@ -12,7 +12,7 @@ use crate::clearance::Clearance;
 use crate::occlusion::ArmOcclusion;
 use crate::score::{Bounded, CanvasGrid, Fov, Score, Scorer, Weights};
 use nalgebra::{Isometry3, Vector3};
-use robot_model::ik::PandaIk;
+use robot_model::ik::{PANDA_Q_MAX, PANDA_Q_MIN, PandaIk};
 
 /// Planner settings (the config file has no `[planner]` table yet; these are the defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,6 +43,11 @@ pub struct PlannerConfig {
     /// millimetres of each other; [`Scorer::prepare_region`]) and cast rays per candidate only
     /// for the undecided ones. The same scores exactly. Default `true`.
     pub shared_visibility: bool,
+    /// A candidate's joints must stay this far inside the joint limits, rad. Default 0.2: the
+    /// planner otherwise drives the camera arm out to a stretched arm with the shoulder at its
+    /// limit (it sees more from farther away), where small camera steps need fast joint motion
+    /// and, in a realtime run, the arm's joints 3 and 5 rang until the velocity reflex stopped it.
+    pub joint_margin_rad: f64,
 }
 
 impl Default for PlannerConfig {
@@ -57,6 +62,7 @@ impl Default for PlannerConfig {
             bound_pruning: true,
             mark_target_seen: true,
             shared_visibility: true,
+            joint_margin_rad: 0.2,
         }
     }
 }
@@ -223,10 +229,18 @@ impl Planner {
         let dt = self.config.candidates.dt_s;
         let t_base_cam = self.t_base_w * t_w_cam;
         let dq7 = self.config.dq_max_rad_s[6] * dt;
+        let m = self.config.joint_margin_rad;
+        // How far a configuration is inside the margin's band next to a limit (0 when clear of it).
+        let intrusion = |q: &[f64; 7]| {
+            (0..7).map(|j| (PANDA_Q_MIN[j] + m - q[j]).max(q[j] - (PANDA_Q_MAX[j] - m)).max(0.0)).fold(0.0, f64::max)
+        };
+        let from = intrusion(q_from);
         for k in [0.0, 0.5, -0.5, 1.0, -1.0] {
             let q7 = q_from[6] + k * dq7;
             if let Ok(q) = self.ik.solve_tool_case_consistent(&t_base_cam, &self.arm.t_flange_cam, q7, q_from)
                 && (0..7).all(|j| (q[j] - q_from[j]).abs() <= self.config.dq_max_rad_s[j] * dt)
+                // Clear of the limits' bands, or (starting inside one) no deeper into it.
+                && intrusion(&q) <= from
             {
                 return Some(q);
             }

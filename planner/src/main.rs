@@ -18,10 +18,10 @@
 //!
 //! `te` reads keys live from the terminal (stdin, unbuffered, no echo; Ctrl-C still stops the
 //! stack), or from a key script with `--keys` (see `planner::teleop`); keys queue and take effect
-//! one per frame. The canvas memory (drawn
-//! points, when each was last seen) is saved to `--out`/`planner_canvas.json` every second and
-//! restored when the planner starts again in the same run directory, so a restarted planner
-//! keeps what was drawn. At the end it writes `planner_summary.json`.
+//! one per frame. The canvas memory (drawn points, when each was last seen) is saved to
+//! `--out`/`planner_canvas.json` every second and restored when the planner starts again in the
+//! same run directory, so a restarted planner keeps what was drawn. At the end it writes
+//! `planner_summary.json`.
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -228,7 +228,7 @@ fn run() -> Result<(), String> {
     let mut steps = Histogram::new(1_000_000);
     let (mut frames, mut overruns, mut invalid, mut skipped_frames) = (0u64, 0u64, 0u64, 0u64);
     let (mut quality_sum, mut drawn_marks) = (0.0, 0u64);
-    let mut started = false;
+    let (mut started, mut drawing_stopped) = (false, false);
     let mut pending: std::collections::VecDeque<u8> = std::collections::VecDeque::new();
     let mut last: Option<shm_types::RobotState> = None;
     // The next frame's tick (a multiple of frame_ticks) and, in realtime, the clock's origin.
@@ -378,9 +378,11 @@ fn run() -> Result<(), String> {
         {
             eprintln!("planner: canvas memory not saved: {e}");
         }
-        if drawing.robot_mode() == RobotMode::Stopped && frames % SAVE_EVERY_FRAMES == 0 {
-            eprintln!("planner: the drawing arm is stopped; the camera keeps its view");
+        let stopped = drawing.robot_mode() == RobotMode::Stopped;
+        if stopped && !drawing_stopped {
+            eprintln!("planner: the drawing arm stopped; the camera keeps its view");
         }
+        drawing_stopped = stopped;
     }
     drop(keys); // restores the terminal
     if let Err(e) = save_canvas(&cp, &canvas_path) {

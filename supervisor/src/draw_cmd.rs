@@ -281,6 +281,15 @@ impl Recorder {
     }
 }
 
+/// The terminal's attributes, if stdin is one.
+fn saved_terminal() -> Option<libc::termios> {
+    // SAFETY: isatty/tcgetattr on fd 0 with a zeroed termios of the right size.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        (libc::isatty(0) == 1 && libc::tcgetattr(0, &mut t) == 0).then_some(t)
+    }
+}
+
 fn run_stamp() -> String {
     crate::run_cmd::run_stamp()
 }
@@ -351,6 +360,9 @@ pub fn run(mut a: Args) -> Result<(), String> {
         planner_args.extend(["--keys", k.as_str()]);
     }
     let live_keys = condition == CameraCondition::Teleoperated && keys.is_none();
+    // The planner puts the terminal in no-echo mode for live keys; a planner killed mid-run cannot
+    // restore it, so the supervisor keeps the original and restores it at the end.
+    let terminal = live_keys.then(saved_terminal).flatten();
     spawn(&mut stack, "planner", &planner_args, live_keys)?;
     spawn(&mut stack, "rt-control", &[], false)?;
     // tablet-io takes no --out.
@@ -409,6 +421,10 @@ pub fn run(mut a: Args) -> Result<(), String> {
     };
     // Stop in reverse order: tablet-io, rt-control, then the robot side, which writes the canvas.
     let ended = stack.stop_all(Duration::from_secs(2));
+    if let Some(t) = &terminal {
+        // SAFETY: tcsetattr on fd 0 with the attributes tcgetattr returned at the start.
+        unsafe { libc::tcsetattr(0, libc::TCSANOW, t) };
+    }
     let _ = rec.poll(&mut track);
     let mcap = rec.mcap.finish().map_err(|e| format!("log.mcap: {e}"))?;
     drop(mcap);

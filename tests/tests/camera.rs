@@ -175,3 +175,40 @@ fn bad_camera_arguments_are_refused_by_name_before_anything_starts() {
     assert!(text.contains("bad.txt:2: time 0.2 is before the previous line's 0.5"), "{text}");
     assert!(!text.contains("[sim]"), "{text}");
 }
+
+#[test]
+fn a_realtime_planner_counts_and_skips_overruns_and_holds_on_a_stale_state() {
+    // 2 ms frames and 343 candidates: every step overruns its frame. The simulator alone
+    // (arms braked) publishes the states.
+    let dir = scratch("planner-rt");
+    let cfg = config(
+        &dir,
+        &[("frame_ticks = 33 ", "frame_ticks = 2 "), ("samples_per_half_axis = 2 ", "samples_per_half_axis = 3 ")],
+    );
+    let (cfg_s, out) = (cfg.to_str().unwrap(), dir.join("run"));
+    let out_s = out.to_str().unwrap();
+    let run_id = tests::run_id("planner-rt");
+    let common = ["--config", cfg_s, "--out", out_s, "--mode", "realtime"];
+    let sim_args: Vec<&str> = common.iter().copied().chain(["--duration-s", "30", "--controller", "none"]).collect();
+    let mut sim = tests::Proc::start(&bin("sim"), &sim_args, &run_id, "sim ready");
+    let planner_args: Vec<&str> = common.iter().copied().chain(["--camera", "au"]).collect();
+    let mut planner = tests::Proc::start(&bin("planner"), &planner_args, &run_id, "planner ready");
+    std::thread::sleep(Duration::from_millis(1000));
+    // The robot side freezes for 0.4 s: its last state goes stale (> 100 ms) and the camera holds.
+    sim.signal(libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(400));
+    sim.signal(libc::SIGCONT);
+    std::thread::sleep(Duration::from_millis(600));
+    planner.signal(libc::SIGTERM);
+    assert!(planner.wait(Duration::from_secs(10)).success());
+    sim.signal(libc::SIGTERM);
+    sim.wait(Duration::from_secs(10));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("planner_summary.json")).unwrap()).unwrap();
+    eprintln!("realtime planner: {s}");
+    let n = |k: &str| s[k].as_u64().unwrap_or_else(|| panic!("{k} missing: {s}"));
+    // About 2 s of 2 ms frames: each overrun skips the frames it overlapped instead of queueing.
+    assert!(n("overruns") > 10, "{s}");
+    assert!(n("skipped_frames") > n("overruns"), "{s}");
+    assert!(n("frames") + n("skipped_frames") <= 1200, "{s}");
+    assert!(n("stale_frames") >= 1, "{s}");
+}

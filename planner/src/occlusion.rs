@@ -100,6 +100,21 @@ pub struct OriginScratch {
 }
 
 impl OriginScratch {
+    /// Squared distance from link `i`'s bounding-sphere centre to the segment from the origin
+    /// along `d` (world, m; `len_sq = |d|^2`), m^2.
+    #[inline]
+    fn center_dist_sq(&self, i: usize, d: &Vector3<f64>, len_sq: f64) -> f64 {
+        let w = &self.to_center_w[i];
+        let wd = w.dot(d);
+        if wd <= 0.0 {
+            self.to_center_sq[i]
+        } else if wd >= len_sq {
+            (w - d).norm_squared()
+        } else {
+            self.to_center_sq[i] - wd * wd / len_sq
+        }
+    }
+
     /// Zeroes [`OriginScratch::segments`] and [`OriginScratch::mesh_casts`].
     pub fn reset_counters(&mut self) {
         self.segments = 0;
@@ -301,18 +316,7 @@ impl ArmOcclusion {
         }
         let mut len = f64::NAN; // computed lazily: most segments miss every sphere
         for (i, link) in self.links.iter().enumerate() {
-            let w = &scratch.to_center_w[i];
-            let r_sq = link.radius_m * link.radius_m;
-            let wd = w.dot(&d);
-            // Squared distance from the sphere centre to the segment.
-            let dist_sq = if wd <= 0.0 {
-                scratch.to_center_sq[i]
-            } else if wd >= len_sq {
-                (w - d).norm_squared()
-            } else {
-                scratch.to_center_sq[i] - wd * wd / len_sq
-            };
-            if dist_sq > r_sq {
+            if scratch.center_dist_sq(i, &d, len_sq) > link.radius_m * link.radius_m {
                 continue;
             }
             if len.is_nan() {
@@ -361,17 +365,8 @@ impl ArmOcclusion {
         let len = len_sq.sqrt();
         let mut near = false;
         for (i, link) in self.links.iter().enumerate() {
-            let w = &scratch.to_center_w[i];
             let r = link.radius_m + delta;
-            let wd = w.dot(&d);
-            let dist_sq = if wd <= 0.0 {
-                scratch.to_center_sq[i]
-            } else if wd >= len_sq {
-                (w - d).norm_squared()
-            } else {
-                scratch.to_center_sq[i] - wd * wd / len_sq
-            };
-            if dist_sq > r * r {
+            if scratch.center_dist_sq(i, &d, len_sq) > r * r {
                 continue;
             }
             scratch.mesh_casts += 1;
@@ -504,20 +499,7 @@ fn first_hit(mesh: &TriMesh, ray: &Ray, max_toi: f32) -> Option<u32> {
 
 /// Any-hit ray cast into a mesh: depth-first BVH traversal, leaving as soon as one triangle is
 /// hit within `max_toi` (ray parameter; `ray.dir` is a unit vector, so metres).
+#[inline]
 fn any_hit(mesh: &TriMesh, ray: &Ray, max_toi: f32) -> bool {
-    let mut hit = false;
-    mesh.bvh().traverse(|node| {
-        if node.cast_ray(ray, max_toi) == f32::MAX {
-            return TraversalAction::Prune;
-        }
-        if let Some(leaf) = node.leaf_data() {
-            if mesh.triangle(leaf).intersects_local_ray(ray, max_toi) {
-                hit = true;
-                return TraversalAction::EarlyExit;
-            }
-            return TraversalAction::Prune;
-        }
-        TraversalAction::Continue
-    });
-    hit
+    first_hit(mesh, ray, max_toi).is_some()
 }

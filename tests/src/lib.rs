@@ -252,3 +252,18 @@ pub fn q_start() -> [[f64; 7]; 2] {
     let c = avatar_core::config::Config::load(&root().join("config/avatar.toml")).unwrap();
     [c.scene.drawing_arm.q_start, c.scene.camera_arm.q_start]
 }
+
+/// The pid of `parent`'s child process named `name` (its `comm`, from /proc), if there is one.
+pub fn child_pid(parent: u32, name: &str) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
+        // pid (comm) state ppid ...
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
+        let ppid: u32 = stat[close + 2..].split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
+        if ppid == parent && &stat[open + 1..close] == name {
+            return Some(pid);
+        }
+    }
+    None
+}

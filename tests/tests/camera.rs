@@ -10,24 +10,10 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use robot_model::ik::PandaIk;
 use serde_json::Value;
 use shm_types::{CAMERA_ARM, RobotState};
-use tests::{bin, config, scratch};
+use tests::{bin, child_pid, config, scratch};
 
 fn metrics(out: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("metrics.json")).unwrap()
-}
-
-/// The pid of `parent`'s child named `name` (from /proc).
-fn child_pid(parent: u32, name: &str) -> Option<i32> {
-    for e in std::fs::read_dir("/proc").ok()?.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
-        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
-        let ppid: u32 = stat[close + 2..].split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
-        if ppid == parent && &stat[open + 1..close] == name {
-            return Some(pid);
-        }
-    }
-    None
 }
 
 /// The robot state of tick `k` from the simulator's `states.bin` (one `RobotState` per tick).

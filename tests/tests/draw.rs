@@ -6,7 +6,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use tests::{bin, config, scratch};
+use tests::{bin, child_pid, config, scratch};
 
 fn draw(tag: &str, what: &str) -> (std::process::Output, Value) {
     draw_with(tag, what, &[])
@@ -105,22 +105,6 @@ fn an_unknown_shape_is_refused_by_name() {
     let (o, _) = draw("unknown", "hexagon");
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("hexagon"));
-}
-
-/// The pid of `avatar`'s child named `name` (from /proc).
-fn child_pid(parent: u32, name: &str) -> Option<i32> {
-    for e in std::fs::read_dir("/proc").ok()?.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { continue };
-        // pid (comm) state ppid ...
-        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
-        let comm = &stat[open + 1..close];
-        let ppid: u32 = stat[close + 2..].split_whitespace().nth(1).and_then(|p| p.parse().ok()).unwrap_or(0);
-        if ppid == parent && comm == name {
-            return Some(pid);
-        }
-    }
-    None
 }
 
 #[test]

@@ -111,6 +111,8 @@ pub enum KeyRefused {
     /// The stepped pose needs a joint to move faster than the velocity bound within one frame
     /// (near a singularity).
     TooFast,
+    /// The stepped pose brings a joint closer than the planner's margin to its limit.
+    NearLimit,
     /// The stepped pose breaks a clearance.
     TooClose(Violation),
 }
@@ -121,6 +123,7 @@ impl std::fmt::Display for KeyRefused {
             KeyRefused::NotAKey => write!(f, "not a camera key"),
             KeyRefused::Unreachable => write!(f, "the camera arm cannot reach that pose"),
             KeyRefused::TooFast => write!(f, "the camera arm would have to move a joint too fast"),
+            KeyRefused::NearLimit => write!(f, "a joint of the camera arm would come too close to its limit"),
             KeyRefused::TooClose(Violation::Arm { distance_m }) => {
                 write!(f, "the camera arm would come within {:.0} mm of the drawing arm", distance_m * 1e3)
             }
@@ -297,7 +300,8 @@ impl CameraPlanner {
     }
 
     /// `te`: one key press steps the target pose, if the camera arm can reach the stepped pose
-    /// (case-consistent IK from the current target, joint limits, clearances).
+    /// within a frame as the planner's candidates must (case-consistent IK from the current
+    /// target, joint speed, the joint-limit margin, clearances).
     ///
     /// # Errors
     ///
@@ -321,6 +325,9 @@ impl CameraPlanner {
         let (dq_max, dt) = (self.planner.config().dq_max_rad_s, self.planner.config().candidates.dt_s);
         if (0..7).any(|j| (q[j] - self.q_target[j]).abs() > dq_max[j] * dt) {
             return refuse(self, KeyRefused::TooFast);
+        }
+        if !self.planner.keeps_joint_margin(&q, &self.q_target) {
+            return refuse(self, KeyRefused::NearLimit);
         }
         let q_now = self.q_target;
         if let Some(cl) = self.planner.clearance_mut() {

@@ -222,6 +222,17 @@ impl Planner {
         self.state.omega_w = omega_w;
     }
 
+    /// Whether joints `q` (rad) keep [`PlannerConfig::joint_margin_rad`] inside the joint limits,
+    /// or, when `q_from` is already inside that band next to a limit, go no deeper into it.
+    pub fn keeps_joint_margin(&self, q: &[f64; 7], q_from: &[f64; 7]) -> bool {
+        let m = self.config.joint_margin_rad;
+        // How far a configuration is inside the band next to a limit (0 when clear of it).
+        let intrusion = |q: &[f64; 7]| {
+            (0..7).map(|j| (PANDA_Q_MIN[j] + m - q[j]).max(q[j] - (PANDA_Q_MAX[j] - m)).max(0.0)).fold(0.0, f64::max)
+        };
+        intrusion(q) <= intrusion(q_from)
+    }
+
     /// Reachability of a camera pose from joint positions `q_from`: case-consistent IK with q7
     /// tried at the current value and then moved by +-1/2 and +-1 of its velocity bound; the
     /// solution must respect the joint limits (the solver's) and `|q - q_from| <= dq_max dt`.
@@ -229,18 +240,11 @@ impl Planner {
         let dt = self.config.candidates.dt_s;
         let t_base_cam = self.t_base_w * t_w_cam;
         let dq7 = self.config.dq_max_rad_s[6] * dt;
-        let m = self.config.joint_margin_rad;
-        // How far a configuration is inside the margin's band next to a limit (0 when clear of it).
-        let intrusion = |q: &[f64; 7]| {
-            (0..7).map(|j| (PANDA_Q_MIN[j] + m - q[j]).max(q[j] - (PANDA_Q_MAX[j] - m)).max(0.0)).fold(0.0, f64::max)
-        };
-        let from = intrusion(q_from);
         for k in [0.0, 0.5, -0.5, 1.0, -1.0] {
             let q7 = q_from[6] + k * dq7;
             if let Ok(q) = self.ik.solve_tool_case_consistent(&t_base_cam, &self.arm.t_flange_cam, q7, q_from)
                 && (0..7).all(|j| (q[j] - q_from[j]).abs() <= self.config.dq_max_rad_s[j] * dt)
-                // Clear of the limits' bands, or (starting inside one) no deeper into it.
-                && intrusion(&q) <= from
+                && self.keeps_joint_margin(&q, q_from)
             {
                 return Some(q);
             }

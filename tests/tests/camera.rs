@@ -106,7 +106,7 @@ fn keys_from_a_script_steer_the_camera_and_unsafe_steps_are_refused() {
     assert_eq!(m["camera"], "te");
     assert_eq!(m["arms_stopped"], serde_json::json!([]), "{m}");
     assert!(m["planner_refused_keys"].as_u64().unwrap() > 0, "{m}");
-    assert!(err.contains("key 'f' refused: the camera arm would"), "{err}");
+    assert!(err.contains("key 'f' refused: "), "{err}");
     assert!(m["tracking_rms_mm"].as_f64().unwrap() < 1.0);
     // Where the camera really went: forward kinematics of the measured camera arm.
     let cfg = avatar_core::config::Config::load(&cfg_path).unwrap();

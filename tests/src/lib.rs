@@ -54,6 +54,9 @@ pub fn config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
         ("[\"../robot-model/assets\"]", format!("[\"{}\"]", assets.display())),
         ("core = 0 ", "core = -1 ".to_string()),
         ("priority = 80 ", "priority = 0 ".to_string()),
+        // Many stacks share two cores in a test run: a planner can be starved for a quarter of a
+        // second, so rt-control waits longer for a camera frame before it goes on without it.
+        ("lockstep_wait_ms = 250 ", "lockstep_wait_ms = 1000 ".to_string()),
     ];
     // Every process of the test stack runs SCHED_OTHER and unpinned (all occurrences).
     for (from, to) in base.iter().map(|(f, t)| (*f, t.as_str())) {

@@ -39,25 +39,34 @@ fn the_planner_killed_mid_drawing_is_restarted_and_the_drawing_goes_on() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    // Kill it once the person is drawing.
-    for line in lines.by_ref() {
-        let line = line.unwrap();
-        if line.contains("teleoperation") && line.starts_with("avatar: ") {
+    let stdout_lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    // stderr in a thread: rt-control says there when teleoperation starts.
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let stderr = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line.clone());
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    // Once the person is drawing, the planner hangs (SIGSTOP) long enough for rt-control's
+    // lockstep wait (1 s in the tests' config) to run out, then dies (SIGKILL). A restart alone
+    // takes tens of milliseconds and would land within the wait, with no frame lost.
+    while let Ok(line) = rx.recv_timeout(Duration::from_secs(60)) {
+        if line.contains("phase teleoperation") {
             break;
         }
     }
-    // The planner hangs (SIGSTOP) long enough for rt-control's 250 ms lockstep wait to run out,
-    // then dies (SIGKILL); a restart alone takes tens of milliseconds and would land within the
-    // wait, with no frame lost.
     let pid = child_pid(child.id(), "planner").expect("a planner child");
     unsafe { libc::kill(pid, libc::SIGSTOP) };
-    std::thread::sleep(Duration::from_millis(600));
+    std::thread::sleep(Duration::from_millis(1200));
     unsafe { libc::kill(pid, libc::SIGKILL) };
-    let rest: Vec<String> = lines.map_while(Result::ok).collect();
+    let rest: Vec<String> = stdout_lines.map_while(Result::ok).collect();
     let status = child.wait().unwrap();
-    let mut err = String::new();
-    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    let err = reader.join().unwrap();
     let stdout = rest.join("\n");
     assert!(status.success(), "{stdout}\n{err}");
     assert!(stdout.contains("planner was killed by signal 9"), "{stdout}");

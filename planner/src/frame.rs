@@ -6,9 +6,9 @@
 //! sees the pen tip, and the canvas points it sees, which reset their memory weights. Then the
 //! condition chooses the joint target:
 //!
-//! - [`Condition::Stationary`] (`st`): the configured pose.
-//! - [`Condition::Teleoperated`] (`te`): the pose the keys stepped to ([`CameraPlanner::press`]).
-//! - [`Condition::Autonomous`] (`au`): the planner's best reachable candidate
+//! - [`CameraCondition::Stationary`] (`st`): the configured pose.
+//! - [`CameraCondition::Teleoperated`] (`te`): the pose the keys stepped to ([`CameraPlanner::press`]).
+//! - [`CameraCondition::Autonomous`] (`au`): the planner's best reachable candidate
 //!   ([`Planner::step`]); none reachable keeps the last target; a stale drawing-arm state holds it
 //!   without planning.
 //!
@@ -26,44 +26,7 @@ use crate::occlusion::ArmOcclusion;
 use crate::plan::{CameraArm, Planner, PlannerConfig};
 use crate::score::{CanvasGrid, Fov, Scorer, Weights};
 use crate::teleop::{self, Step};
-
-/// The camera condition.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Condition {
-    /// `st`: the stationary pose from the config.
-    Stationary,
-    /// `te`: keyboard teleoperation.
-    Teleoperated,
-    /// `au`: the planner.
-    Autonomous,
-}
-
-impl Condition {
-    /// Parses `st`, `te` or `au`.
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "st" => Some(Self::Stationary),
-            "te" => Some(Self::Teleoperated),
-            "au" => Some(Self::Autonomous),
-            _ => None,
-        }
-    }
-}
-
-/// What a frame did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Status {
-    /// `au`: a candidate was chosen.
-    Planned,
-    /// `au`: none was reachable; the last target holds.
-    NoneReachable,
-    /// `au`: the drawing arm's state is stale; the last target holds, nothing was planned.
-    StaleState,
-    /// `st`.
-    Stationary,
-    /// `te`.
-    Teleoperated,
-}
+use shm_types::{CameraCondition, FrameStatus};
 
 /// The inputs of one frame.
 #[derive(Debug, Clone, Copy)]
@@ -92,7 +55,7 @@ pub struct FrameOutput {
     /// The measured pose sees the pen tip.
     pub pen_tip_visible: bool,
     /// What the frame did.
-    pub status: Status,
+    pub status: FrameStatus,
     /// Candidates reachable (`au`), else 0.
     pub reachable: usize,
     /// Candidates refused for clearance (`au`), else 0.
@@ -167,7 +130,7 @@ pub fn clearance_config(cfg: &Config) -> ClearanceConfig {
 
 /// The planner process's state: scene, canvas memory, the condition's target.
 pub struct CameraPlanner {
-    condition: Condition,
+    condition: CameraCondition,
     model: Model,
     data: Data,
     flange: FrameId,
@@ -201,7 +164,7 @@ impl CameraPlanner {
     /// # Errors
     ///
     /// A message naming what failed to load.
-    pub fn new(cfg: &Config, condition: Condition) -> Result<Self, String> {
+    pub fn new(cfg: &Config, condition: CameraCondition) -> Result<Self, String> {
         let model = Model::from_urdf(&cfg.robot.urdf).map_err(|e| e.to_string())?;
         let paths = PackagePaths(cfg.robot.package_paths.clone());
         let geometry = model.collision_geometry(&cfg.robot.urdf, &paths).map_err(|e| e.to_string())?;
@@ -250,7 +213,7 @@ impl CameraPlanner {
     }
 
     /// The condition.
-    pub fn condition(&self) -> Condition {
+    pub fn condition(&self) -> CameraCondition {
         self.condition
     }
 
@@ -369,27 +332,27 @@ impl CameraPlanner {
         self.scorer.mark_seen(&t_actual, &self.occlusion, &mut self.grid, now);
         let (mut reachable, mut too_close) = (0, 0);
         let status = match self.condition {
-            Condition::Stationary => {
+            CameraCondition::Stationary => {
                 self.q_target = self.q_stationary;
                 self.t_target = self.camera_pose(&self.q_stationary);
-                Status::Stationary
+                FrameStatus::Stationary
             }
-            Condition::Teleoperated => Status::Teleoperated,
-            Condition::Autonomous if !input.drawing_fresh => {
+            CameraCondition::Teleoperated => FrameStatus::Teleoperated,
+            CameraCondition::Autonomous if !input.drawing_fresh => {
                 self.stale_frames += 1;
-                Status::StaleState
+                FrameStatus::StaleState
             }
-            Condition::Autonomous => {
+            CameraCondition::Autonomous => {
                 let out = self.planner.step(&self.occlusion, &mut self.grid, &self.pen_w, now);
                 reachable = out.reachable;
                 too_close = out.too_close;
                 self.q_target = out.q_target;
                 self.t_target = out.t_w_cam;
                 if out.candidate.is_some() {
-                    Status::Planned
+                    FrameStatus::Planned
                 } else {
                     self.unreachable_frames += 1;
-                    Status::NoneReachable
+                    FrameStatus::NoneReachable
                 }
             }
         };

@@ -35,12 +35,10 @@ use avatar_core::histogram::Histogram;
 use avatar_core::{rt, shutdown};
 use nalgebra::{Isometry3, Matrix4};
 use planner::teleop::KeyScript;
-use planner::{CameraPlanner, Condition, FrameInput, Status};
+use planner::{CameraPlanner, FrameInput};
 use shm_types::ipc::Ipc;
 use shm_types::services::{CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, ROBOT_STATE, RUN_ID_ENV, VIEWPOINT};
-use shm_types::{
-    CAMERA_ARM, CameraCondition, CameraTarget, DRAWING_ARM, FrameStatus, RobotMode, Validate, ViewpointReport,
-};
+use shm_types::{CAMERA_ARM, CameraCondition, CameraTarget, DRAWING_ARM, RobotMode, Validate, ViewpointReport};
 
 fn main() -> ExitCode {
     match run() {
@@ -66,24 +64,6 @@ fn row_major(t: &Isometry3<f64>) -> [f64; 16] {
 
 fn pose(m: &[f64; 16]) -> Option<Isometry3<f64>> {
     nalgebra::try_convert(Matrix4::from_row_slice(m))
-}
-
-fn wire_condition(c: Condition) -> CameraCondition {
-    match c {
-        Condition::Stationary => CameraCondition::Stationary,
-        Condition::Teleoperated => CameraCondition::Teleoperated,
-        Condition::Autonomous => CameraCondition::Autonomous,
-    }
-}
-
-fn wire_status(s: Status) -> FrameStatus {
-    match s {
-        Status::Planned => FrameStatus::Planned,
-        Status::NoneReachable => FrameStatus::NoneReachable,
-        Status::StaleState => FrameStatus::StaleState,
-        Status::Stationary => FrameStatus::Stationary,
-        Status::Teleoperated => FrameStatus::Teleoperated,
-    }
 }
 
 /// The terminal in unbuffered, no-echo mode while the planner reads keys from it; restored on drop.
@@ -171,8 +151,9 @@ fn run() -> Result<(), String> {
     let camera = a.value("camera")?.unwrap_or_else(|| "au".into());
     let keys_path = a.value("keys")?.map(PathBuf::from);
     a.finish()?;
-    let condition = Condition::parse(&camera).ok_or_else(|| format!("--camera {camera}: expected st, te or au"))?;
-    if keys_path.is_some() && condition != Condition::Teleoperated {
+    let condition =
+        CameraCondition::parse(&camera).ok_or_else(|| format!("--camera {camera}: expected st, te or au"))?;
+    if keys_path.is_some() && condition != CameraCondition::Teleoperated {
         return Err(format!("--keys only applies to --camera te, not {camera}"));
     }
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;
@@ -187,8 +168,8 @@ fn run() -> Result<(), String> {
         }
     }
     let mut keys = match (condition, &keys_path) {
-        (Condition::Teleoperated, Some(p)) => Keys::Script(KeyScript::load(p)?),
-        (Condition::Teleoperated, None) => match RawTerminal::enable() {
+        (CameraCondition::Teleoperated, Some(p)) => Keys::Script(KeyScript::load(p)?),
+        (CameraCondition::Teleoperated, None) => match RawTerminal::enable() {
             Some(raw) => {
                 let (tx, rx) = mpsc::channel();
                 std::thread::spawn(move || {
@@ -366,8 +347,8 @@ fn run() -> Result<(), String> {
             overruns,
             stale_frames: cp.stale_frames,
             unreachable_frames: cp.unreachable_frames,
-            condition: wire_condition(condition) as u32,
-            status: wire_status(o.status) as u32,
+            condition: condition as u32,
+            status: o.status as u32,
             pen_tip_visible: o.pen_tip_visible as u32,
             reachable: o.reachable as u32,
             drawn_points: cp.grid().drawn().iter().filter(|d| **d).count() as u32,

@@ -11,8 +11,9 @@
 //! axes, as a person turning a camera in their hand would. A step is `teleop_step_m` or
 //! `teleop_step_deg` (config). Upper case keys are taken as lower case; any other byte is ignored.
 //!
-//! Keys come live from the terminal or from a key script, and both go through [`KeyScript`]'s
-//! events into the same [`Teleop::press`]. A key script is a text file of lines
+//! Keys come live from the terminal or from a [`KeyScript`]; the planner process queues both
+//! alike and applies one per frame with [`crate::CameraPlanner::press`]. A key script is a text
+//! file of lines
 //! `<time_s> <keys>` — simulated seconds since the run's first tick, then one or more keys —
 //! with `#` comments and blank lines allowed; times must not decrease.
 

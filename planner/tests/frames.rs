@@ -113,14 +113,14 @@ fn input(s: &common::Scene, now_s: f64, camera_q: [f64; 7], fresh: bool) -> Fram
 #[test]
 fn stationary_keeps_the_configured_pose_and_scores_the_measured_one() {
     let s = common::scene();
-    let mut cp = CameraPlanner::new(&s.config, Condition::Stationary).unwrap();
+    let mut cp = CameraPlanner::new(&s.config, CameraCondition::Stationary).unwrap();
     let q0 = s.config.scene.camera_arm.q_start;
     let mut moved = q0;
     moved[0] += 0.3;
     let a = cp.frame(&input(&s, 1.0, q0, true));
     let b = cp.frame(&input(&s, 1.033, moved, true));
     for o in [a, b] {
-        assert_eq!(o.status, Status::Stationary);
+        assert_eq!(o.status, FrameStatus::Stationary);
         assert_eq!(o.q_target, q0);
         assert!((0.0..=1.0).contains(&o.quality));
     }
@@ -132,24 +132,24 @@ fn stationary_keeps_the_configured_pose_and_scores_the_measured_one() {
 #[test]
 fn a_stale_drawing_arm_state_holds_the_autonomous_camera() {
     let s = common::scene();
-    let mut cp = CameraPlanner::new(&s.config, Condition::Autonomous).unwrap();
+    let mut cp = CameraPlanner::new(&s.config, CameraCondition::Autonomous).unwrap();
     let q0 = s.config.scene.camera_arm.q_start;
     cp.start_from(q0, [0.0; 7]);
     let o1 = cp.frame(&input(&s, 1.0, q0, true));
-    assert_eq!(o1.status, Status::Planned);
+    assert_eq!(o1.status, FrameStatus::Planned);
     assert!(o1.reachable > 0);
     let o2 = cp.frame(&input(&s, 1.033, o1.q_target, false));
-    assert_eq!(o2.status, Status::StaleState);
+    assert_eq!(o2.status, FrameStatus::StaleState);
     assert_eq!(o2.q_target, o1.q_target, "held");
     assert_eq!(cp.stale_frames, 1);
     let o3 = cp.frame(&input(&s, 1.066, o1.q_target, true));
-    assert_eq!(o3.status, Status::Planned, "planning resumes with a fresh state");
+    assert_eq!(o3.status, FrameStatus::Planned, "planning resumes with a fresh state");
 }
 
 #[test]
 fn keys_step_the_teleoperated_camera_and_unreachable_steps_are_refused() {
     let s = common::scene();
-    let mut cp = CameraPlanner::new(&s.config, Condition::Teleoperated).unwrap();
+    let mut cp = CameraPlanner::new(&s.config, CameraCondition::Teleoperated).unwrap();
     let q0 = s.config.scene.camera_arm.q_start;
     cp.start_from(q0, [0.0; 7]);
     let t0 = cp.camera_pose(&q0);
@@ -158,7 +158,7 @@ fn keys_step_the_teleoperated_camera_and_unreachable_steps_are_refused() {
     }
     cp.press(b'j').unwrap();
     let o = cp.frame(&input(&s, 1.0, q0, true));
-    assert_eq!(o.status, Status::Teleoperated);
+    assert_eq!(o.status, FrameStatus::Teleoperated);
     // The joint target really puts the camera 3 cm higher, turned 1 degree about its y.
     let t = cp.camera_pose(&o.q_target);
     let dz = t.translation.vector - t0.translation.vector;
@@ -188,7 +188,7 @@ fn keys_step_the_teleoperated_camera_and_unreachable_steps_are_refused() {
 #[test]
 fn pen_contacts_draw_the_canvas_and_the_measured_view_resets_their_memory() {
     let s = common::scene();
-    let mut cp = CameraPlanner::new(&s.config, Condition::Stationary).unwrap();
+    let mut cp = CameraPlanner::new(&s.config, CameraCondition::Stationary).unwrap();
     let q0 = s.config.scene.camera_arm.q_start;
     // A stroke across the paper's middle (in the drawing arm's base frame, which is the world).
     let paper = s.config.scene.paper.nominal.to_isometry();

@@ -35,7 +35,7 @@ fn planning_steps_do_not_allocate() {
 #[test]
 fn camera_frames_with_clearance_do_not_allocate() {
     let s = common::scene();
-    let mut cp = CameraPlanner::new(&s.config, Condition::Autonomous).unwrap();
+    let mut cp = CameraPlanner::new(&s.config, CameraCondition::Autonomous).unwrap();
     let q0 = s.config.scene.drawing_arm.q_start;
     let mut q_cam = s.config.scene.camera_arm.q_start;
     cp.start_from(q_cam, [0.0; 7]);

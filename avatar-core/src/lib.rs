@@ -9,5 +9,6 @@ pub mod bench;
 pub mod config;
 pub mod histogram;
 pub mod rng;
+pub mod row_major;
 pub mod rt;
 pub mod shutdown;

@@ -32,8 +32,8 @@ use std::time::Duration;
 use avatar_core::args::Args;
 use avatar_core::config::{Config, Mode};
 use avatar_core::histogram::Histogram;
+use avatar_core::row_major::{from_row_major, to_row_major};
 use avatar_core::{rt, shutdown};
-use nalgebra::{Isometry3, Matrix4};
 use planner::teleop::KeyScript;
 use planner::{CameraPlanner, FrameInput};
 use shm_types::ipc::Ipc;
@@ -56,15 +56,6 @@ const ROBOT_SILENT: Duration = Duration::from_secs(3);
 const REALTIME_PHASE_NS: u64 = 500_000;
 /// The canvas memory is saved every this many frames.
 const SAVE_EVERY_FRAMES: u64 = 30;
-
-fn row_major(t: &Isometry3<f64>) -> [f64; 16] {
-    let m = t.to_homogeneous();
-    std::array::from_fn(|i| m[(i / 4, i % 4)])
-}
-
-fn pose(m: &[f64; 16]) -> Option<Isometry3<f64>> {
-    nalgebra::try_convert(Matrix4::from_row_slice(m))
-}
 
 /// The terminal in unbuffered, no-echo mode while the planner reads keys from it; restored on drop.
 /// Signals stay on, so Ctrl-C still reaches the whole stack.
@@ -284,8 +275,8 @@ fn run() -> Result<(), String> {
             }
         }
         while let Some(c) = calibrations.try_next() {
-            match (c.validate(), pose(&c.t_br_paper)) {
-                (Ok(()), Some(t)) if c.valid == 1 => {
+            match (c.validate(), from_row_major(&c.t_br_paper)) {
+                (Ok(()), Ok(t)) if c.valid == 1 => {
                     cp.set_paper(&t);
                     eprintln!("planner: canvas moved onto the calibrated paper");
                 }
@@ -315,7 +306,7 @@ fn run() -> Result<(), String> {
         let _ = targets.send(CameraTarget {
             tick: frame,
             q_d: o.q_target,
-            t_w_cam: row_major(&o.t_w_cam_target),
+            t_w_cam: to_row_major(&o.t_w_cam_target),
             quality: o.quality_target.clamp(0.0, 1.0),
             valid: 1,
             ..Default::default()

@@ -19,6 +19,7 @@ use std::time::Duration;
 use avatar_core::args::Args;
 use avatar_core::config::{Config, Mode};
 use avatar_core::histogram::Histogram;
+use avatar_core::row_major::to_row_major;
 use avatar_core::{rt, shutdown};
 use robot_model::Model;
 use rt_control::{ArmMeasurement, LoopConfig, LoopInput, LoopPhase, PenTargetIn, TorqueLoop};
@@ -47,11 +48,6 @@ fn phase_of(p: LoopPhase) -> Phase {
         LoopPhase::Teleoperation => Phase::Teleoperation,
         LoopPhase::PenUpHold => Phase::PenUpHold,
     }
-}
-
-fn row_major(t: &nalgebra::Isometry3<f64>) -> [f64; 16] {
-    let m = t.to_homogeneous();
-    std::array::from_fn(|i| m[(i / 4, i % 4)])
 }
 
 /// Realtime: how long after the robot's tick boundary this loop wakes, ns. The simulator publishes
@@ -263,7 +259,7 @@ fn run() -> Result<(), String> {
         }
         if let Some(cal) = out.calibrated {
             let msg = PaperCalibration {
-                t_br_paper: row_major(&cal.t_br_paper),
+                t_br_paper: to_row_major(&cal.t_br_paper),
                 rms_residual_m: cal.fit.rms_residual_m,
                 points: cal.points as u32,
                 valid: 1,

@@ -3,16 +3,12 @@
 //! stream.
 
 use avatar_core::config::Config;
+use avatar_core::row_major::to_row_major;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use robot_model::Model;
 use rt_control::{LoopConfig, LoopInput, LoopPhase, PenTargetIn, TorqueLoop};
 use shm_types::{CAMERA_ARM, DRAWING_ARM, RobotMode, TorqueCommand};
 use sim::Simulator;
-
-fn row_major(t: &Isometry3<f64>) -> [f64; 16] {
-    let m = t.to_homogeneous();
-    std::array::from_fn(|i| m[(i / 4, i % 4)])
-}
 
 #[test]
 fn calibrate_handshake_draw_a_line_and_lift_when_the_stream_stops() {
@@ -44,7 +40,7 @@ fn calibrate_handshake_draw_a_line_and_lift_when_the_stream_stops() {
             let p = paper.transform_point(&Vector3::new(0.12 + along, 0.15, if down { 0.0 } else { 0.01 }).into());
             let r = paper.rotation * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
             PenTargetIn {
-                t_br_pen: row_major(&Isometry3::from_parts(Translation3::from(p.coords), r)),
+                t_br_pen: to_row_major(&Isometry3::from_parts(Translation3::from(p.coords), r)),
                 force_n: 3.0,
                 pen_down: down,
             }
@@ -178,7 +174,7 @@ fn hover_target(paper: &Isometry3<f64>, x: f64, y: f64, h: f64, down: bool) -> P
     let p = paper.transform_point(&Vector3::new(x, y, h).into());
     let r = paper.rotation * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
     PenTargetIn {
-        t_br_pen: row_major(&Isometry3::from_parts(Translation3::from(p.coords), r)),
+        t_br_pen: to_row_major(&Isometry3::from_parts(Translation3::from(p.coords), r)),
         force_n: 3.0,
         pen_down: down,
     }

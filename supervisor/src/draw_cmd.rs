@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use avatar_core::args::Args;
 use avatar_core::config::{Config, Mode};
 use avatar_core::shutdown;
-use nalgebra::{Isometry3, Matrix4, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use serde_json::{Value, json};
 use shm_types::ipc::{Ipc, Reader};
 use shm_types::services::{
@@ -43,8 +43,7 @@ const MAX_RUN_S: f64 = 600.0;
 const MAX_PLANNER_RESTARTS: u32 = 5;
 
 fn pose(m: &[f64; 16]) -> Isometry3<f64> {
-    let h = Matrix4::from_row_slice(m);
-    nalgebra::try_convert(h).unwrap_or_else(Isometry3::identity)
+    avatar_core::row_major::from_row_major(m).unwrap_or_else(|_| Isometry3::identity())
 }
 
 /// What the recorder keeps for the metrics.

@@ -32,7 +32,7 @@
 //! rotation is `Rx(pi)` whatever the azimuth).
 
 use avatar_core::config::Config;
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
 use shm_types::TabletSample;
 
 use crate::sample::{IN_RANGE, TOUCH};
@@ -112,66 +112,8 @@ pub fn nominal_t_br_paper(cfg: &Config) -> Isometry3<f64> {
     cfg.scene.drawing_arm.base.to_isometry().inverse() * cfg.scene.paper.nominal.to_isometry()
 }
 
-/// A pose as the 4x4 homogeneous matrix, row-major (the wire format of every pose).
-pub fn to_row_major(t: &Isometry3<f64>) -> [f64; 16] {
-    let m = t.to_homogeneous();
-    let mut out = [0.0; 16];
-    for r in 0..4 {
-        for c in 0..4 {
-            out[4 * r + c] = m[(r, c)];
-        }
-    }
-    out
-}
-
-/// Why a row-major 4x4 matrix is not a usable pose.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum PoseError {
-    /// An element is NaN or infinite.
-    NonFinite {
-        /// Row-major index of the element.
-        index: usize,
-    },
-    /// The last row is not `0 0 0 1`.
-    NotHomogeneous,
-    /// The 3x3 block is not a rotation: `|R^T R - I|` (largest element) or `|det R - 1|` exceeds
-    /// 1e-6.
-    NotARotation {
-        /// The larger of the two deviations.
-        deviation: f64,
-    },
-}
-
-impl core::fmt::Display for PoseError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match *self {
-            Self::NonFinite { index } => write!(f, "element {index} (row-major) is not finite"),
-            Self::NotHomogeneous => f.write_str("the last row is not 0 0 0 1"),
-            Self::NotARotation { deviation } => write!(f, "the 3x3 block is not a rotation (off by {deviation:.3e})"),
-        }
-    }
-}
-
-impl std::error::Error for PoseError {}
-
-/// Reads a row-major 4x4 homogeneous matrix (e.g. [`shm_types::PaperCalibration::t_br_paper`])
-/// back into a pose, checking it is one.
-pub fn from_row_major(m: &[f64; 16]) -> Result<Isometry3<f64>, PoseError> {
-    if let Some(index) = m.iter().position(|v| !v.is_finite()) {
-        return Err(PoseError::NonFinite { index });
-    }
-    if m[12] != 0.0 || m[13] != 0.0 || m[14] != 0.0 || m[15] != 1.0 {
-        return Err(PoseError::NotHomogeneous);
-    }
-    let r = Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]);
-    let orthonormality = (r.transpose() * r - Matrix3::identity()).abs().max();
-    let deviation = orthonormality.max((r.determinant() - 1.0).abs());
-    if deviation > 1e-6 {
-        return Err(PoseError::NotARotation { deviation });
-    }
-    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-    Ok(Isometry3::from_parts(Translation3::new(m[3], m[7], m[11]), rotation))
-}
+/// The wire format of every pose (moved to avatar-core, where every process finds it).
+pub use avatar_core::row_major::{PoseError, from_row_major, to_row_major};
 
 #[cfg(test)]
 mod tests {
@@ -264,25 +206,6 @@ mod tests {
         assert_eq!(m.force_n(0.25), 2.0);
         assert_eq!(m.force_n(-0.5), 1.0);
         assert_eq!(m.force_n(3.0), 5.0);
-    }
-
-    #[test]
-    fn row_major_round_trip_and_bad_matrices() {
-        let t =
-            Isometry3::from_parts(Translation3::new(0.1, -0.2, 0.3), UnitQuaternion::from_euler_angles(0.1, -0.4, 1.3));
-        let m = to_row_major(&t);
-        // Row-major: the translation is the last column, i.e. elements 3, 7, 11.
-        assert_eq!([m[3], m[7], m[11]], [0.1, -0.2, 0.3]);
-        assert_eq!(m[12..], [0.0, 0.0, 0.0, 1.0]);
-        let back = from_row_major(&m).unwrap();
-        assert!((back.to_homogeneous() - t.to_homogeneous()).abs().max() < 1e-15);
-        let mut bad = m;
-        bad[5] = f64::NAN;
-        assert_eq!(from_row_major(&bad), Err(PoseError::NonFinite { index: 5 }));
-        let mut bad = m;
-        bad[0] *= 1.1;
-        assert!(matches!(from_row_major(&bad), Err(PoseError::NotARotation { .. })));
-        assert_eq!(from_row_major(&[0.0; 16]), Err(PoseError::NotHomogeneous));
     }
 
     #[test]

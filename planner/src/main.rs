@@ -52,6 +52,8 @@ fn main() -> ExitCode {
 
 /// How long the robot side may stay silent before the planner ends.
 const ROBOT_SILENT: Duration = Duration::from_secs(3);
+/// How often a planner waiting for a state updates its writers' connections.
+const CONNECTION_POLL: Duration = Duration::from_millis(20);
 /// Realtime: the planner wakes this long after a frame's tick boundary, ns.
 const REALTIME_PHASE_NS: u64 = 500_000;
 /// The canvas memory is saved every this many frames.
@@ -212,18 +214,38 @@ fn run() -> Result<(), String> {
         // This frame's tick and state.
         let (frame, fresh) = match (mode, clock, next_frame) {
             (Mode::Lockstep, _, _) | (Mode::Realtime, None, _) | (Mode::Realtime, _, None) => {
-                let s = states.wait_for_unless(
-                    ROBOT_SILENT,
-                    Duration::from_micros(50),
-                    |s| next_frame.is_none_or(|f| s.tick >= f),
-                    shutdown::requested,
-                );
-                let Some(s) = s else {
+                // A subscriber that connected after the last send (rt-control starting after
+                // the planner answered frame 0) gets that target only on a connection update:
+                // keep the writers' connections current while waiting, or both sides would wait.
+                let waiting = std::time::Instant::now();
+                let s = loop {
+                    let s = states.wait_for_unless(
+                        CONNECTION_POLL,
+                        Duration::from_micros(50),
+                        |s| next_frame.is_none_or(|f| s.tick >= f),
+                        shutdown::requested,
+                    );
+                    if s.is_some() || shutdown::requested() || waiting.elapsed() >= ROBOT_SILENT {
+                        break s;
+                    }
+                    targets.update_connections();
+                    reports.update_connections();
+                };
+                let Some(mut s) = s else {
                     if !shutdown::requested() {
                         ended = "the robot side went silent";
                     }
                     break;
                 };
+                // States queued behind this one mean rt-control is already past it: it went on
+                // without the planner (a restart, or a wait that ran out). Planning the backlog
+                // frame by frame would keep rt-control's next wait too; take the newest. While
+                // rt-control waits for this frame, nothing newer than the frame's tick exists.
+                if mode == Mode::Lockstep {
+                    while let Some(newer) = states.try_next() {
+                        s = newer;
+                    }
+                }
                 let f = up_to_frame(s.tick);
                 last = Some(s);
                 if mode == Mode::Realtime {
@@ -232,7 +254,8 @@ fn run() -> Result<(), String> {
                     continue;
                 }
                 if s.tick != f {
-                    // Joined between frames (a restart): wait for the next frame's tick.
+                    // Joined between frames (a restart, or rt-control went on without the
+                    // planner): wait for the next frame's tick.
                     next_frame = Some(f);
                     continue;
                 }

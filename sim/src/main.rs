@@ -160,6 +160,12 @@ fn run() -> Result<(), String> {
                     }
                     waiting_for_first = false;
                 }
+                if c.is_none() && !starved && !shutdown::requested() {
+                    eprintln!(
+                        "sim: tick {k}: no command within {} ms; the arms re-use the last one and count it lost until the controller answers",
+                        wait.as_millis()
+                    );
+                }
                 starved = c.is_none();
                 c
             }

@@ -435,7 +435,7 @@ mod tests {
         let config = ClearanceConfig::default();
         let mut cl =
             Clearance::new(config, &model, &geometry, flange, Isometry3::identity(), t_w_camera, mount).unwrap();
-        cl.update_drawing_arm(&[0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398]);
+        cl.update_drawing_arm(&robot_model::ik::PANDA_Q_READY);
         let mut rng = avatar_core::rng::SplitMix64(3);
         let (mut over, mut under, mut pairs) = (0.0f64, 0.0f64, 0);
         for _ in 0..25 {

@@ -8,9 +8,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = Model::panda()?;
     let mut data = Data::new(&model);
     let flange = model.frame_id("panda_link8").ok_or("no flange frame")?;
-    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
     // The reference pose of REFERENCE.md section 1 (flange at about (0.307, 0, 0.590) m).
-    let q = [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4];
+    let q = robot_model::ik::PANDA_Q_READY;
 
     fk(&model, &mut data, &q);
     let t_base_flange = data.o_m_i[flange].to_isometry();

@@ -102,6 +102,13 @@ pub const PANDA_Q_MIN: [f64; 7] = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, 
 /// Upper joint limits of the Panda in radians, joints 1..7 (Franka datasheet values).
 pub const PANDA_Q_MAX: [f64; 7] = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973];
 
+/// The Panda's "ready" configuration (libfranka's and franka_ros' default start pose): elbow up,
+/// flange pointing down, `[0, -pi/4, 0, -3pi/4, 0, pi/2, pi/4]`.
+pub const PANDA_Q_READY: [f64; 7] = {
+    use core::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+    [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4]
+};
+
 /// Maximum number of solutions for one flange pose and q7: shoulder × elbow × wrist case.
 pub const MAX_SOLUTIONS: usize = 8;
 
@@ -844,7 +851,6 @@ impl PandaIk {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use core::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
     use avatar_core::rng::SplitMix64;
 
@@ -853,7 +859,7 @@ mod tests {
         core::array::from_fn(|i| rng.uniform(ik.q_min()[i], ik.q_max()[i]))
     }
 
-    const Q_READY: [f64; 7] = [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4];
+    const Q_READY: [f64; 7] = PANDA_Q_READY;
 
     /// (max position error in metres, max rotation-matrix entry error).
     fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {

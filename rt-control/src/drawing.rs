@@ -25,8 +25,6 @@
 //!
 //! [`DrawingController::torque`] allocates nothing.
 
-use core::f64::consts::{FRAC_PI_2, FRAC_PI_4};
-
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use robot_model::{Data, FrameId, Friction, Model, coriolis, crba, jacobian};
 
@@ -123,7 +121,7 @@ impl Default for DrawingConfig {
             force: ForceGains::default(),
             tank: TankConfig::default(),
             contact: ContactShaping::default(),
-            q_null: [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4],
+            q_null: robot_model::ik::PANDA_Q_READY,
             joint_friction_feedforward: true,
             paper_friction_mu: 0.2,
             pen_down_ramp_s: 0.05,

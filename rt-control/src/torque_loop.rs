@@ -182,7 +182,7 @@ pub struct TorqueLoop {
 impl TorqueLoop {
     /// Builds the loop for `model` (the flange frame `flange`).
     pub fn new(model: Model, flange: FrameId, cfg: LoopConfig) -> Result<Self, DrawingError> {
-        let ctl = DrawingController::new(model, flange, cfg.drawing.clone())?;
+        let ctl = DrawingController::new(model, flange, cfg.drawing)?;
         let n = cfg.calibration_points.len();
         Ok(Self {
             camera: JointImpedance::default(),

@@ -140,7 +140,7 @@ impl Rig {
     fn step(&mut self, target: Option<PenTargetIn>) -> rt_control::LoopOutput {
         let s = self.sim.robot_state();
         let (d, c) = (s.arms[DRAWING_ARM], s.arms[CAMERA_ARM]);
-        let target = target.filter(|_| self.tick % self.every == 0);
+        let target = target.filter(|_| self.tick.is_multiple_of(self.every));
         let out = self.tl.step(&LoopInput {
             tick: self.tick,
             drawing: rt_control::ArmMeasurement { q: d.q, dq: d.dq, f_ext_hat: d.o_f_ext_hat_k },

@@ -82,6 +82,9 @@ stamped!(
     crate::ViewpointReport
 );
 
+/// The shortest sleep [`Reader::wait`] asks iceoryx2 for (see there).
+const MIN_WAIT: Duration = Duration::from_micros(1);
+
 /// CLOCK_MONOTONIC now, ns.
 pub fn monotonic_ns() -> u64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
@@ -258,7 +261,11 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
     /// Sleeps until a writer notifies or `timeout` passes; consumes the pending notifications.
     /// Messages themselves are taken with [`Self::try_next`].
     pub fn wait(&mut self, timeout: Duration) {
-        let _ = self.listener.timed_wait(|_| {}, timeout);
+        // iceoryx2 0.10 waits on a unix datagram socket whose SO_RCVTIMEO is the timeout cut to
+        // whole microseconds, and a zero timeval means no timeout at all: a wait of under 1 us
+        // (the remainder of a longer one) would sleep until the next notification, however late
+        // it comes, or forever once the writer is gone. Never ask for less than 1 us.
+        let _ = self.listener.timed_wait(|_| {}, timeout.max(MIN_WAIT));
     }
 
     /// Returns the first message (draining older ones) for which `accept` holds, waiting at most

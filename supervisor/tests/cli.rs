@@ -117,6 +117,7 @@ fn model_resolves_package_uris_through_package_paths() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn test_config(dir: &Path) -> std::path::PathBuf {
@@ -147,6 +148,7 @@ fn run_holds_both_arms_and_writes_the_canvas_and_summary() {
     let s: Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("sim_summary.json")).unwrap()).unwrap();
     assert_eq!(s["arms"][0]["mode"], "idle");
     assert_eq!(s["inked_pixels"], 0);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -161,6 +163,7 @@ fn run_rejects_a_bad_config_before_starting_anything() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("period_us"), "{err}");
     assert!(!String::from_utf8_lossy(&out.stdout).contains("[sim]"), "the simulator must not have started");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -213,4 +216,5 @@ fn ctrl_c_stops_the_run_in_order_and_keeps_its_results() {
     // SIGINT may land before the first tick: the summary is what matters, not its length.
     assert_eq!(s["mode"], "realtime");
     assert!(s["ticks"].as_u64().is_some());
+    let _ = std::fs::remove_dir_all(&dir);
 }

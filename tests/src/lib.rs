@@ -34,11 +34,30 @@ pub fn run_id(tag: &str) -> String {
     format!("test-{tag}-{}-{}", std::process::id(), COUNTER.fetch_add(1, Ordering::Relaxed))
 }
 
-/// A scratch folder for one test.
+/// A scratch folder for one test, `target/test-runs/<run id>`. A drawing run leaves about 80 MB
+/// there; the folders that earlier test processes left for the same tag are removed first, so a
+/// failing test's results stay for inspection until it runs again and repeated runs do not fill
+/// the disk.
 pub fn scratch(tag: &str) -> PathBuf {
-    let d = root().join("target/test-runs").join(run_id(tag));
+    let base = root().join("target/test-runs");
+    remove_earlier_runs(&base, tag);
+    let d = base.join(run_id(tag));
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Removes `base/test-<tag>-<pid>-<n>` folders whose process is gone.
+fn remove_earlier_runs(base: &Path, tag: &str) {
+    let prefix = format!("test-{tag}-");
+    let Ok(entries) = std::fs::read_dir(base) else { return };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some((pid, n)) = name.strip_prefix(&prefix).and_then(|rest| rest.split_once('-')) else { continue };
+        let (Ok(pid), Ok(_)) = (pid.parse::<u32>(), n.parse::<u32>()) else { continue };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
 }
 
 /// A copy of `config/avatar.toml` in `dir` with absolute paths, no real-time scheduling (tests

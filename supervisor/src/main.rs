@@ -9,6 +9,7 @@
 mod children;
 mod draw_cmd;
 mod mcap;
+mod metrics;
 mod model_cmd;
 mod run_cmd;
 

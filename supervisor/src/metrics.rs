@@ -1,0 +1,205 @@
+//! The run's metrics (`metrics.json`): tracking, force, calibration, timing and the camera, all
+//! computed from what the recorder kept of the log (by tick, so the same log gives the same
+//! metrics however the recorder's polling interleaved the topics).
+
+use std::path::Path;
+
+use avatar_core::config::Config;
+use nalgebra::{Isometry3, Point3, Vector3};
+use serde_json::{Value, json};
+use shm_types::ViewpointReport;
+
+use crate::draw_cmd::{PEN_UP_GRACE_TICKS, Track, pose};
+
+/// Distance from each inked point to the commanded pen-down path (a polyline of the targets,
+/// searched within a second around the ink's time), both projected onto the paper plane.
+fn tracking_errors(
+    t: &Track,
+    inked: &[(u64, Vector3<f64>)],
+    t_w_br: &Isometry3<f64>,
+    t_br_paper: &Isometry3<f64>,
+) -> Vec<f64> {
+    let to_plane = |p_br: &Vector3<f64>| {
+        let q = t_br_paper.inverse_transform_point(&Point3::from(*p_br));
+        nalgebra::Vector2::new(q.x, q.y)
+    };
+    let path: Vec<(u64, nalgebra::Vector2<f64>)> = t.commanded.iter().map(|(k, p)| (*k, to_plane(p))).collect();
+    let mut out = Vec::with_capacity(inked.len());
+    let mut lo = 0usize;
+    for (k, p_w) in inked {
+        let p = to_plane(&t_w_br.inverse_transform_point(&Point3::from(*p_w)).coords);
+        while lo < path.len() && path[lo].0 + 1000 < *k {
+            lo += 1;
+        }
+        let mut best = f64::INFINITY;
+        let mut i = lo.saturating_sub(1);
+        while i + 1 < path.len() && path[i].0 <= k + 1000 {
+            let (a, b) = (path[i].1, path[i + 1].1);
+            // Consecutive targets more than 20 ms apart belong to different strokes.
+            if path[i + 1].0 - path[i].0 <= 20 {
+                let ab = b - a;
+                let s =
+                    if ab.norm_squared() > 0.0 { ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
+                best = best.min((a + ab * s - p).norm());
+            }
+            i += 1;
+        }
+        if best.is_finite() {
+            out.push(best);
+        }
+    }
+    out
+}
+
+fn stats(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    let rms = (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    (rms, v.iter().copied().fold(0.0, f64::max))
+}
+
+/// `p`-th percentile (0..=1) of `v` by nearest rank; 0 for an empty list.
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+}
+
+pub fn metrics(
+    cfg: &Config,
+    mode: &str,
+    camera: &str,
+    planner_restarts: u32,
+    t: &Track,
+    shape: &str,
+    out: &Path,
+) -> Result<Value, String> {
+    let dt = cfg.run.period_us as f64 * 1e-6;
+    let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
+    let t_w_paper_true = cfg.scene.paper.nominal.to_isometry() * cfg.sim.paper_error.to_isometry();
+    let t_br_true = t_w_br.inverse() * t_w_paper_true;
+    let cal = t.calibration.filter(|c| c.valid == 1).map(|c| pose(&c.t_br_paper));
+    let t_br_paper = cal.unwrap_or(t_br_true);
+    let (offset_mm, tilt_deg) = match cal {
+        Some(c) => {
+            let (n_fit, n_true) = (c.rotation * Vector3::z(), t_br_true.rotation * Vector3::z());
+            let d = n_true.dot(&(c.translation.vector - t_br_true.translation.vector));
+            (d.abs() * 1e3, n_fit.angle(&n_true).to_degrees())
+        }
+        None => (f64::NAN, f64::NAN),
+    };
+    // Everything by tick, within [teleoperation start, end of drawing): the same log gives the
+    // same metrics, however the recorder's polling interleaved the topics.
+    let (t0, t1) = (t.teleop_start_tick.unwrap_or(u64::MAX), t.done_tick.unwrap_or(u64::MAX));
+    let window = t.truths.iter().filter(|s| s.0 >= t0 && s.0 < t1);
+    let inked: Vec<(u64, Vector3<f64>)> = window.clone().filter(|s| s.2).map(|s| (s.0, s.4)).collect();
+    // The state of tick k follows the command of tick k - 1.
+    let at = |v: &Vec<f64>, k: u64| v.get(k.saturating_sub(1) as usize).copied().unwrap_or(0.0);
+    let down_at = |k: u64| t.target_down.get(k as usize).copied().unwrap_or(false);
+    let (mut force_err2, mut force_n, mut contact_ticks) = (0.0, 0u64, 0u64);
+    let (mut ink_while_up, mut lift_max, mut lifting_since, mut last_down_tick) = (0u64, 0u64, None::<u64>, 0u64);
+    let mut prev_down = false;
+    for s in window {
+        let (k, contact, inking, force) = (s.0, s.1, s.2, s.3);
+        let down = down_at(k);
+        if down {
+            last_down_tick = k;
+            lifting_since = None;
+        } else if prev_down {
+            lifting_since = Some(k);
+        }
+        prev_down = down;
+        if contact {
+            contact_ticks += 1;
+            let f_d = at(&t.force_d, k);
+            if f_d > 0.0 {
+                force_err2 += (force - f_d).powi(2);
+                force_n += 1;
+            }
+        }
+        if inking && !down && k > last_down_tick + PEN_UP_GRACE_TICKS {
+            ink_while_up += 1;
+        }
+        if let (Some(since), false) = (lifting_since, contact) {
+            lift_max = lift_max.max(k - since);
+            lifting_since = None;
+        }
+    }
+    let errs = tracking_errors(t, &inked, &t_w_br, &t_br_paper);
+    let (rms, max) = stats(&errs);
+    let rt: Value = std::fs::read_to_string(out.join("rt_control_summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+        .unwrap_or(Value::Null);
+    let lost = t.last_state.map_or(0, |s| s.arms.iter().map(|a| a.lost_commands).sum::<u64>());
+    let completion = match (t.teleop_start_tick, t.done_tick) {
+        (Some(a), Some(b)) => (b - a) as f64 * dt,
+        _ => 0.0,
+    };
+    // The camera: frames within the drawing window; step times over every frame.
+    let frames: Vec<&ViewpointReport> = t.viewpoints.iter().filter(|v| v.tick >= t0 && v.tick < t1).collect();
+    let quality_mean =
+        if frames.is_empty() { 0.0 } else { frames.iter().map(|v| v.quality).sum::<f64>() / frames.len() as f64 };
+    let visible = if frames.is_empty() {
+        0.0
+    } else {
+        frames.iter().filter(|v| v.pen_tip_visible == 1).count() as f64 / frames.len() as f64
+    };
+    let mut step_ms: Vec<f64> = t.viewpoints.iter().map(|v| v.step_ns as f64 * 1e-6).collect();
+    let step_max = step_ms.iter().copied().fold(0.0, f64::max);
+    let (step_p50, step_p99) = (percentile(&mut step_ms, 0.5), percentile(&mut step_ms, 0.99));
+    let planner: Value = std::fs::read_to_string(out.join("planner_summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+        .unwrap_or(Value::Null);
+    let last_vp = t.viewpoints.last();
+    // An arm the robot stopped (a reflex, a fault) by the end of the run, with why.
+    let arms_stopped: Vec<Value> = t
+        .last_state
+        .iter()
+        .flat_map(|s| s.arms.iter().enumerate().map(|(i, a)| (i, *a)).collect::<Vec<_>>())
+        .filter(|(_, a)| a.robot_mode() == shm_types::RobotMode::Stopped)
+        .map(|(i, a)| json!({"arm": if i == 0 { "drawing" } else { "camera" }, "reason": shm_types::StopReason::from_u32(a.stop_reason).map_or("unknown", |r| r.as_str())}))
+        .collect();
+    // The longest time the camera went without a frame (a planner restart, say), s.
+    let hold_ticks = t.viewpoints.windows(2).map(|w| w[1].tick.saturating_sub(w[0].tick)).max().unwrap_or(0);
+    Ok(json!({
+        "shape": shape,
+        "mode": mode,
+        "camera": camera,
+        "viewpoint_quality_mean": quality_mean,
+        "viewpoint_frames": frames.len(),
+        "pen_tip_visible_fraction": visible,
+        "planner_step_ms": {"p50": step_p50, "p99": step_p99, "max": step_max},
+        "planner_overruns": last_vp.map_or(0, |v| v.overruns),
+        "planner_stale_frames": last_vp.map_or(0, |v| v.stale_frames),
+        "planner_unreachable_frames": last_vp.map_or(0, |v| v.unreachable_frames),
+        "planner_restarts": planner_restarts,
+        "camera_hold_max_s": hold_ticks as f64 * dt,
+        "camera_clearance_min_m": t.viewpoints.iter().map(|v| v.clearance_arm_m).fold(0.5, f64::min),
+        "planner_refused_keys": planner["refused_keys"],
+        "camera_targets": t.camera_targets,
+        "arms_stopped": arms_stopped,
+        "camera_waits_timed_out": rt["camera_waits_timed_out"],
+        "camera_held_s": rt["camera_held_ticks"].as_f64().map(|t| t * dt),
+        "completion_time_s": completion,
+        "tracking_rms_mm": rms * 1e3,
+        "tracking_max_mm": max * 1e3,
+        "tracking_samples": errs.len(),
+        "force_rms_n": if force_n > 0 { (force_err2 / force_n as f64).sqrt() } else { 0.0 },
+        "contact_time_s": contact_ticks as f64 * dt,
+        "calibration_offset_mm": offset_mm,
+        "calibration_tilt_deg": tilt_deg,
+        "lost_commands": lost,
+        "rejected_inputs": t.last_feedback.map_or(0, |f| f.rejected_inputs),
+        "log_gaps": t.gaps,
+        "ink_while_pen_up_ticks": ink_while_up,
+        "pen_lift_max_ms": lift_max as f64 * dt * 1e3,
+        "cycle_compute_us": rt["cycle_compute_us"],
+        "wakeup_latency_us": rt["wakeup_latency_us"],
+        "files": {"drawing": "drawing.png", "log": "log.mcap", "states": "states.bin"},
+    }))
+}

@@ -169,7 +169,82 @@ pub struct OpenedSource {
     pub notes: Vec<String>,
 }
 
+impl OpenedSource {
+    /// How many samples the source holds: a recording's accepted samples; a reference shape's
+    /// samples at `rate_hz` over its duration (`floor(duration * rate_hz) + 1`, the first at 0);
+    /// `None` for a live tablet.
+    pub fn sample_count(&self, rate_hz: f64) -> Option<u64> {
+        match &self.source {
+            Source::Shape(s) => Some((s.duration_s() * rate_hz + 1e-9).floor() as u64 + 1),
+            Source::Recording(r) => Some(r.len() as u64),
+            Source::Device(_) => None,
+        }
+    }
+}
+
+/// What `tablet-io --check` found: the source loads and would run.
+#[derive(Debug)]
+pub struct SourceCheck {
+    /// [`OpenedSource::sample_count`].
+    pub samples: u64,
+    /// Simulated drawing time the source takes, s ([`Source::duration_s`]).
+    pub duration_s: f64,
+    /// Samples left out when it was read, one message each (file and line named).
+    pub rejected: Vec<String>,
+    /// [`OpenedSource::notes`].
+    pub notes: Vec<String>,
+}
+
+impl SourceCheck {
+    /// The one line `tablet-io --check` prints on stdout.
+    pub fn line(&self) -> String {
+        format!("source ok: {} samples, {} s", self.samples, self.duration_s)
+    }
+}
+
+/// Why `tablet-io --check` refused a source.
+#[derive(Debug)]
+pub enum CheckError {
+    /// The configuration does not give a whole number of ticks per sample.
+    Rate(RateError),
+    /// The source does not open.
+    Open(OpenSourceError),
+    /// A live tablet has no samples to check before the run.
+    Device(PathBuf),
+}
+
+impl core::fmt::Display for CheckError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Rate(e) => write!(f, "{e}"),
+            Self::Open(e) => write!(f, "{e}"),
+            Self::Device(p) => {
+                write!(
+                    f,
+                    "--check: device:{} is a live tablet; only shapes, replay: and events: can be checked",
+                    p.display()
+                )
+            }
+        }
+    }
+}
+
+impl std::error::Error for CheckError {}
+
 impl SourceSpec {
+    /// Loads and validates the source as a run would (the same [`Self::open`] and
+    /// [`ticks_per_sample`]), without shared memory: `tablet-io --check`.
+    pub fn check(&self, cfg: &Config) -> Result<SourceCheck, CheckError> {
+        ticks_per_sample(cfg).map_err(CheckError::Rate)?;
+        if let Self::Device(p) = self {
+            return Err(CheckError::Device(p.clone()));
+        }
+        let opened = self.open(cfg).map_err(CheckError::Open)?;
+        let samples = opened.sample_count(cfg.tablet.rate_hz).expect("not a device");
+        let duration_s = opened.source.duration_s().expect("not a device");
+        Ok(SourceCheck { samples, duration_s, rejected: opened.rejected, notes: opened.notes })
+    }
+
     /// Opens the source: lays out the shape, reads the file, or opens the device.
     pub fn open(&self, cfg: &Config) -> Result<OpenedSource, OpenSourceError> {
         let rejected_lines = |file: &std::path::Path, what: &str, r: &Recording| -> Vec<String> {

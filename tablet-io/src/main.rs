@@ -5,7 +5,10 @@
 //! ```text
 //! tablet-io [--config FILE] [--run-id ID] [--mode lockstep|realtime] [--duration-s S]
 //!           [--source line|square|triangle|circle|replay:FILE|device:/dev/input/eventN|events:FILE]
+//! tablet-io --check [--config FILE] --source SRC
 //! ```
+//! `--check` loads and validates the source as a run would, opens no shared memory, prints one
+//! line `source ok: <N> samples, <D> s` and exits 0, or exits 2 with the error on stderr.
 //! Reads `robot/state` (the tick) and `control/paper_calibration` (the paper; the configured
 //! nominal one until a valid calibration arrives), writes `tablet/pen_target`. Prints
 //! `tablet-io ready` once its ports are open and `tablet-io done` when it ends: on SIGINT/SIGTERM,
@@ -29,6 +32,7 @@ use tablet_io::{SourceSpec, TabletIo, calibrated_t_br_paper, ticks_per_sample};
 
 struct Options {
     config: PathBuf,
+    check: bool,
     run_id: String,
     mode: Option<Mode>,
     source: SourceSpec,
@@ -38,13 +42,14 @@ struct Options {
 fn parse_args() -> Result<Options, String> {
     let mut a = Args::new(std::env::args().skip(1));
     let config = a.config_path()?;
+    let check = a.flag("check");
     let run_id = a.run_id(RUN_ID_ENV)?.unwrap_or_else(|| format!("tablet-io-{}", std::process::id()));
     let mode = a.parsed::<Mode>("mode")?;
     let source =
         a.parsed::<SourceSpec>("source")?.unwrap_or(SourceSpec::Shape(tablet_io::shapes::ReferenceShape::Line));
     let duration_s = a.seconds("duration-s")?;
     a.finish()?;
-    Ok(Options { config, run_id, mode, source, duration_s })
+    Ok(Options { config, check, run_id, mode, source, duration_s })
 }
 
 fn main() -> ExitCode {
@@ -104,6 +109,17 @@ impl Paper {
 fn run() -> Result<(), String> {
     let opts = parse_args()?;
     let cfg = Config::load(&opts.config).map_err(|e| e.to_string())?;
+    if opts.check {
+        if opts.mode.is_some() || opts.duration_s.is_some() {
+            return Err("--check takes only --config and --source".into());
+        }
+        let c = opts.source.check(&cfg).map_err(|e| e.to_string())?;
+        for n in c.notes.iter().chain(&c.rejected) {
+            eprintln!("tablet-io: {n}");
+        }
+        println!("{}", c.line());
+        return Ok(());
+    }
     let mode = opts.mode.unwrap_or(cfg.run.mode);
     let every = ticks_per_sample(&cfg).map_err(|e| e.to_string())?;
     let period_ns = cfg.run.period_us * 1000;

@@ -273,3 +273,82 @@ fn realtime_publishes_on_its_own_clock_follows_the_tick_and_stops_on_sigterm() {
     let done = p.finish();
     assert!(done.contains("targets published") && done.contains(" 0 samples rejected"), "{done}");
 }
+
+/// `tablet-io --check ARGS`: exit code, stdout lines, stderr.
+fn check(args: &[&str], run_id: &str) -> (i32, Vec<String>, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tablet-io"))
+        .arg("--check")
+        .args(args)
+        .env(RUN_ID_ENV, run_id)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8(out.stdout).unwrap().lines().map(str::to_string).collect();
+    (out.status.code().unwrap_or(-1), stdout, String::from_utf8(out.stderr).unwrap())
+}
+
+#[test]
+fn check_reports_a_shape_s_samples_and_duration() {
+    let cfg = Config::load(&config_path()).unwrap();
+    let id = run_id("check-shape");
+    let (code, out, err) = check(&["--config", config_path().to_str().unwrap(), "--source", "circle"], &id);
+    assert_eq!(code, 0, "stderr: {err}");
+    let shape = ShapeSource::from_config(ReferenceShape::Circle, &cfg).unwrap();
+    let d = shape.duration_s();
+    let n = (d * cfg.tablet.rate_hz + 1e-9).floor() as u64 + 1;
+    assert_eq!(out, [format!("source ok: {n} samples, {d} s")]);
+    assert!(d > 1.0 && n > 200, "{d} s, {n} samples");
+}
+
+#[test]
+fn check_counts_a_recording_s_accepted_samples_and_names_the_rejected_line() {
+    let dir = std::env::temp_dir().join(run_id("check-dir"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("stroke.rec");
+    let nan_line = write_recording(&file);
+    let source = format!("replay:{}", file.display());
+    let (code, out, err) = check(&["--config", config_path().to_str().unwrap(), "--source", &source], &run_id("c"));
+    assert_eq!(code, 0, "stderr: {err}");
+    assert_eq!(out, ["source ok: 100 samples, 0.5 s"]);
+    assert!(err.contains(&format!("line {nan_line} rejected: x is not finite")), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn check_refuses_a_malformed_recording_naming_file_and_line_with_exit_2() {
+    let dir = std::env::temp_dir().join(run_id("check-bad"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("broken.rec");
+    std::fs::write(&file, "# avatar tablet recording v1\n0 0.5 0.5 0 1.5 0 2\n0.005 0.5 0.5 0 1.5\n").unwrap();
+    let source = format!("replay:{}", file.display());
+    let (code, out, err) = check(&["--config", config_path().to_str().unwrap(), "--source", &source], &run_id("c"));
+    assert_eq!(code, 2);
+    assert!(out.is_empty(), "{out:?}");
+    assert!(err.contains(&format!("{} line 3", file.display())) && err.contains("found 5"), "{err}");
+    // A missing file, and a config that a run would refuse, are refused the same way.
+    let missing = format!("replay:{}", dir.join("none.rec").display());
+    let (code, _, err) = check(&["--config", config_path().to_str().unwrap(), "--source", &missing], &run_id("c"));
+    assert!(code == 2 && err.contains("none.rec"), "{code} {err}");
+    let bad_cfg = dir.join("bad.toml");
+    let text = std::fs::read_to_string(config_path()).unwrap();
+    let mut cfg_text = String::new();
+    let mut in_tablet = false;
+    for l in text.lines() {
+        if l.trim_start().starts_with('[') {
+            in_tablet = l.trim() == "[tablet]";
+        }
+        // 300 Hz is not a whole number of 1 ms ticks per sample.
+        if in_tablet && l.trim_start().starts_with("rate_hz") {
+            cfg_text.push_str("rate_hz = 300.0\n");
+        } else {
+            // Paths in the config are relative to its file.
+            let cfg_dir = config_path().parent().unwrap().display().to_string();
+            cfg_text.push_str(&l.replace("\"../", &format!("\"{cfg_dir}/../")));
+            cfg_text.push('\n');
+        }
+    }
+    std::fs::write(&bad_cfg, cfg_text).unwrap();
+    let (code, _, err) = check(&["--config", bad_cfg.to_str().unwrap(), "--source", "line"], &run_id("c"));
+    assert!(code == 2 && err.contains("tablet.rate_hz"), "{code} {err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -275,7 +275,8 @@ impl SourceSpec {
                     r.samples.last().map_or(0.0, |s| s.t_s)
                 );
                 let source = RecordingSource::new(r).expect("Recording::load refuses empty recordings");
-                Ok(OpenedSource { source: Source::Recording(source), description, rejected, notes: vec![] })
+                let notes = gap_note(&source).into_iter().collect();
+                Ok(OpenedSource { source: Source::Recording(source), description, rejected, notes })
             }
             Self::Events(path) => {
                 let e = evdev::events_recording(path).map_err(OpenSourceError::Events)?;
@@ -301,6 +302,7 @@ impl SourceSpec {
                     e.recording.samples.last().map_or(0.0, |s| s.t_s)
                 );
                 let source = RecordingSource::new(e.recording).expect("events_recording refuses empty streams");
+                notes.extend(gap_note(&source));
                 Ok(OpenedSource { source: Source::Recording(source), description, rejected, notes })
             }
             Self::Device(path) => {
@@ -319,6 +321,20 @@ impl SourceSpec {
             }
         }
     }
+}
+
+/// Says how many gaps of a recording are longer than the interpolation limit (the pen is lifted
+/// in them after the limit) and which is the longest; `None` without one.
+fn gap_note(r: &RecordingSource) -> Option<String> {
+    let (n, longest) = r.long_gaps();
+    let (at_s, len_s) = longest?;
+    Some(format!(
+        "{n} gap(s) between samples longer than {} s (the pen is held for that long, then lifted over its last \
+         position until the next sample); the longest {len_s:.3} s from t = {at_s:.3} s; the recording lasts \
+         {:.3} s",
+        recording::MAX_INTERPOLATION_GAP_S,
+        r.duration_s()
+    ))
 }
 
 /// `tablet.rate_hz` and `run.period_us` do not give a whole number of robot ticks per sample.
@@ -572,7 +588,7 @@ mod tests {
         let c = cfg();
         let (w, h) = (c.scene.paper.size_m[0], c.scene.paper.size_m[1]);
         let mut io =
-            TabletIo::new(&c, recording(&[(0.0, touching(0.25, 0.75, 0.5)), (1.0, touching(0.25, 0.75, 0.5))]));
+            TabletIo::new(&c, recording(&[(0.45, touching(0.25, 0.75, 0.5)), (0.55, touching(0.25, 0.75, 0.5))]));
         let t = io.step(35, 500_000_000, &paper());
         // Independently: the tip's homogeneous point (x W, y H, 0, 1) through the 4x4 paper pose.
         let p = paper().to_homogeneous() * Vector4::new(0.25 * w, 0.75 * h, 0.0, 1.0);
@@ -624,6 +640,36 @@ mod tests {
         let end = io.step(2, 2_000_000_000, &paper());
         assert_eq!(end.pen_down, 0);
         assert_eq!((end.sample.x, end.sample.buttons & TOUCH), (0.1, 0));
+    }
+
+    #[test]
+    fn a_far_future_sample_lifts_the_pen_after_the_interpolation_limit_and_it_comes_down_there() {
+        let c = cfg();
+        let mut io = TabletIo::new(
+            &c,
+            recording(&[
+                (0.0, touching(0.3, 0.4, 0.6)),
+                (0.005, touching(0.3, 0.4, 0.6)),
+                (600.0, touching(0.6, 0.4, 0.6)),
+                (600.005, touching(0.6, 0.4, 0.6)),
+            ]),
+        );
+        let ms = 1_000_000;
+        let pressing = io.step(0, 100 * ms, &paper());
+        assert_eq!(pressing.pen_down, 1);
+        // Down for at most the limit after the last sample, then up over the same spot all gap long.
+        assert_eq!(io.step(1, 105 * ms, &paper()).pen_down, 1);
+        for t_ns in [106 * ms, 1_000 * ms, 599_999 * ms] {
+            let up = io.step(2, t_ns, &paper());
+            assert_eq!((up.pen_down, up.force_n), (0, 0.0), "at {t_ns} ns");
+            let lift = matrix(&up.t_br_pen).column(3) - matrix(&pressing.t_br_pen).column(3);
+            let normal = paper().rotation * Vector3::z();
+            assert!((lift.xyz() - c.tablet.pen_up_height_m * normal).norm() < 1e-12, "{lift}");
+        }
+        let again = io.step(3, 600_000 * ms, &paper());
+        assert_eq!((again.pen_down, again.sample.x), (1, 0.6));
+        assert!(!io.finished(600_005 * ms) && io.finished(600_005 * ms + 1));
+        assert_eq!(io.rejected(), 0);
     }
 
     #[test]

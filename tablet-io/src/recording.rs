@@ -37,6 +37,16 @@ pub const HEADER: &str = "# avatar tablet recording v1";
 /// Samples further apart than this are not interpolated between (the pen was lost), s.
 pub const MAX_INTERPOLATION_GAP_S: f64 = 0.1;
 
+/// [`MAX_INTERPOLATION_GAP_S`] in ns. Gaps are compared on whole nanoseconds (each time rounded to
+/// the nearest ns), so that a gap written `0.100` in the file, which subtracts to 0.1 + 3e-17 in
+/// f64, is exactly the limit and is interpolated.
+pub const MAX_INTERPOLATION_GAP_NS: i64 = 100_000_000;
+
+/// A time in s as whole nanoseconds (rounded to the nearest).
+fn to_ns(t_s: f64) -> i64 {
+    (t_s * 1e9).round() as i64
+}
+
 /// One recorded sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RecordedSample {
@@ -254,11 +264,14 @@ impl Recording {
 
 /// Replays a [`Recording`]: the sample at any time, interpolated between neighbours.
 ///
-/// Between two samples with the same `buttons` less than [`MAX_INTERPOLATION_GAP_S`] apart, x,
-/// y, pressure and altitude are interpolated linearly and the azimuth along the shorter arc;
-/// otherwise (a touch or a button changes, or the pen was lost for a while) the earlier sample is
-/// held. Before the first sample the first one is returned with the tip lifted (pressure 0,
-/// touch bit clear); after the last, the last one the same way.
+/// Between two samples with the same `buttons` at most [`MAX_INTERPOLATION_GAP_S`] apart
+/// (compared on whole ns, [`MAX_INTERPOLATION_GAP_NS`]), x, y, pressure and altitude are
+/// interpolated linearly and the azimuth along the shorter arc; otherwise (a touch or a button
+/// changes, or the pen was lost for a while) the earlier sample is held, but for at most
+/// [`MAX_INTERPOLATION_GAP_S`]: later in a longer gap it is returned with the tip lifted (pressure
+/// 0, touch bit clear, still in range: the pen hovers over its last position) until the next
+/// sample, so that one far-off sample never presses the pen on one spot for the whole gap. Before
+/// the first sample the first one is returned lifted; after the last, the last one the same way.
 #[derive(Debug, Clone)]
 pub struct RecordingSource {
     samples: Vec<RecordedSample>,
@@ -292,6 +305,24 @@ impl RecordingSource {
         self.samples[self.samples.len() - 1].t_s
     }
 
+    /// The gaps between neighbouring samples longer than [`MAX_INTERPOLATION_GAP_S`] (during
+    /// which the pen is lifted after the limit): how many, and the longest as (its start, its
+    /// length), s.
+    pub fn long_gaps(&self) -> (usize, Option<(f64, f64)>) {
+        let mut count = 0;
+        let mut longest: Option<(f64, f64)> = None;
+        for w in self.samples.windows(2) {
+            if to_ns(w[1].t_s) - to_ns(w[0].t_s) > MAX_INTERPOLATION_GAP_NS {
+                count += 1;
+                let len = w[1].t_s - w[0].t_s;
+                if longest.is_none_or(|(_, l)| len > l) {
+                    longest = Some((w[0].t_s, len));
+                }
+            }
+        }
+        (count, longest)
+    }
+
     /// Samples held.
     pub fn len(&self) -> usize {
         self.samples.len()
@@ -320,7 +351,11 @@ impl RecordingSource {
         }
         let a = self.samples[self.cursor];
         let b = self.samples[self.cursor + 1];
-        if a.sample.buttons != b.sample.buttons || b.t_s - a.t_s > MAX_INTERPOLATION_GAP_S {
+        let gap_ns = to_ns(b.t_s) - to_ns(a.t_s);
+        if gap_ns > MAX_INTERPOLATION_GAP_NS && to_ns(t_s) - to_ns(a.t_s) > MAX_INTERPOLATION_GAP_NS {
+            return lifted(a.sample);
+        }
+        if a.sample.buttons != b.sample.buttons || gap_ns > MAX_INTERPOLATION_GAP_NS {
             return a.sample;
         }
         let u = (t_s - a.t_s) / (b.t_s - a.t_s);
@@ -455,6 +490,53 @@ mod tests {
         assert_eq!((s.x, s.buttons), (0.9, 2));
         assert!((src.sample_at(1.005).x - 0.15).abs() < 1e-12);
         assert_eq!(src.duration_s(), 1.5);
+    }
+
+    #[test]
+    fn a_gap_of_exactly_the_limit_written_with_three_decimals_is_interpolated() {
+        // 10 Hz, as a file would say it: 0.300 -> 0.400 subtracts to 0.10000000000000003 in f64.
+        let text = format!(
+            "{HEADER}\n0.000 0.10 0.5 0.5 1.5 0 3\n0.100 0.20 0.5 0.5 1.5 0 3\n0.200 0.30 0.5 0.5 1.5 0 3\n\
+             0.300 0.40 0.5 0.5 1.5 0 3\n0.400 0.50 0.5 0.5 1.5 0 3\n0.501 0.60 0.5 0.5 1.5 0 3\n"
+        );
+        let r = Recording::parse(&text, file()).unwrap();
+        assert!(r.samples[4].t_s - r.samples[3].t_s > MAX_INTERPOLATION_GAP_S, "the f64 difference exceeds 0.1");
+        let mut src = RecordingSource::new(r).unwrap();
+        for (t, x) in [(0.05, 0.15), (0.15, 0.25), (0.25, 0.35), (0.35, 0.45)] {
+            let s = src.sample_at(t);
+            assert!((s.x - x).abs() < 1e-9, "at {t} s: x {} instead of {x}", s.x);
+            assert_eq!(s.buttons, 3);
+        }
+        // 0.101 s is longer than the limit: held (not interpolated), then lifted.
+        assert_eq!(src.sample_at(0.45).x, 0.5);
+        assert_eq!(src.long_gaps(), (1, Some((0.4, 0.501 - 0.4))));
+    }
+
+    #[test]
+    fn in_a_gap_longer_than_the_limit_the_pen_is_held_for_the_limit_then_lifted_until_the_next_sample() {
+        let mut src =
+            RecordingSource::new(rec(&[(0.0, 0.1, 3), (0.005, 0.2, 3), (600.0, 0.7, 3), (600.005, 0.8, 3)])).unwrap();
+        // Within the limit after the last sample before the gap: held, pressing.
+        for t in [0.005, 0.05, 0.105] {
+            let s = src.sample_at(t);
+            assert_eq!((s.x, s.buttons, s.pressure), (0.2, 3, 0.5), "at {t} s");
+        }
+        // Beyond it, for the rest of the gap: over the same spot, in range, tip lifted.
+        for t in [0.106, 1.0, 300.0, 599.999] {
+            let s = src.sample_at(t);
+            assert_eq!((s.x, s.buttons, s.pressure), (0.2, 2, 0.0), "at {t} s");
+        }
+        // Down again at the next sample.
+        let s = src.sample_at(600.0);
+        assert_eq!((s.x, s.buttons, s.pressure), (0.7, 3, 0.5));
+        assert!((src.sample_at(600.0025).x - 0.75).abs() < 1e-9);
+        // The duration is the recording's own.
+        assert_eq!(src.duration_s(), 600.005);
+        assert_eq!(src.long_gaps(), (1, Some((0.005, 600.0 - 0.005))));
+        // A long gap across a button change is bounded the same way.
+        let mut src = RecordingSource::new(rec(&[(0.0, 0.1, 3), (5.0, 0.7, 2), (5.1, 0.7, 2)])).unwrap();
+        assert_eq!(src.sample_at(0.1).buttons, 3);
+        assert_eq!(src.sample_at(0.2).buttons, 2);
     }
 
     #[test]

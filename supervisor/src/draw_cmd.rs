@@ -315,9 +315,12 @@ pub fn run(mut a: Args) -> Result<(), String> {
     let terminal = live_keys.then(saved_terminal).flatten();
     spawn(&mut stack, "planner", &planner_args, live_keys)?;
     spawn(&mut stack, "rt-control", &[], false)?;
-    // tablet-io takes no --out.
-    let tablet_args: Vec<String> =
-        common.iter().map(|s| s.to_string()).chain(["--source".into(), source.clone()]).collect();
+    // tablet-io writes tablet_io_summary.json (its rejected samples) into the run folder.
+    let tablet_args: Vec<String> = common
+        .iter()
+        .map(|s| s.to_string())
+        .chain(["--source".into(), source.clone(), "--out".into(), out_s.clone()])
+        .collect();
     stack
         .spawn("tablet-io", &sibling("tablet-io"), &tablet_args, false, Duration::from_secs(20))
         .map_err(|e| e.to_string())?;

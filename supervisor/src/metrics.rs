@@ -134,6 +134,12 @@ pub fn metrics(
         .ok()
         .and_then(|s| serde_json::from_str(&s).ok())
         .unwrap_or(Value::Null);
+    // tablet-io's samples left out (read from a recording, or rejected while streaming).
+    let tablet: Value = std::fs::read_to_string(out.join("tablet_io_summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str(&s).ok())
+        .unwrap_or(Value::Null);
+    let rejected_samples = tablet["rejected"].as_u64().unwrap_or(0);
     let lost = t.last_state.map_or(0, |s| s.arms.iter().map(|a| a.lost_commands).sum::<u64>());
     let completion = match (t.teleop_start_tick, t.done_tick) {
         (Some(a), Some(b)) => (b - a) as f64 * dt,
@@ -194,7 +200,8 @@ pub fn metrics(
         "calibration_offset_mm": offset_mm,
         "calibration_tilt_deg": tilt_deg,
         "lost_commands": lost,
-        "rejected_inputs": t.last_feedback.map_or(0, |f| f.rejected_inputs),
+        "rejected_inputs": t.last_feedback.map_or(0, |f| f.rejected_inputs) + rejected_samples,
+        "rejected_samples": tablet["rejected"],
         "log_gaps": t.gaps,
         "ink_while_pen_up_ticks": ink_while_up,
         "pen_lift_max_ms": lift_max as f64 * dt * 1e3,

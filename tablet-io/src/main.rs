@@ -3,7 +3,7 @@
 //! time `tick * period`; in realtime on an absolute CLOCK_MONOTONIC period.
 //!
 //! ```text
-//! tablet-io [--config FILE] [--run-id ID] [--mode lockstep|realtime] [--duration-s S]
+//! tablet-io [--config FILE] [--run-id ID] [--mode lockstep|realtime] [--duration-s S] [--out DIR]
 //!           [--source line|square|triangle|circle|replay:FILE|device:/dev/input/eventN|events:FILE]
 //! tablet-io --check [--config FILE] --source SRC
 //! ```
@@ -13,7 +13,10 @@
 //! nominal one until a valid calibration arrives), writes `tablet/pen_target`. Prints
 //! `tablet-io ready` once its ports are open and `tablet-io done` when it ends: on SIGINT/SIGTERM,
 //! or after `--duration-s` of (simulated or wall) time. At the end of the source it keeps
-//! publishing the pen up at the last position.
+//! publishing the pen up at the last position. With `--out DIR` it writes
+//! `DIR/tablet_io_summary.json` at the end: `samples` and `duration_s` of the source (null for a
+//! live tablet), `rejected_at_read`, `rejected_while_streaming`, `rejected` (their sum),
+//! `targets_published`, `long_gaps`.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -37,6 +40,7 @@ struct Options {
     mode: Option<Mode>,
     source: SourceSpec,
     duration_s: Option<f64>,
+    out: Option<PathBuf>,
 }
 
 fn parse_args() -> Result<Options, String> {
@@ -48,8 +52,9 @@ fn parse_args() -> Result<Options, String> {
     let source =
         a.parsed::<SourceSpec>("source")?.unwrap_or(SourceSpec::Shape(tablet_io::shapes::ReferenceShape::Line));
     let duration_s = a.seconds("duration-s")?;
+    let out = a.value("out")?.map(PathBuf::from);
     a.finish()?;
-    Ok(Options { config, check, run_id, mode, source, duration_s })
+    Ok(Options { config, check, run_id, mode, source, duration_s, out })
 }
 
 fn main() -> ExitCode {
@@ -110,7 +115,7 @@ fn run() -> Result<(), String> {
     let opts = parse_args()?;
     let cfg = Config::load(&opts.config).map_err(|e| e.to_string())?;
     if opts.check {
-        if opts.mode.is_some() || opts.duration_s.is_some() {
+        if opts.mode.is_some() || opts.duration_s.is_some() || opts.out.is_some() {
             return Err("--check takes only --config and --source".into());
         }
         let c = opts.source.check(&cfg).map_err(|e| e.to_string())?;
@@ -131,6 +136,16 @@ fn run() -> Result<(), String> {
         eprintln!("tablet-io: {r}");
     }
     let rejected_at_load = opened.rejected.len() as u64;
+    let source_samples = opened.sample_count(cfg.tablet.rate_hz);
+    let long_gaps = match &opened.source {
+        tablet_io::Source::Recording(r) => r.long_gaps().0,
+        _ => 0,
+    };
+    if let Some(out) = &opts.out
+        && !out.is_dir()
+    {
+        return Err(format!("--out {}: not a directory", out.display()));
+    }
     let mut io = TabletIo::new(&cfg, opened.source);
 
     let ipc = Ipc::new(&opts.run_id, "tablet-io").map_err(|e| e.to_string())?;
@@ -262,5 +277,19 @@ fn run() -> Result<(), String> {
         rejected_at_load + io.rejected(),
         io.rejected()
     );
+    if let Some(out) = &opts.out {
+        let num = |v: Option<f64>| v.map_or("null".to_string(), |v| format!("{v}"));
+        let summary = format!(
+            "{{\n  \"samples\": {},\n  \"duration_s\": {},\n  \"rejected_at_read\": {rejected_at_load},\n  \
+             \"rejected_while_streaming\": {},\n  \"rejected\": {},\n  \"targets_published\": {published},\n  \
+             \"long_gaps\": {long_gaps}\n}}\n",
+            source_samples.map_or("null".to_string(), |n| n.to_string()),
+            num(io.source().duration_s()),
+            io.rejected(),
+            rejected_at_load + io.rejected(),
+        );
+        let path = out.join("tablet_io_summary.json");
+        std::fs::write(&path, summary).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
     Ok(())
 }

@@ -214,11 +214,27 @@ fn a_nan_in_a_replay_is_rejected_and_counted_and_the_stream_continues() {
     let nan_line = write_recording(&file);
     let id = run_id("replay");
     let source = format!("replay:{}", file.display());
-    let mut p =
-        Proc::start(&["--config", config_path().to_str().unwrap(), "--source", &source, "--duration-s", "0.6"], &id);
+    let out = dir.to_str().unwrap();
+    let mut p = Proc::start(
+        &["--config", config_path().to_str().unwrap(), "--source", &source, "--duration-s", "0.6", "--out", out],
+        &id,
+    );
     let targets = drive(&id, 600);
     let done = p.finish();
     assert!(done.contains(" 1 samples rejected (1 when the source was read"), "{done}");
+    // The counts reach the run folder, for the supervisor's metrics.
+    let summary = std::fs::read_to_string(dir.join("tablet_io_summary.json")).unwrap();
+    for kv in [
+        "\"samples\": 100,",
+        "\"duration_s\": 0.5,",
+        "\"rejected_at_read\": 1,",
+        "\"rejected_while_streaming\": 0,",
+        "\"rejected\": 1,",
+        "\"targets_published\": 121,",
+        "\"long_gaps\": 0\n",
+    ] {
+        assert!(summary.contains(kv), "{kv} not in {summary}");
+    }
     let err = p.stderr.lock().unwrap().join("\n");
     assert!(err.contains(&format!("line {nan_line} rejected: x is not finite")), "{err}");
     assert_eq!(targets.len(), 121);

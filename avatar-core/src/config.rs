@@ -284,6 +284,38 @@ pub struct ControlConfig {
     pub stale_target_ms: u64,
     /// Largest speed of handshake and calibration moves, m/s.
     pub move_speed_m_s: f64,
+    /// Bounds of the jerk-limited shaping of the operator's pen targets.
+    pub shaping: ShapingConfig,
+}
+
+/// `[control.shaping]`: bounds of the shaped pen goal (rt-control's `ShapingLimits`). Speeds,
+/// accelerations and jerks are norms along the sheet (tangential), along its normal, and of the
+/// rotation; each must stay within the Panda's Cartesian limits (REFERENCE.md section 13).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapingConfig {
+    /// Speed along the sheet, m/s.
+    pub tangential_speed_m_s: f64,
+    /// Acceleration along the sheet, m/s^2.
+    pub tangential_acceleration_m_s2: f64,
+    /// Jerk along the sheet, m/s^3.
+    pub tangential_jerk_m_s3: f64,
+    /// Speed along the paper normal, m/s.
+    pub normal_speed_m_s: f64,
+    /// Acceleration along the paper normal, m/s^2.
+    pub normal_acceleration_m_s2: f64,
+    /// Jerk along the paper normal, m/s^3.
+    pub normal_jerk_m_s3: f64,
+    /// Angular speed of the pen, rad/s.
+    pub angular_speed_rad_s: f64,
+    /// Angular acceleration of the pen, rad/s^2.
+    pub angular_acceleration_rad_s2: f64,
+    /// Angular jerk of the pen, rad/s^3.
+    pub angular_jerk_rad_s3: f64,
+    /// Share of each joint's velocity limit the shaped goal may ask for, (0, 1].
+    pub joint_velocity_fraction: f64,
+    /// Share of each joint's acceleration limit the shaped goal may ask for, (0, 1].
+    pub joint_acceleration_fraction: f64,
 }
 
 /// `[planner]`: the camera planner and the camera conditions.
@@ -353,6 +385,14 @@ pub struct Config {
 /// The Panda's joint limits (REFERENCE.md section 2), for checking start configurations.
 const Q_MIN: [f64; 7] = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973];
 const Q_MAX: [f64; 7] = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973];
+
+/// Panda Cartesian limits (REFERENCE.md sections 2 and 13): translation m/s, m/s^2, m/s^3;
+/// rotation rad/s, rad/s^2.
+const CART_V: f64 = 1.7;
+const CART_A: f64 = 13.0;
+const CART_J: f64 = 6500.0;
+const CART_W: f64 = 2.5;
+const CART_DW: f64 = 25.0;
 
 impl Config {
     /// Reads, parses and checks `path`; relative paths inside are resolved against its folder.
@@ -516,6 +556,122 @@ impl Config {
         }
         positive("planner.teleop_step_m", p.teleop_step_m)?;
         positive("planner.teleop_step_deg", p.teleop_step_deg)?;
+        self.check_physical()
+    }
+
+    /// Values that parse and are positive but no Panda, pen or tablet could have: each is refused
+    /// naming the key, the value and the bound with where the bound comes from.
+    fn check_physical(&self) -> Result<(), ConfigError> {
+        let within = |key: &str, v: f64, lo: f64, hi: f64, why: &str| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid {
+                    file: self.source.clone(),
+                    key: key.to_string(),
+                    reason: format!("{v} is outside [{lo}, {hi}] ({why})"),
+                })
+            }
+        };
+        let (s, t, c, p) = (&self.sim, &self.tablet, &self.control, &self.planner);
+        let pen = "a spring-loaded pen";
+        within("sim.pen_spring.stiffness_n_per_m", s.pen_spring.stiffness_n_per_m, 100.0, 1e5, pen)?;
+        within("sim.pen_spring.travel_m", s.pen_spring.travel_m, 1e-3, 0.05, pen)?;
+        within("sim.pen_spring.hard_stop_stiffness_n_per_m", s.pen_spring.hard_stop_stiffness_n_per_m, 1e3, 1e6, pen)?;
+        within("sim.pen_spring.damping_n_s_per_m", s.pen_spring.damping_n_s_per_m, 0.0, 1000.0, pen)?;
+        within("sim.collision_force_n", s.collision_force_n, 5.0, 150.0, "the Panda's collision thresholds")?;
+        within(
+            "sim.torque_filter_cutoff_hz",
+            s.torque_filter_cutoff_hz,
+            1.0,
+            1000.0,
+            "libfranka's low-pass, below the 1 kHz rate",
+        )?;
+        within("sim.estimator_cutoff_hz", s.estimator_cutoff_hz, 1.0, 500.0, "below the Nyquist rate of 1 kHz")?;
+        // A pen force the collision reflex would not stop at once, and a person's pressure.
+        let f_hi = (0.5 * s.collision_force_n).min(30.0);
+        within("tablet.force_max_n", t.force_max_n, 0.1, f_hi, "at most half of sim.collision_force_n and 30 N")?;
+        within(
+            "control.calibration_force_n",
+            c.calibration_force_n,
+            0.1,
+            f_hi,
+            "at most half of sim.collision_force_n and 30 N",
+        )?;
+        within("tablet.rate_hz", t.rate_hz, 10.0, 1000.0, "a tablet reports at 100-200 Hz, at most once a tick")?;
+        within("tablet.pen_up_height_m", t.pen_up_height_m, 1e-3, 0.1, "the hover above the paper")?;
+        within("tablet.shape_speed_m_s", t.shape_speed_m_s, 1e-3, CART_V, "the Panda's 1.7 m/s")?;
+        within("control.hover_height_m", c.hover_height_m, 1e-3, 0.1, "the hover above the paper")?;
+        within("control.move_speed_m_s", c.move_speed_m_s, 1e-3, CART_V, "the Panda's 1.7 m/s")?;
+        within("control.calibration_press_s", c.calibration_press_s, 0.05, 10.0, "a touch")?;
+        within(
+            "control.stale_target_ms",
+            c.stale_target_ms as f64,
+            1.0,
+            1000.0,
+            "a lost stream must lift the pen within a second",
+        )?;
+        within("run.max_lost_in_a_row", self.run.max_lost_in_a_row as f64, 0.0, 20.0, "libfranka stops after 20")?;
+        within("scene.pen.length_m", self.scene.pen.length_m, 0.01, 0.5, "a pen on the flange")?;
+        within("scene.pen.width_m", self.scene.pen.width_m, 1e-4, 0.01, "a pen's line")?;
+        let sh = &c.shaping;
+        let k = |name: &str| format!("control.shaping.{name}");
+        within(&k("tangential_speed_m_s"), sh.tangential_speed_m_s, 1e-3, CART_V, "the Panda's 1.7 m/s")?;
+        within(&k("normal_speed_m_s"), sh.normal_speed_m_s, 1e-3, CART_V, "the Panda's 1.7 m/s")?;
+        within(
+            &k("tangential_acceleration_m_s2"),
+            sh.tangential_acceleration_m_s2,
+            1e-2,
+            CART_A,
+            "the Panda's 13 m/s^2",
+        )?;
+        within(&k("normal_acceleration_m_s2"), sh.normal_acceleration_m_s2, 1e-2, CART_A, "the Panda's 13 m/s^2")?;
+        within(&k("tangential_jerk_m_s3"), sh.tangential_jerk_m_s3, 1.0, CART_J, "the Panda's 6500 m/s^3")?;
+        within(&k("normal_jerk_m_s3"), sh.normal_jerk_m_s3, 1.0, CART_J, "the Panda's 6500 m/s^3")?;
+        within(&k("angular_speed_rad_s"), sh.angular_speed_rad_s, 1e-3, CART_W, "the Panda's 2.5 rad/s")?;
+        within(
+            &k("angular_acceleration_rad_s2"),
+            sh.angular_acceleration_rad_s2,
+            1e-2,
+            CART_DW,
+            "the Panda's 25 rad/s^2",
+        )?;
+        within(&k("angular_jerk_rad_s3"), sh.angular_jerk_rad_s3, 1.0, 1e5, "a finite angular jerk")?;
+        within(&k("joint_velocity_fraction"), sh.joint_velocity_fraction, 0.05, 1.0, "a share of the joint limit")?;
+        within(
+            &k("joint_acceleration_fraction"),
+            sh.joint_acceleration_fraction,
+            0.05,
+            1.0,
+            "a share of the joint limit",
+        )?;
+        // The tangential and normal bounds hold separately: their combination must be a Panda's.
+        let v = sh.tangential_speed_m_s.hypot(sh.normal_speed_m_s);
+        within(&k("tangential_speed_m_s and normal_speed_m_s together"), v, 0.0, CART_V, "the Panda's 1.7 m/s")?;
+        let a = sh.tangential_acceleration_m_s2.hypot(sh.normal_acceleration_m_s2);
+        within(
+            &k("tangential_acceleration_m_s2 and normal_acceleration_m_s2 together"),
+            a,
+            0.0,
+            CART_A,
+            "the Panda's 13 m/s^2",
+        )?;
+        within("planner.max_speed_m_s", p.max_speed_m_s, 1e-3, CART_V, "the Panda's 1.7 m/s")?;
+        within("planner.max_acceleration_m_s2", p.max_acceleration_m_s2, 1e-2, CART_A, "the Panda's 13 m/s^2")?;
+        within(
+            "planner.max_angular_velocity_rad_s",
+            p.max_angular_velocity_rad_s,
+            1e-3,
+            CART_W,
+            "the Panda's 2.5 rad/s",
+        )?;
+        within(
+            "planner.max_angular_acceleration_rad_s2",
+            p.max_angular_acceleration_rad_s2,
+            1e-2,
+            CART_DW,
+            "the Panda's 25 rad/s^2",
+        )?;
         Ok(())
     }
 
@@ -567,6 +723,21 @@ mod tests {
         let text = default_text().replace("mode = \"lockstep\"", "mode = \"fast\"");
         let e = parse(&text).unwrap_err().to_string();
         assert!(e.contains("fast"), "{e}");
+    }
+
+    #[test]
+    fn values_no_pen_or_panda_could_have_are_refused_naming_the_key_and_the_bound() {
+        for (from, to, key) in [
+            ("stiffness_n_per_m = 2000.0", "stiffness_n_per_m = 1e12", "sim.pen_spring.stiffness_n_per_m"),
+            ("force_max_n = 5.0", "force_max_n = 10000.0", "tablet.force_max_n"),
+            ("tangential_speed_m_s = 1.0", "tangential_speed_m_s = 5.0", "control.shaping.tangential_speed_m_s"),
+            ("stale_target_ms = 100", "stale_target_ms = 600000", "control.stale_target_ms"),
+        ] {
+            let text = default_text().replace(from, to);
+            assert_ne!(text, default_text(), "{from}");
+            let e = parse(&text).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains("outside ["), "{e}");
+        }
     }
 
     #[test]

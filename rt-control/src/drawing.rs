@@ -247,6 +247,13 @@ impl DrawingController {
         crate::calibration::isometry(&o.rotation, &p)
     }
 
+    /// `T_bR_pen` at `q` (the relaxed tip) and the pen-tip Jacobian (base frame, rows v then w).
+    pub fn pen_kinematics(&mut self, q: &[f64; DOF]) -> (Isometry3<f64>, Jac) {
+        let mut j = Jac::zeros();
+        let pose = self.kinematics(q, &mut j);
+        (pose, j)
+    }
+
     /// `T_bR_pen` at `q` (relaxed tip).
     pub fn pen_pose(&mut self, q: &[f64; DOF]) -> Isometry3<f64> {
         let mut j = Jac::zeros();

@@ -14,6 +14,7 @@
 //! | [`contact`] | the contact shaping `rho` |
 //! | [`guard`] | target validation, staleness, and the per-tick interpolation of targets |
 //! | [`limits`] | torque saturation, rate limit, NaN safety |
+//! | [`shaping`] | jerk-limited online shaping of the pen goal within the Cartesian and joint limits (Ruckig) |
 //! | [`trajectory`] | minimum-jerk Cartesian moves (handshake, calibration) |
 //! | [`calibration`] | the paper plane from touched points |
 //! | [`drawing`] | the drawing arm's unified force/impedance controller |
@@ -33,6 +34,7 @@ pub mod guard;
 pub mod impedance;
 pub mod joint_impedance;
 pub mod limits;
+pub mod shaping;
 pub mod tank;
 pub mod torque_loop;
 pub mod trajectory;
@@ -45,6 +47,7 @@ pub use guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetInterpol
 pub use impedance::{CartesianImpedance, ImpedanceGains};
 pub use joint_impedance::JointImpedance;
 pub use limits::{LimitReport, TorqueLimiter};
+pub use shaping::{PenShaper, ShapedGoal, ShapingLimits};
 pub use tank::{EnergyTank, TankConfig};
 pub use torque_loop::{Calibrated, LoopConfig, LoopInput, LoopOutput, LoopPhase, TorqueLoop};
 pub use trajectory::MinJerk;

@@ -1,6 +1,14 @@
 //! The torque loop's sequence: calibration, handshake, teleoperation and pen-up hold for the
 //! drawing arm, joint impedance holding the camera arm, one call per 1 ms tick.
 //!
+//! During teleoperation the operator's targets pass, in this order, through the guard
+//! ([`TargetGuard`]), a lookahead delay line of `lookahead_ticks`, the per-tick interpolator and
+//! the jerk-limited shaper ([`PenShaper`]) before they reach the impedance law. The delay line
+//! lets the pen start descending as soon as a stroke's first pen-down target arrives, so that
+//! the pen is at the paper (`TOUCH_HEIGHT_M`) when the delayed stream reaches the stroke: the
+//! whole stroke is inked, at the cost of that fixed lag (the time the shaper needs to bring the
+//! pen down from the hover height, computed at start-up).
+//!
 //! A plain struct over the laws of this crate; the process (`src/main.rs`) feeds it the robot's
 //! state and the pen targets and sends what it returns. `step` allocates nothing (the calibration
 //! points are preallocated; the plane fit runs once, between two ticks of the calibration phase).
@@ -14,14 +22,9 @@ use crate::drawing::{ArmMeasurement, DrawingConfig, DrawingController, DrawingEr
 use crate::guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetInterpolator, TargetStatus};
 use crate::joint_impedance::JointImpedance;
 use crate::limits::TorqueLimiter;
+use crate::shaping::{PANDA_DDQ_MAX, PenShaper, ShapedGoal, ShapingLimits};
 use crate::trajectory::MinJerk;
 use crate::{DOF, Vec7};
-
-/// Fastest approach of the pen towards (or away from) the paper during teleoperation, m/s.
-pub const APPROACH_SPEED_M_S: f64 = 0.05;
-
-/// Duration of the lift when the pen targets go stale, s.
-pub const LIFT_S: f64 = 0.08;
 
 /// Height above the paper below which a descending pen-down goal switches to force control, m.
 pub const TOUCH_HEIGHT_M: f64 = 0.001;
@@ -71,6 +74,11 @@ pub struct LoopConfig {
     pub drawing: DrawingConfig,
     /// Target validation.
     pub guard: GuardConfig,
+    /// Bounds of the shaped pen goal.
+    pub shaping: ShapingLimits,
+    /// Height of the operator's pen-up targets above the paper (`tablet.pen_up_height_m`), m: the
+    /// lookahead is sized for the descent from it.
+    pub pen_up_height_m: f64,
 }
 
 impl LoopConfig {
@@ -140,6 +148,8 @@ pub struct LoopOutput {
     pub rejected_total: u64,
     /// The tick teleoperation began (the tablet's time origin), once it has.
     pub teleoperation_since: Option<u64>,
+    /// The shaper's tick, while it shapes the goal (teleoperation and pen-up hold).
+    pub shaped: Option<ShapedGoal>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -177,14 +187,50 @@ pub struct TorqueLoop {
     cal_points: Vec<Vector3<f64>>,
     teleoperation_since: Option<u64>,
     started: bool,
+    shaper: PenShaper,
+    /// Accepted targets waiting `lookahead_ticks` before they are followed: (tick, goal).
+    lookahead: std::collections::VecDeque<(u64, PenGoal)>,
+    lookahead_ticks: u64,
+    /// Where the pen-up hold lifts the pen to.
+    hold_pose: Isometry3<f64>,
+}
+
+/// Ticks the shaper needs to bring the pen from `height_m` above the paper to
+/// [`TOUCH_HEIGHT_M`] at rest, with the normal bounds scaled by `scale` (the joint-limit factor
+/// may slow it down): the lookahead of the delay line, rounded up to whole target periods.
+fn lookahead_ticks(limits: &ShapingLimits, dt: f64, height_m: f64, period_ticks: u32, scale: f64) -> u64 {
+    use rsruckig::prelude::{IgnoreErrorHandler, InputParameter, OutputParameter, Ruckig, RuckigResult};
+    let mut otg = Ruckig::<1, IgnoreErrorHandler>::new(None, dt);
+    let mut input = InputParameter::new(None);
+    let mut output = OutputParameter::new(None);
+    input.current_position[0] = height_m.max(TOUCH_HEIGHT_M);
+    input.target_position[0] = TOUCH_HEIGHT_M;
+    input.max_velocity[0] = limits.v_normal_m_s * scale;
+    input.max_acceleration[0] = limits.a_normal_m_s2 * scale;
+    input.max_jerk[0] = limits.j_normal_m_s3;
+    let mut ticks = 0u64;
+    while ticks < 100_000 && matches!(otg.update(&input, &mut output), Ok(RuckigResult::Working)) {
+        output.pass_to_input(&mut input);
+        ticks += 1;
+    }
+    let p = period_ticks.max(1) as u64;
+    ticks.div_ceil(p) * p
 }
 
 impl TorqueLoop {
     /// Builds the loop for `model` (the flange frame `flange`).
     pub fn new(model: Model, flange: FrameId, cfg: LoopConfig) -> Result<Self, DrawingError> {
-        let ctl = DrawingController::new(model, flange, cfg.drawing)?;
         let n = cfg.calibration_points.len();
+        let dq_max: Vec<f64> = ctl_model_dq_max(&model);
+        let dq_max: [f64; DOF] = core::array::from_fn(|i| dq_max[i]);
+        // The joint-limit factor rarely drops below one half over the sheet: size for that.
+        let lookahead = lookahead_ticks(&cfg.shaping, cfg.dt, cfg.pen_up_height_m, cfg.target_period_ticks, 0.5);
+        let ctl = DrawingController::new(model, flange, cfg.drawing)?;
         Ok(Self {
+            shaper: PenShaper::new(cfg.shaping, cfg.dt, dq_max, PANDA_DDQ_MAX),
+            lookahead: std::collections::VecDeque::with_capacity(lookahead as usize + 2),
+            lookahead_ticks: lookahead,
+            hold_pose: Isometry3::identity(),
             camera: JointImpedance::default(),
             camera_follower: CameraFollower::new(
                 cfg.camera_q_hold,
@@ -221,6 +267,16 @@ impl TorqueLoop {
         self.phase
     }
 
+    /// How far the followed targets lag behind the operator's, ticks (see the module doc).
+    pub fn lookahead_ticks(&self) -> u64 {
+        self.lookahead_ticks
+    }
+
+    /// The shaper (its bounds, its failure count).
+    pub fn shaper(&self) -> &PenShaper {
+        &self.shaper
+    }
+
     /// The target guard (rejection counts).
     pub fn guard(&self) -> &TargetGuard {
         &self.guard
@@ -255,30 +311,32 @@ impl TorqueLoop {
         done
     }
 
-    /// Limits how fast the goal moves along the paper normal (the tablet's pen goes from hovering
-    /// to touching within one 5 ms sample, which would hit the paper at metres per second): the
-    /// goal's height above the paper changes by at most `APPROACH_SPEED_M_S` per second; motion
-    /// along the paper is untouched.
-    fn limit_approach(&self, mut g: PenGoal) -> PenGoal {
+    /// `g` moved along the paper normal to `h` above the paper where it is higher, at rest along
+    /// the normal (the pre-approach of a coming stroke).
+    fn no_higher_than(&self, mut g: PenGoal, h: f64) -> PenGoal {
         let n = self.normal();
-        let h_prev = n.dot(&(self.goal.pose.translation.vector - self.t_br_paper.translation.vector));
-        let h_new = n.dot(&(g.pose.translation.vector - self.t_br_paper.translation.vector));
-        let step = APPROACH_SPEED_M_S * self.cfg.dt;
-        let h = h_new.clamp(h_prev - step, h_prev + step);
-        // Descend in position control; the force branch takes over only near the surface.
-        if g.pen_down && h > TOUCH_HEIGHT_M {
-            g.pen_down = false;
-            g.force_n = 0.0;
-        }
-        if h != h_new {
-            g.pose.translation.vector += n * (h - h_new);
+        let h_g = n.dot(&(g.pose.translation.vector - self.t_br_paper.translation.vector));
+        if h_g > h {
+            g.pose.translation.vector += n * (h - h_g);
             let v_n = n.dot(&g.twist.fixed_rows::<3>(0).into_owned());
-            let dv = n * ((h - h_prev) / self.cfg.dt - v_n);
             for i in 0..3 {
-                g.twist[i] += dv[i];
+                g.twist[i] -= n[i] * v_n;
             }
         }
         g
+    }
+
+    /// Moves the delayed targets whose time has come into the interpolator; true while a pen-down
+    /// target is still waiting (a stroke is coming).
+    fn release_delayed(&mut self, tick: u64) -> bool {
+        while let Some(&(k, g)) = self.lookahead.front() {
+            if k + self.lookahead_ticks > tick {
+                break;
+            }
+            self.interp.push(g);
+            self.lookahead.pop_front();
+        }
+        self.lookahead.iter().any(|(_, g)| g.pen_down)
     }
 
     fn lifted(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
@@ -289,7 +347,8 @@ impl TorqueLoop {
     /// One tick.
     pub fn step(&mut self, input: &LoopInput) -> LoopOutput {
         let tick = input.tick;
-        let pen_now = self.ctl.pen_pose(&input.drawing.q);
+        let (pen_now, j_pen) = self.ctl.pen_kinematics(&input.drawing.q);
+        let mut shaped = None;
         if !self.started {
             // Keep the start's yaw; tilt the pen axis onto the paper's inward normal.
             let z0 = pen_now.rotation * Vector3::z();
@@ -322,6 +381,8 @@ impl TorqueLoop {
                 if self.motion.is_some() && self.follow_move(tick, false, 0.0) {
                     let last = *self.guard.last_good().expect("a move starts only from a good target");
                     self.interp.start_at(PenGoal { pen_down: false, force_n: 0.0, ..last });
+                    self.lookahead.clear();
+                    self.shaper.reset(&self.t_br_paper, &self.r_br_pen, &self.goal.pose, &self.goal.twist);
                     self.phase = LoopPhase::Teleoperation;
                     self.teleoperation_since.get_or_insert(tick);
                 }
@@ -332,32 +393,50 @@ impl TorqueLoop {
                         // Targets came back after a pause: reach them again smoothly.
                         self.phase = LoopPhase::Handshake;
                         self.interp.reset();
+                        self.lookahead.clear();
                     } else {
                         self.phase = LoopPhase::Teleoperation;
-                        self.interp.push(a.goal);
+                        if self.lookahead.len() == self.lookahead.capacity() {
+                            // More targets than ticks (cannot happen at one target per tick):
+                            // follow the oldest now rather than grow the buffer.
+                            if let Some((_, g)) = self.lookahead.pop_front() {
+                                self.interp.push(g);
+                            }
+                        }
+                        self.lookahead.push_back((tick, a.goal));
                     }
                 }
                 if self.phase == LoopPhase::Teleoperation && self.guard.status(tick) == TargetStatus::Stale {
+                    // The stream has been silent for the stale time: drop what waits, brake and
+                    // lift within the shaper's bounds, hold.
                     self.phase = LoopPhase::PenUpHold;
-                    // Lift quickly: the stream has already been silent for the stale time. 80 ms for
-                    // the hover height keeps the peak acceleration (about 10 m/s^2 for 1 cm) under
-                    // the Panda's Cartesian limit of 13 m/s^2.
-                    let held = self.lifted(&self.goal.pose);
-                    let traj = MinJerk::with_duration(pen_now, held, LIFT_S);
-                    self.motion = Some(Move { traj, start_tick: tick, hold_ticks: 0 });
+                    self.lookahead.clear();
+                    self.interp.reset();
+                    self.hold_pose = self.lifted(&self.goal.pose);
                 }
                 match self.phase {
                     LoopPhase::Teleoperation => {
-                        if let Some(g) = self.interp.tick() {
-                            self.goal = self.limit_approach(g);
+                        let coming = self.release_delayed(tick);
+                        if let Some(mut g) = self.interp.tick() {
+                            if !g.pen_down && coming {
+                                g = self.no_higher_than(g, TOUCH_HEIGHT_M);
+                            }
+                            let sh = self.shaper.step(&g, &j_pen);
+                            let mut goal = sh.goal;
+                            // Press only once the shaped tip is down at the paper: above it the
+                            // pen descends in position control.
+                            if goal.pen_down && sh.height_m > TOUCH_HEIGHT_M + 1e-4 {
+                                goal.pen_down = false;
+                                goal.force_n = 0.0;
+                            }
+                            self.goal = goal;
+                            shaped = Some(sh);
                         }
                     }
                     LoopPhase::PenUpHold => {
-                        if self.motion.is_some() {
-                            self.follow_move(tick, false, 0.0);
-                        } else {
-                            self.goal = PenGoal::at_rest(self.goal.pose, false, 0.0);
-                        }
+                        let sh = self.shaper.step(&PenGoal::at_rest(self.hold_pose, false, 0.0), &j_pen);
+                        self.goal = sh.goal;
+                        shaped = Some(sh);
                     }
                     _ => self.goal = PenGoal::at_rest(self.goal.pose, false, 0.0),
                 }
@@ -384,6 +463,7 @@ impl TorqueLoop {
             rejected,
             rejected_total: self.guard.total_rejections() + self.camera_follower.rejected(),
             teleoperation_since: self.teleoperation_since,
+            shaped,
         }
     }
 
@@ -488,6 +568,25 @@ impl LoopConfig {
             camera_frame_ticks: cfg.planner.frame_ticks,
             drawing,
             guard,
+            shaping: ShapingLimits {
+                v_tangential_m_s: c.shaping.tangential_speed_m_s,
+                a_tangential_m_s2: c.shaping.tangential_acceleration_m_s2,
+                j_tangential_m_s3: c.shaping.tangential_jerk_m_s3,
+                v_normal_m_s: c.shaping.normal_speed_m_s,
+                a_normal_m_s2: c.shaping.normal_acceleration_m_s2,
+                j_normal_m_s3: c.shaping.normal_jerk_m_s3,
+                w_rad_s: c.shaping.angular_speed_rad_s,
+                dw_rad_s2: c.shaping.angular_acceleration_rad_s2,
+                ddw_rad_s3: c.shaping.angular_jerk_rad_s3,
+                joint_velocity_fraction: c.shaping.joint_velocity_fraction,
+                joint_acceleration_fraction: c.shaping.joint_acceleration_fraction,
+            },
+            pen_up_height_m: cfg.tablet.pen_up_height_m,
         }
     }
+}
+
+/// The model's joint velocity limits, rad/s.
+fn ctl_model_dq_max(model: &Model) -> Vec<f64> {
+    model.joint_limits().map(|l| l.velocity).collect()
 }

@@ -131,8 +131,14 @@ pub struct ArmState {
     pub mode: u32,
     /// [`StopReason`] as `u32`.
     pub stop_reason: u32,
-    /// Explicit padding, always 0.
-    pub _pad: u32,
+    /// The joint whose limit stopped the arm, 1..=7 (joint 1 first); 0 when the reason has none.
+    pub stop_joint: u32,
+    /// The tick at which the arm stopped (0 while it has not).
+    pub stop_tick: u64,
+    /// The value that stopped it: the joint velocity (rad/s) for a velocity violation, the
+    /// contact force (N) for a collision, the commands lost in a row for a communication
+    /// violation; 0 otherwise.
+    pub stop_value: f64,
 }
 
 impl Default for ArmState {
@@ -149,7 +155,9 @@ impl Default for ArmState {
             consecutive_lost: 0,
             mode: RobotMode::Idle as u32,
             stop_reason: StopReason::None as u32,
-            _pad: 0,
+            stop_joint: 0,
+            stop_tick: 0,
+            stop_value: 0.0,
         }
     }
 }

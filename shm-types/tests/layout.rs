@@ -8,8 +8,8 @@ use shm_types::*;
 #[test]
 fn sizes_and_alignment_are_pinned() {
     assert_eq!((size_of::<Header>(), align_of::<Header>()), (16, 8));
-    assert_eq!((size_of::<ArmState>(), align_of::<ArmState>()), (360, 8));
-    assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (752, 8));
+    assert_eq!((size_of::<ArmState>(), align_of::<ArmState>()), (376, 8));
+    assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (784, 8));
     assert_eq!((size_of::<TorqueCommand>(), align_of::<TorqueCommand>()), (144, 8));
     assert_eq!((size_of::<SimTruth>(), align_of::<SimTruth>()), (128, 8));
 }
@@ -20,6 +20,9 @@ fn field_offsets_are_pinned() {
     assert_eq!(offset_of!(ArmState, o_f_ext_hat_k), 280);
     assert_eq!(offset_of!(ArmState, control_command_success_rate), 328);
     assert_eq!(offset_of!(ArmState, mode), 348);
+    assert_eq!(offset_of!(ArmState, stop_joint), 356);
+    assert_eq!(offset_of!(ArmState, stop_tick), 360);
+    assert_eq!(offset_of!(ArmState, stop_value), 368);
     assert_eq!(offset_of!(RobotState, tick), 16);
     assert_eq!(offset_of!(RobotState, arms), 32);
     assert_eq!(offset_of!(TorqueCommand, tau_d), 24);
@@ -65,7 +68,7 @@ fn wire_bytes_round_trip() {
     let mut s = RobotState { tick: 42, ..Default::default() };
     s.arms[1].q[2] = 0.5;
     let b = s.wire_bytes();
-    assert_eq!(b.len(), 752);
+    assert_eq!(b.len(), 784);
     assert_eq!(RobotState::from_wire_bytes(b), Some(s));
     assert_eq!(RobotState::from_wire_bytes(&b[1..]), None);
 }

@@ -78,6 +78,11 @@ pub struct ArmSim {
     f_ext_hat: [f64; 6],
     mode: RobotMode,
     stop_reason: StopReason,
+    stop_joint: u32,
+    stop_value: f64,
+    /// Ticks stepped, to stamp a stop.
+    ticks: u64,
+    stop_tick: u64,
     contract: CommandContract,
     /// Tool Jacobian at the current q, base frame, at the tool point.
     j_tool: Jac,
@@ -119,6 +124,10 @@ impl ArmSim {
             f_ext_hat: [0.0; 6],
             mode: RobotMode::Idle,
             stop_reason: StopReason::None,
+            stop_joint: 0,
+            stop_value: 0.0,
+            ticks: 0,
+            stop_tick: 0,
             contract: CommandContract::default(),
             j_tool: Jac::zeros(),
             r_b_flange: Matrix3::identity(),
@@ -164,8 +173,16 @@ impl ArmSim {
     }
 
     fn stop(&mut self, reason: StopReason) {
+        self.stop_with(reason, 0, 0.0);
+    }
+
+    /// Stops the arm for `reason`, naming the joint (1..=7, 0 for none) and the value at fault.
+    fn stop_with(&mut self, reason: StopReason, joint: u32, value: f64) {
         self.mode = RobotMode::Stopped;
         self.stop_reason = reason;
+        self.stop_joint = joint;
+        self.stop_value = value;
+        self.stop_tick = self.ticks;
         self.dq = Vec7::zeros();
         self.tau_c = Vec7::zeros();
     }
@@ -188,6 +205,8 @@ impl ArmSim {
     /// arrived in time; `f_b_tool` the force of the environment on the tool point, base frame, N.
     /// A first command starts a control session from Idle; `end_session` returns to Idle.
     pub fn step(&mut self, command: Option<&[f64; ARM_DOF]>, end_session: bool, f_b_tool: &Vector3<f64>, dt: f64) {
+        // The state after this step is that of the next tick.
+        self.ticks += 1;
         if end_session && self.mode == RobotMode::Move {
             self.mode = RobotMode::Idle;
             self.tau_c = Vec7::zeros();
@@ -215,7 +234,8 @@ impl ArmSim {
             None => {
                 self.contract.record(false);
                 if self.contract.consecutive > self.opts.max_lost_in_a_row {
-                    self.stop(StopReason::CommunicationConstraintsViolation);
+                    let n = self.contract.consecutive as f64;
+                    self.stop_with(StopReason::CommunicationConstraintsViolation, 0, n);
                     return;
                 }
             }
@@ -256,11 +276,13 @@ impl ArmSim {
             }
         }
         if self.opts.reflexes {
-            if (0..ARM_DOF).any(|i| self.dq[i].abs() > self.dq_max[i]) {
-                return self.stop(StopReason::JointVelocityViolation);
+            if let Some(i) = (0..ARM_DOF).find(|&i| self.dq[i].abs() > self.dq_max[i]) {
+                let v = self.dq[i];
+                return self.stop_with(StopReason::JointVelocityViolation, i as u32 + 1, v);
             }
             if f_b_tool.norm() > self.opts.collision_force_n {
-                return self.stop(StopReason::CollisionReflex);
+                let f = f_b_tool.norm();
+                return self.stop_with(StopReason::CollisionReflex, 0, f);
             }
         }
         self.update_kinematics();
@@ -355,7 +377,9 @@ impl ArmSim {
             consecutive_lost: self.contract.consecutive,
             mode: self.mode as u32,
             stop_reason: self.stop_reason as u32,
-            _pad: 0,
+            stop_joint: self.stop_joint,
+            stop_tick: self.stop_tick,
+            stop_value: self.stop_value,
         }
     }
 }

@@ -25,7 +25,7 @@
 //! - the 1 kHz binary topics (raw `repr(C)` structs): either no schema (`schema_id` 0) or a Schema
 //!   with encoding `""` and empty data whose name is the Rust type, message encoding
 //!   `"x-avatar-repr-c"` (the spec asks custom encodings to start with `x-`), and channel metadata
-//!   naming the record size and the type, e.g. `[("record_size", "752"), ("rust_type", "shm_types::RobotState")]`.
+//!   naming the record size and the type, e.g. `[("record_size", "784"), ("rust_type", "shm_types::RobotState")]`.
 //!
 //! All integers are little-endian; a String is a `u32` byte length and UTF-8; a Map is a `u32`
 //! byte length and its entries; every record is `opcode: u8`, `content length: u64`, content.

@@ -8,6 +8,7 @@ pub mod args;
 pub mod bench;
 pub mod config;
 pub mod histogram;
+pub mod lifecycle;
 pub mod rng;
 pub mod row_major;
 pub mod rt;

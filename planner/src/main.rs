@@ -41,6 +41,7 @@ use shm_types::services::{CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION,
 use shm_types::{CAMERA_ARM, CameraCondition, CameraTarget, DRAWING_ARM, RobotMode, Validate, ViewpointReport};
 
 fn main() -> ExitCode {
+    avatar_core::lifecycle::exit_if_orphaned("planner");
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

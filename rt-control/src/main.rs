@@ -32,6 +32,7 @@ use shm_types::{
 };
 
 fn main() -> ExitCode {
+    avatar_core::lifecycle::exit_if_orphaned("rt-control");
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

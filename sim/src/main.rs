@@ -49,6 +49,7 @@ fn parse_args() -> Result<Options, String> {
 }
 
 fn main() -> ExitCode {
+    avatar_core::lifecycle::exit_if_orphaned("sim");
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -78,6 +79,10 @@ impl StateLog {
 
 /// At most this many ticks are logged without `--duration-s` (10 minutes, ~450 MB).
 const MAX_LOGGED_TICKS: usize = 600_000;
+
+/// With an external controller: once it has answered, a controller silent this long (wall
+/// time; in lockstep this long after the lockstep timeout) is gone, and the run ends in order.
+const CONTROLLER_SILENT: Duration = Duration::from_secs(3);
 
 fn run() -> Result<(), String> {
     let opts = parse_args()?;
@@ -134,6 +139,8 @@ fn run() -> Result<(), String> {
     let period = Duration::from_nanos(period_ns);
     let mut starved = false;
     let mut waiting_for_first = opts.external_controller && mode == Mode::Lockstep;
+    let silent_limit = if mode == Mode::Lockstep { timeout + CONTROLLER_SILENT } else { CONTROLLER_SILENT };
+    let mut last_command: Option<std::time::Instant> = None;
     let t0 = rt::now_ns();
     while !shutdown::requested() && ticks.is_none_or(|t| sim.tick() < t) {
         let k = sim.tick();
@@ -186,6 +193,15 @@ fn run() -> Result<(), String> {
         };
         if shutdown::requested() {
             // A wait cut short by SIGTERM is not a lost command.
+            break;
+        }
+        if cmd.is_some() {
+            last_command = Some(std::time::Instant::now());
+        } else if opts.external_controller && last_command.is_some_and(|t| t.elapsed() > silent_limit) {
+            eprintln!(
+                "sim: tick {k}: the controller went silent for {:.1} s; ending the run",
+                silent_limit.as_secs_f64()
+            );
             break;
         }
         let start = rt::now_ns();

@@ -5,14 +5,20 @@
 //! `Child::try_wait`/`wait`) however it ends. Children are stopped in the reverse order of their
 //! start: SIGTERM, a grace period, then SIGKILL. What a killed child leaves registered with
 //! iceoryx2 is removed with the dead-node cleanup.
+//!
+//! Children die with the supervisor: each is started with `PR_SET_PDEATHSIG` = SIGTERM (set
+//! between fork and exec) and the supervisor's pid in `AVATAR_SUPERVISOR_PID`, which the child
+//! checks once it runs (`avatar_core::lifecycle`). The death signal follows the *thread* that
+//! forked, so children are only ever started from the main thread.
 
 use std::io::{BufRead, BufReader};
-use std::os::unix::process::ExitStatusExt;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use avatar_core::lifecycle::{PARENT_DEATH_SIGNAL, SUPERVISOR_PID_ENV};
 use shm_types::services::RUN_ID_ENV;
 
 /// Why a child could not be started.
@@ -171,9 +177,34 @@ impl Stack {
         if !exe.is_file() {
             return Err(SpawnError::NotFound { exe: exe.to_path_buf() });
         }
-        let mut child = Command::new(exe)
+        // SAFETY: gettid/getpid only read the caller's ids.
+        if unsafe { libc::gettid() != libc::getpid() } {
+            // The death signal would fire when this thread ends, not when the supervisor does.
+            return Err(SpawnError::Io {
+                name: name.to_string(),
+                reason: "children are started from the main thread only".into(),
+            });
+        }
+        let supervisor = std::process::id() as libc::pid_t;
+        let mut command = Command::new(exe);
+        // SAFETY: the closure runs in the forked child before exec and calls only the
+        // async-signal-safe prctl and getppid; it allocates nothing.
+        unsafe {
+            command.pre_exec(move || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, PARENT_DEATH_SIGNAL as libc::c_ulong, 0, 0, 0) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The supervisor died between fork and prctl: no signal will come.
+                if libc::getppid() != supervisor {
+                    return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+                }
+                Ok(())
+            })
+        };
+        let mut child = command
             .args(args)
             .env(RUN_ID_ENV, &self.run_id)
+            .env(SUPERVISOR_PID_ENV, supervisor.to_string())
             .stdin(if terminal { Stdio::inherit() } else { Stdio::null() })
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())

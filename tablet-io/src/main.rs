@@ -58,6 +58,7 @@ fn parse_args() -> Result<Options, String> {
 }
 
 fn main() -> ExitCode {
+    avatar_core::lifecycle::exit_if_orphaned("tablet-io");
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -110,6 +111,10 @@ impl Paper {
         }
     }
 }
+
+/// Once the robot side has published, this long without a new state (and at least the lockstep
+/// timeout plus 3 s) means it is gone: the process ends in order.
+const ROBOT_SILENT: Duration = Duration::from_secs(5);
 
 fn run() -> Result<(), String> {
     let opts = parse_args()?;
@@ -182,6 +187,15 @@ fn run() -> Result<(), String> {
         last_tick = Some(target.tick);
     };
     let mut ended_reported = false;
+    let mut last_state: Option<Instant> = None;
+    let silent = ROBOT_SILENT.max(Duration::from_millis(cfg.run.lockstep_timeout_ms) + Duration::from_secs(3));
+    let robot_gone = |last_state: Option<Instant>| {
+        let gone = last_state.is_some_and(|t| t.elapsed() > silent);
+        if gone {
+            eprintln!("tablet-io: the robot side went silent for {:.1} s; ending", silent.as_secs_f64());
+        }
+        gone
+    };
 
     match mode {
         Mode::Lockstep => {
@@ -201,8 +215,12 @@ fn run() -> Result<(), String> {
                     |_| true,
                     shutdown::requested,
                 ) else {
+                    if robot_gone(last_state) {
+                        break;
+                    }
                     continue;
                 };
+                last_state = Some(Instant::now());
                 // The newest multiple of `every` not yet answered (ticks lost in transit are
                 // answered by the next one that arrives).
                 let k = s.tick / every * every;
@@ -249,6 +267,9 @@ fn run() -> Result<(), String> {
                 paper.update(&mut calibrations);
                 if let Some(s) = states.latest() {
                     tick = s.tick;
+                    last_state = Some(Instant::now());
+                } else if robot_gone(last_state) {
+                    break;
                 }
                 if !started {
                     let teleoperating =

@@ -36,8 +36,12 @@ const IN_RANGE: u32 = 1 << 1;
 const PEN_UP_DONE_S: f64 = 2.0;
 /// ... or out of the tablet's range this long, s.
 const OUT_OF_RANGE_DONE_S: f64 = 0.5;
-/// Longest run, s of simulated time (a cap for recordings that never end).
-const MAX_RUN_S: f64 = 600.0;
+/// The simulator's cap on simulated time is the source's own duration (from `tablet-io
+/// --check`) plus this allowance before the drawing starts (calibration and handshake take about
+/// 20 s of simulated time; the rest is headroom)...
+const START_ALLOWANCE_S: f64 = 60.0;
+/// ... plus this margin after it (the 2 s pen-up end and the stop).
+const END_MARGIN_S: f64 = 10.0;
 /// The planner is started again at most this many times in a run.
 const MAX_PLANNER_RESTARTS: u32 = 5;
 
@@ -90,6 +94,10 @@ impl Track {
 
 struct Recorder {
     mcap: McapWriter<BufWriter<std::fs::File>>,
+    /// `log.mcap`'s path, for the messages.
+    path: PathBuf,
+    /// The first write error: from then on messages are drained and tracked but not written.
+    failed: bool,
     ch: [u16; 7],
     seq: [u32; 7],
     states: Reader<RobotState>,
@@ -104,9 +112,9 @@ struct Recorder {
 
 impl Recorder {
     fn new(ipc: &Ipc, path: &Path, period_ns: u64) -> Result<Self, String> {
-        let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let mut mcap =
-            McapWriter::new(BufWriter::new(file), "x-avatar", "avatar supervisor").map_err(|e| e.to_string())?;
+        let file = std::fs::File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        let named = |e: std::io::Error| format!("writing {}: {e}", path.display());
+        let mut mcap = McapWriter::new(BufWriter::new(file), "x-avatar", "avatar supervisor").map_err(named)?;
         let mut ch = [0u16; 7];
         let topics: [(&str, &str, usize); 7] = [
             (ROBOT_STATE.name, "shm_types::RobotState", size_of::<RobotState>()),
@@ -118,17 +126,19 @@ impl Recorder {
             (VIEWPOINT.name, "shm_types::ViewpointReport", size_of::<ViewpointReport>()),
         ];
         for (i, (topic, ty, size)) in topics.iter().enumerate() {
-            let schema = mcap.add_schema(ty, "", b"").map_err(|e| e.to_string())?;
+            let schema = mcap.add_schema(ty, "", b"").map_err(named)?;
             let size = size.to_string();
             let meta = [
                 ("rust_type", *ty),
                 ("record_size", size.as_str()),
                 ("layout", "repr(C), little-endian, see shm-types/tests/layout.rs"),
             ];
-            ch[i] = mcap.add_channel(schema, topic, "x-avatar-repr-c", &meta).map_err(|e| e.to_string())?;
+            ch[i] = mcap.add_channel(schema, topic, "x-avatar-repr-c", &meta).map_err(named)?;
         }
         Ok(Self {
             mcap,
+            path: path.to_path_buf(),
+            failed: false,
             ch,
             seq: [0; 7],
             states: ipc.reader(&ROBOT_STATE).map_err(|e| e.to_string())?,
@@ -142,12 +152,18 @@ impl Recorder {
         })
     }
 
+    /// Writes one message. The first failure is returned, naming the file; after it the log is
+    /// left as it is (the run stops) and messages are only tracked.
     fn write(&mut self, i: usize, tick: u64, stamp_ns: u64, bytes: &[u8]) -> Result<(), String> {
+        if self.failed {
+            return Ok(());
+        }
         self.seq[i] += 1;
         // Log time is the robot's (simulated) time, so lockstep logs are reproducible.
-        self.mcap
-            .write_message(self.ch[i], self.seq[i], tick * self.period_ns, stamp_ns, bytes)
-            .map_err(|e| e.to_string())
+        self.mcap.write_message(self.ch[i], self.seq[i], tick * self.period_ns, stamp_ns, bytes).map_err(|e| {
+            self.failed = true;
+            format!("writing {}: {e}", self.path.display())
+        })
     }
 
     /// Drains every topic; returns how many messages were recorded.
@@ -259,15 +275,53 @@ fn source_arg(what: &str) -> Result<(String, String), String> {
     }
 }
 
+/// What `tablet-io --check` says of a source: it loads (a recording's every line is read) and
+/// lasts this many seconds. Run before anything starts, so that a malformed recording stops the
+/// start with tablet-io's message (file and line) and leaves no run folder.
+fn check_source(config: &Path, source: &str) -> Result<f64, String> {
+    let exe = sibling("tablet-io");
+    if !exe.is_file() {
+        return Err(crate::children::SpawnError::NotFound { exe }.to_string());
+    }
+    let o = std::process::Command::new(&exe)
+        .args(["--check", "--config", &config.display().to_string(), "--source", source])
+        .stdin(std::process::Stdio::null())
+        .output()
+        .map_err(|e| format!("draw: cannot run {} --check: {e}", exe.display()))?;
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    if !o.status.success() {
+        return Err(format!("draw: {source} was refused before anything started:\n{}", stderr.trim_end()));
+    }
+    // `source ok: <N> samples, <D> s`
+    let duration = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("source ok: "))
+        .and_then(|rest| rest.split(", ").nth(1))
+        .and_then(|d| d.strip_suffix(" s"))
+        .and_then(|d| d.trim().parse::<f64>().ok())
+        .filter(|d| d.is_finite() && *d >= 0.0);
+    duration.ok_or_else(|| {
+        format!(
+            "draw: {} --check --source {source} answered {:?}, not 'source ok: <N> samples, <D> s'",
+            exe.display(),
+            stdout.trim()
+        )
+    })
+}
+
 pub fn run(mut a: Args) -> Result<(), String> {
     let what = a.positional().ok_or("draw: what to draw? line, square, triangle, circle, or a recording file")?;
-    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("config/avatar.toml"));
+    let config = a.value("config")?;
     let mode = a.parsed::<Mode>("mode")?;
-    let stamp = run_stamp();
-    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("runs").join(&stamp));
+    let out_arg = a.value("out")?.map(PathBuf::from);
+    let force = a.flag("force");
     let camera = a.value("camera")?.unwrap_or_else(|| "au".into());
     let keys = a.value("keys")?;
     a.finish()?;
+    if force && out_arg.is_none() {
+        return Err("draw: --force replaces the run in --out DIR; without --out every run gets a new folder".into());
+    }
     let condition = CameraCondition::parse(&camera)
         .ok_or_else(|| format!("draw: --camera {camera}: expected st (stationary), te (keys) or au (planner)"))?;
     if keys.is_some() && condition != CameraCondition::Teleoperated {
@@ -281,16 +335,28 @@ pub fn run(mut a: Args) -> Result<(), String> {
         planner::teleop::KeyScript::load(Path::new(k)).map_err(|e| format!("draw: --keys: {e}"))?;
     }
     let (source, shape) = source_arg(&what)?;
+    let config = crate::run_dir::config_path(config)?;
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;
     let mode = mode.unwrap_or(cfg.run.mode);
     let mode_s = if mode == Mode::Lockstep { "lockstep" } else { "realtime" };
-    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let run_id = format!("{stamp}-{}", std::process::id());
+    let source_s = check_source(&config, &source)?;
+    // The simulated-time cap follows the source: start allowance, the drawing, a margin.
+    let max_s = START_ALLOWANCE_S + source_s + END_MARGIN_S;
+    // Only now, with everything checked, the run folder: a new one, or --out as allowed.
+    let stamp = run_stamp();
+    let out = crate::run_dir::create(Path::new("runs"), &stamp, out_arg.as_deref(), force)?;
+    crate::run_dir::reserve_metrics(&out)?;
+    let run_id = crate::run_dir::run_id(&stamp);
+    // From here a start that fails says so in the reserved metrics.json, too.
+    let stopped = |e: String| {
+        crate::run_dir::note_stopped(&out, &e);
+        e
+    };
     clean_dead_nodes("before the run");
     shutdown::install();
     let period_ns = cfg.run.period_us * 1000;
-    let ipc = Ipc::new(&run_id, "supervisor").map_err(|e| e.to_string())?;
-    let mut rec = Recorder::new(&ipc, &out.join("log.mcap"), period_ns)?;
+    let ipc = Ipc::new(&run_id, "supervisor").map_err(|e| stopped(e.to_string()))?;
+    let mut rec = Recorder::new(&ipc, &out.join("log.mcap"), period_ns).map_err(stopped)?;
     let mut track = Track::default();
     let (cfg_s, out_s) = (config.display().to_string(), out.display().to_string());
     let common = ["--config", cfg_s.as_str(), "--mode", mode_s];
@@ -302,8 +368,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
         args.push(out_s.clone());
         stack.spawn(name, &sibling(name), &args, terminal, Duration::from_secs(20)).map_err(|e| e.to_string())
     };
-    let max_s = MAX_RUN_S.to_string();
-    spawn(&mut stack, "sim", &["--duration-s", &max_s], false)?;
+    spawn(&mut stack, "sim", &["--duration-s", &max_s.to_string()], false).map_err(stopped)?;
     // The planner before rt-control: in lockstep rt-control waits for its first camera frame.
     let mut planner_args = vec!["--camera", camera.as_str()];
     if let Some(k) = &keys {
@@ -313,8 +378,8 @@ pub fn run(mut a: Args) -> Result<(), String> {
     // The planner puts the terminal in no-echo mode for live keys; a planner killed mid-run cannot
     // restore it, so the supervisor keeps the original and restores it at the end.
     let terminal = live_keys.then(saved_terminal).flatten();
-    spawn(&mut stack, "planner", &planner_args, live_keys)?;
-    spawn(&mut stack, "rt-control", &[], false)?;
+    spawn(&mut stack, "planner", &planner_args, live_keys).map_err(stopped)?;
+    spawn(&mut stack, "rt-control", &[], false).map_err(stopped)?;
     // tablet-io writes tablet_io_summary.json (its rejected samples) into the run folder.
     let tablet_args: Vec<String> = common
         .iter()
@@ -323,14 +388,20 @@ pub fn run(mut a: Args) -> Result<(), String> {
         .collect();
     stack
         .spawn("tablet-io", &sibling("tablet-io"), &tablet_args, false, Duration::from_secs(20))
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| stopped(e.to_string()))?;
 
     let wall0 = Instant::now();
     let mut last_progress = Instant::now();
     let mut last_child_check = Instant::now();
     let mut planner_restarts = 0u32;
     let failure: Option<String> = loop {
-        let n = rec.poll(&mut track)?;
+        let n = match rec.poll(&mut track) {
+            Ok(n) => n,
+            Err(e) => {
+                eprintln!("avatar: {e}; stopping the run");
+                break Some(e);
+            }
+        };
         if shutdown::requested() {
             break Some("interrupted".into());
         }
@@ -339,6 +410,12 @@ pub fn run(mut a: Args) -> Result<(), String> {
         }
         if last_child_check.elapsed() > Duration::from_millis(10) {
             if let Some((name, status)) = stack.poll() {
+                if name == "sim" && status.success() {
+                    break Some(format!(
+                        "sim reached the cap of {max_s:.1} s of simulated time ({START_ALLOWANCE_S} s to start, the source's \
+                         {source_s:.1} s, {END_MARGIN_S} s margin) before the drawing was over"
+                    ));
+                }
                 if name != "planner" || planner_restarts >= MAX_PLANNER_RESTARTS || shutdown::requested() {
                     break Some(format!("{name} {}", describe(&status)));
                 }
@@ -372,6 +449,9 @@ pub fn run(mut a: Args) -> Result<(), String> {
             std::thread::sleep(Duration::from_micros(200));
         }
     };
+    if let Some(f) = &failure {
+        crate::run_dir::note_stopped(&out, f)
+    }
     // Stop in reverse order: tablet-io, rt-control, then the robot side, which writes the canvas.
     let ended = stack.stop_all(Duration::from_secs(2));
     if let Some(t) = &terminal {
@@ -394,8 +474,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
     }
     let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
     let metrics = crate::metrics::metrics(&cfg, mode_s, &camera, planner_restarts, &track, &shape, &out)?;
-    std::fs::write(out.join("metrics.json"), serde_json::to_string_pretty(&metrics).unwrap_or_default())
-        .map_err(|e| e.to_string())?;
+    crate::run_dir::write_metrics(&out, &metrics)?;
     let m = &metrics;
     println!(
         "avatar: done in {:.1} s wall. {shape}: completion {:.2} s, tracking RMS {:.3} mm (max {:.3}), force RMS {:.3} N, contact {:.2} s, \

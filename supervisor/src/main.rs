@@ -1,8 +1,8 @@
 //! `avatar`: the command users run.
 //!
 //! ```text
-//! avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR] [--mode M]
-//! avatar run   [--config FILE] [--out DIR] [--duration-s S] [--mode lockstep|realtime]
+//! avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR [--force]] [--mode M]
+//! avatar run   [--config FILE] [--out DIR [--force]] [--duration-s S] [--mode lockstep|realtime]
 //! avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
 //! ```
 
@@ -12,13 +12,16 @@ mod mcap;
 mod metrics;
 mod model_cmd;
 mod run_cmd;
+mod run_dir;
 
 use std::process::ExitCode;
 
 const USAGE: &str = "usage:
-  avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR] [--mode lockstep|realtime]
+  avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR [--force]] [--mode lockstep|realtime]
+               [--camera au|st|te] [--keys KEYFILE]
       the stack draws it in simulation: calibration, handshake, drawing; writes runs/<time>/
-  avatar run   [--config FILE] [--out DIR] [--duration-s S] [--mode lockstep|realtime]
+      (--out DIR: an empty or new folder; --force replaces an earlier run there)
+  avatar run   [--config FILE] [--out DIR [--force]] [--duration-s S] [--mode lockstep|realtime]
       start the simulator (both arms holding still under their brakes), wait for it, report
   avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
       pose, Jacobian, mass matrix, gravity and Coriolis torques of a frame, as one JSON object";

@@ -1,7 +1,7 @@
 //! `avatar run`: the simulator with both arms holding still under their brakes, for a given
 //! time; writes the run's folder and prints a summary.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use avatar_core::args::Args;
@@ -32,16 +32,21 @@ pub fn run_stamp() -> String {
 }
 
 pub fn run(mut a: Args) -> Result<(), String> {
-    let config = a.value("config")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("config/avatar.toml"));
+    let config = a.value("config")?;
     let duration = a.seconds("duration-s")?.unwrap_or(10.0);
     let mode = a.parsed::<Mode>("mode")?;
-    let stamp = run_stamp();
-    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("runs").join(&stamp));
+    let out_arg = a.value("out")?.map(PathBuf::from);
+    let force = a.flag("force");
     a.finish()?;
+    if force && out_arg.is_none() {
+        return Err("run: --force replaces the run in --out DIR; without --out every run gets a new folder".into());
+    }
     // Check the configuration before anything starts: a bad key stops us here, by name.
+    let config = crate::run_dir::config_path(config)?;
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let run_id = format!("{stamp}-{}", std::process::id());
+    let stamp = run_stamp();
+    let out = crate::run_dir::create(Path::new("runs"), &stamp, out_arg.as_deref(), force)?;
+    let run_id = crate::run_dir::run_id(&stamp);
     clean_dead_nodes("before the run");
     shutdown::install();
     let mode = mode.unwrap_or(cfg.run.mode);

@@ -218,3 +218,59 @@ fn ctrl_c_stops_the_run_in_order_and_keeps_its_results() {
     assert!(s["ticks"].as_u64().is_some());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_missing_config_names_the_path_the_current_folder_and_the_option() {
+    let dir = std::env::temp_dir().join(format!("avatar-nocfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for args in [&["draw", "circle"][..], &["run", "--duration-s", "1"][..]] {
+        let out = avatar().args(args).current_dir(&dir).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        for needle in ["config/avatar.toml", "does not exist", dir.to_str().unwrap(), "--config PATH"] {
+            assert!(err.contains(needle), "{args:?}: {needle:?} not in {err}");
+        }
+        // Nothing was started and no run folder was made.
+        assert!(!String::from_utf8_lossy(&out.stdout).contains("[sim]"));
+        assert!(!dir.join("runs").exists(), "{args:?} made a run folder");
+    }
+    let missing = dir.join("elsewhere.toml");
+    let out = avatar().args(["run", "--config", missing.to_str().unwrap()]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--config") && err.contains(missing.to_str().unwrap()), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn run_refuses_an_old_run_in_out_and_replaces_it_with_force() {
+    let dir = std::env::temp_dir().join(format!("avatar-force-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = test_config(&dir);
+    let out_dir = dir.join("out");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    std::fs::write(out_dir.join("sim_summary.json"), "an old run's summary").unwrap();
+    std::fs::write(out_dir.join("old.txt"), "left by the old run").unwrap();
+    let run = |force: bool| {
+        let mut c = avatar();
+        c.args(["run", "--config", cfg.to_str().unwrap(), "--duration-s", "1", "--out", out_dir.to_str().unwrap()]);
+        if force {
+            c.arg("--force");
+        }
+        c.output().unwrap()
+    };
+    let o = run(false);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(out_dir.to_str().unwrap()) && err.contains("--force"), "{err}");
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("[sim]"), "the simulator must not have started");
+    assert_eq!(std::fs::read_to_string(out_dir.join("sim_summary.json")).unwrap(), "an old run's summary");
+    assert!(out_dir.join("old.txt").is_file());
+    let o = run(true);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!out_dir.join("old.txt").exists(), "--force left the old run's file");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out_dir.join("sim_summary.json")).unwrap()).unwrap();
+    assert_eq!(s["ticks"], 1000);
+    let _ = std::fs::remove_dir_all(&dir);
+}

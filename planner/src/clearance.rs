@@ -42,6 +42,12 @@ pub struct ClearanceConfig {
     pub pen_radius_m: f64,
     /// Radius of the ball around the camera body, centred on the optical frame, m.
     pub camera_radius_m: f64,
+    /// Extra distance to the drawing arm that [`Clearance::check`], [`Clearance::margin`] and
+    /// [`Clearance::allows`] demand on top of `min_arm_m`, m: the planner decides on poses a frame
+    /// ahead while the drawing arm moves and the camera arm lags its target, so it acts below
+    /// `min_arm_m + guard_arm_m` to keep `min_arm_m` all the time. [`Clearance::distances`] is
+    /// unaffected. Default 0.
+    pub guard_arm_m: f64,
 }
 
 impl Default for ClearanceConfig {
@@ -53,6 +59,7 @@ impl Default for ClearanceConfig {
             pen_length_m: 0.2,
             pen_radius_m: 0.01,
             camera_radius_m: 0.05,
+            guard_arm_m: 0.0,
         }
     }
 }
@@ -74,6 +81,8 @@ pub enum Violation {
 
 /// One convex body on a frame of an arm.
 struct Body {
+    /// What it is, for messages: the link's name, `pen` or `camera`.
+    name: String,
     frame: FrameId,
     /// The body's own frame on `frame` (the shape, vertices and sphere are in it).
     t_frame_body: Isometry3<f64>,
@@ -123,6 +132,8 @@ pub struct Clearance {
     drawing_c: Vec<Vector3<f64>>,
     /// Per camera body, scratch: pose in the world.
     camera_w: Vec<Isometry3<f64>>,
+    /// (camera body, drawing body) of the smallest distance of the last query.
+    closest: (usize, usize),
 }
 
 impl Clearance {
@@ -181,6 +192,7 @@ impl Clearance {
             f64,
             bool,
         )| Body {
+            name: model.bodies[*frame].name.clone(),
             frame: *frame,
             t_frame_body: Isometry3::identity(),
             shape: Box::new(hull.clone()),
@@ -194,6 +206,7 @@ impl Clearance {
         let mut camera: Vec<Body> = links.iter().map(body).collect();
         let l = config.pen_length_m;
         drawing.push(Body {
+            name: "pen".into(),
             frame: flange,
             t_frame_body: Isometry3::identity(),
             shape: Box::new(Capsule::new(Vec3::ZERO, Vec3::new(0.0, 0.0, l as f32), config.pen_radius_m as f32)),
@@ -206,6 +219,7 @@ impl Clearance {
         let c = t_flange_cam.translation.vector;
         let r = config.camera_radius_m;
         camera.push(Body {
+            name: "camera".into(),
             frame: flange,
             t_frame_body: Isometry3::from_parts(c.into(), Default::default()),
             shape: Box::new(Ball::new(r as f32)),
@@ -227,6 +241,7 @@ impl Clearance {
             drawing_w: vec![Isometry3::identity(); nd],
             drawing_c: vec![Vector3::zeros(); nd],
             camera_w: vec![Isometry3::identity(); nc],
+            closest: (0, 0),
         };
         cl.update_drawing_arm(&vec![0.0; model.nv]);
         Ok(cl)
@@ -271,11 +286,28 @@ impl Clearance {
         }
     }
 
-    /// The worse of the two margins at `q_cam`, m: `min(arm - min_arm, table - min_table)`;
-    /// negative when a clearance is broken. Allocation-free.
+    /// The worse of the two margins at `q_cam`, m: `min(arm - min_arm - guard_arm, table -
+    /// min_table)`; negative when a clearance (with the guard) is broken. Allocation-free.
     pub fn margin(&mut self, q_cam: &[f64; 7]) -> f64 {
         let (arm, table) = self.distances(q_cam);
-        (arm - self.config.min_arm_m).min(table - self.config.min_table_m)
+        (arm - self.config.min_arm_m - self.config.guard_arm_m).min(table - self.config.min_table_m)
+    }
+
+    /// The (camera arm, drawing arm) bodies closest to each other in the last query (a link's
+    /// name, `pen` or `camera`). Exact for [`Clearance::distances`] and [`Clearance::margin`];
+    /// after an early exit of [`Clearance::check`], the pair that broke the clearance.
+    pub fn closest_pair(&self) -> (&str, &str) {
+        self.pair_names(self.closest)
+    }
+
+    /// [`Clearance::closest_pair`] as indices, to name later with [`Clearance::pair_names`].
+    pub fn closest_index(&self) -> (usize, usize) {
+        self.closest
+    }
+
+    /// The names of a (camera body, drawing body) index pair from [`Clearance::closest_index`].
+    pub fn pair_names(&self, pair: (usize, usize)) -> (&str, &str) {
+        (&self.camera[pair.0].name, &self.drawing[pair.1].name)
     }
 
     /// Whether the camera arm may go to `q_cam` from a pose whose [`Clearance::margin`] is
@@ -304,19 +336,19 @@ impl Clearance {
             return Err(Violation::Table { distance_m: table });
         }
         // Pairs whose spheres are farther apart than this need no exact distance.
-        let reach = if early_exit { cfg.min_arm_m } else { 0.5 };
+        let min_arm = cfg.min_arm_m + cfg.guard_arm_m;
+        let reach = if early_exit { min_arm } else { 0.5 };
         let mut arm = f64::INFINITY;
-        for (cb, ct) in self.camera.iter().zip(&self.camera_w) {
+        for (i, (cb, ct)) in self.camera.iter().zip(&self.camera_w).enumerate() {
             let cc = ct.transform_point(&Point3::from(cb.center)).coords;
             for (j, db) in self.drawing.iter().enumerate() {
                 let gap = (cc - self.drawing_c[j]).norm() - cb.radius_m - db.radius_m;
-                if gap >= reach {
-                    arm = arm.min(gap.min(0.5));
-                    continue;
+                let d = if gap >= reach { gap.min(0.5) } else { pair_distance(cb, ct, db, &self.drawing_w[j]) };
+                if d < arm {
+                    arm = d;
+                    self.closest = (i, j);
                 }
-                let d = pair_distance(cb, ct, db, &self.drawing_w[j]);
-                arm = arm.min(d);
-                if early_exit && arm < cfg.min_arm_m {
+                if early_exit && arm < min_arm {
                     return Err(Violation::Arm { distance_m: arm });
                 }
             }

@@ -12,6 +12,22 @@
 //!   ([`Planner::step`]); none reachable keeps the last target; a stale drawing-arm state holds it
 //!   without planning.
 //!
+//! # The clearance, all the time
+//!
+//! Every frame, in every condition, the clearance of the camera arm's measured pose and of the
+//! target about to be sent is checked against the drawing arm's current pose. The decisions
+//! demand `planner.clearance_arm_m` plus a guard ([`clearance_guard_m`]: how far the drawing arm
+//! can come within a frame, [`DRAWING_ARM_SPEED_M_S`] x the frame, plus [`FOLLOWER_LAG_M`] for
+//! rt-control's slew-limited follower), so that the measured clearance keeps the minimum itself.
+//! Inside that band the camera backs away ([`CameraPlanner::frame`]): `au` takes only candidates
+//! that increase the margin, and backs off by itself when none does; `te` refuses keys that
+//! reduce it and backs off by itself; `st` leaves the stationary pose to back off and returns to
+//! it, a bounded joint step a frame, only once that pose is [`STATIONARY_RETURN_M`] clear of the
+//! band. A back-off step moves every joint at most its velocity bound over the frame along the
+//! gradient of the margin (finite differences), within the joint-limit margin. A frame whose
+//! measured clearance is below the minimum itself is a violation: counted, with the smallest
+//! clearance measured ([`CameraPlanner::clearance_violations`], [`CameraPlanner::clearance_min_m`]).
+//!
 //! Drawn points come from the pen's contact history ([`CameraPlanner::note_contact`]); the canvas
 //! lies on the calibrated paper once rt-control has published it ([`CameraPlanner::set_paper`]).
 
@@ -27,6 +43,24 @@ use crate::plan::{CameraArm, Planner, PlannerConfig};
 use crate::score::{CanvasGrid, Fov, Scorer, Weights};
 use crate::teleop::{self, Step};
 use shm_types::{CameraCondition, FrameStatus};
+
+/// The fastest the drawing arm is taken to close in on the camera arm, m/s (about the pen's
+/// fastest teleoperated speed).
+pub const DRAWING_ARM_SPEED_M_S: f64 = 0.5;
+
+/// Allowance for rt-control's slew-limited follower: the measured camera arm lags its target, m.
+pub const FOLLOWER_LAG_M: f64 = 0.005;
+
+/// `st` returns to the stationary pose only once that pose is this much beyond the guarded
+/// clearance (hysteresis, so the camera does not oscillate), m.
+pub const STATIONARY_RETURN_M: f64 = 0.02;
+
+/// The guard the planner adds to `planner.clearance_arm_m` for its decisions, m:
+/// [`DRAWING_ARM_SPEED_M_S`] x one frame + [`FOLLOWER_LAG_M`] (21.5 mm at 33 ms frames).
+pub fn clearance_guard_m(cfg: &Config) -> f64 {
+    let frame_s = cfg.planner.frame_ticks as f64 * cfg.run.period_us as f64 * 1e-6;
+    DRAWING_ARM_SPEED_M_S * frame_s + FOLLOWER_LAG_M
+}
 
 /// The inputs of one frame.
 #[derive(Debug, Clone, Copy)]
@@ -62,6 +96,12 @@ pub struct FrameOutput {
     pub too_close: usize,
     /// Distance from the measured camera arm to the drawing arm, m (capped at 0.5).
     pub clearance_arm_m: f64,
+    /// Distance from the camera arm at the target sent to the drawing arm, m (capped at 0.5).
+    pub clearance_target_m: f64,
+    /// The measured clearance is below the minimum (`planner.clearance_arm_m`): a violation.
+    pub violation: bool,
+    /// The target was moved to back the camera away from the drawing arm this frame.
+    pub backed_off: bool,
 }
 
 /// Why a key press was refused.
@@ -88,7 +128,11 @@ impl std::fmt::Display for KeyRefused {
             KeyRefused::TooFast => write!(f, "the camera arm would have to move a joint too fast"),
             KeyRefused::NearLimit => write!(f, "a joint of the camera arm would come too close to its limit"),
             KeyRefused::TooClose(Violation::Arm { distance_m }) => {
-                write!(f, "the camera arm would come within {:.0} mm of the drawing arm", distance_m * 1e3)
+                write!(
+                    f,
+                    "the camera arm would come within {:.0} mm of the drawing arm (the minimum with its guard)",
+                    distance_m * 1e3
+                )
             }
             KeyRefused::TooClose(Violation::Table { distance_m }) => {
                 write!(f, "the camera arm would come within {:.0} mm of the table", distance_m * 1e3)
@@ -124,6 +168,7 @@ pub fn clearance_config(cfg: &Config) -> ClearanceConfig {
         min_table_m: cfg.planner.clearance_table_m,
         table_z_m: cfg.scene.table_height_m,
         pen_length_m: cfg.scene.pen.length_m,
+        guard_arm_m: clearance_guard_m(cfg),
         ..ClearanceConfig::default()
     }
 }
@@ -155,6 +200,17 @@ pub struct CameraPlanner {
     pub unreachable_frames: u64,
     /// Key presses refused.
     pub refused_keys: u64,
+    /// Frames whose measured clearance from the drawing arm was below the minimum.
+    pub clearance_violations: u64,
+    /// Smallest measured clearance from the drawing arm so far, m (capped at 0.5).
+    pub clearance_min_m: f64,
+    /// Frames in which the target backed away from the drawing arm.
+    pub backoff_frames: u64,
+    /// The closest (camera arm, drawing arm) body pair of the last measured pose.
+    measured_pair: (usize, usize),
+    /// `st`: away from the stationary pose, backing off or on the way back.
+    st_away: bool,
+    min_arm_m: f64,
 }
 
 impl CameraPlanner {
@@ -209,6 +265,12 @@ impl CameraPlanner {
             stale_frames: 0,
             unreachable_frames: 0,
             refused_keys: 0,
+            clearance_violations: 0,
+            clearance_min_m: 0.5,
+            backoff_frames: 0,
+            measured_pair: (0, 0),
+            st_away: false,
+            min_arm_m: cfg.planner.clearance_arm_m,
         })
     }
 
@@ -305,6 +367,104 @@ impl CameraPlanner {
         Ok(step)
     }
 
+    /// The closest (camera arm, drawing arm) bodies at the last frame's measured pose: a link's
+    /// name, `pen` or `camera`.
+    pub fn measured_pair(&self) -> (&str, &str) {
+        match self.planner.clearance() {
+            Some(cl) => cl.pair_names(self.measured_pair),
+            None => ("", ""),
+        }
+    }
+
+    /// `st` is away from its stationary pose (backing off from the drawing arm or returning).
+    pub fn away_from_stationary(&self) -> bool {
+        self.st_away
+    }
+
+    /// One back-off step from `q_from`: every joint moves at most its velocity bound over the
+    /// frame, along the gradient of the clearance margin (finite differences), within the
+    /// joint-limit margin; the first of a full, half and quarter step that increases the margin.
+    /// `None` when none does. Allocation-free.
+    fn back_off(&mut self, q_from: &[f64; 7]) -> Option<[f64; 7]> {
+        let (dq_max, dt) = (self.planner.config().dq_max_rad_s, self.planner.config().candidates.dt_s);
+        let cl = self.planner.clearance_mut()?;
+        let m0 = cl.margin(q_from);
+        let h = 1e-3;
+        let mut g = [0.0; 7];
+        for j in 0..7 {
+            let mut q = *q_from;
+            q[j] += h;
+            g[j] = (cl.margin(&q) - m0) / h;
+        }
+        let g_max = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if g_max < 1e-9 {
+            return None;
+        }
+        for scale in [1.0, 0.5, 0.25] {
+            let q: [f64; 7] = std::array::from_fn(|j| q_from[j] + scale * dq_max[j] * dt * g[j] / g_max);
+            if !self.planner.keeps_joint_margin(&q, q_from) {
+                continue;
+            }
+            let cl = self.planner.clearance_mut()?;
+            if cl.margin(&q) > m0 {
+                return Some(q);
+            }
+        }
+        None
+    }
+
+    /// The guarded margin at `q` ([`Clearance::margin`]); +inf without a clearance.
+    fn margin_at(&mut self, q: &[f64; 7]) -> f64 {
+        self.planner.clearance_mut().map_or(f64::INFINITY, |c| c.margin(q))
+    }
+
+    /// Backs the target off if it, or the measured pose (margin `measured`), is inside the guard
+    /// band. Returns whether it moved.
+    fn keep_target_clear(&mut self, measured: f64) -> bool {
+        let q = self.q_target;
+        if measured >= 0.0 && self.margin_at(&q) >= 0.0 {
+            return false;
+        }
+        match self.back_off(&q) {
+            Some(q_new) => {
+                self.q_target = q_new;
+                self.t_target = self.camera_pose(&q_new);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// `st`: the stationary pose while it is clear of the drawing arm; otherwise away from it,
+    /// backing off, and back (a bounded joint step a frame, each step clear) once it is clear by
+    /// [`STATIONARY_RETURN_M`] more. Returns whether it backed off.
+    fn stationary(&mut self, measured: f64) -> bool {
+        let qs = self.q_stationary;
+        let m_st = self.margin_at(&qs);
+        if !self.st_away {
+            if m_st >= 0.0 && measured >= 0.0 {
+                self.q_target = qs;
+                self.t_target = self.camera_pose(&qs);
+                return false;
+            }
+            self.st_away = true;
+        }
+        if m_st >= STATIONARY_RETURN_M {
+            let (dq_max, dt) = (self.planner.config().dq_max_rad_s, self.planner.config().candidates.dt_s);
+            let q = self.q_target;
+            let next: [f64; 7] = std::array::from_fn(|j| q[j] + (qs[j] - q[j]).clamp(-dq_max[j] * dt, dq_max[j] * dt));
+            if self.margin_at(&next) >= 0.0 {
+                self.q_target = next;
+                self.t_target = self.camera_pose(&next);
+                if next == qs {
+                    self.st_away = false;
+                }
+                return false;
+            }
+        }
+        self.keep_target_clear(measured)
+    }
+
     /// The pen tip in the world as of the last frame, m.
     pub fn pen_tip_w(&self) -> Vector3<f64> {
         self.pen_w
@@ -328,16 +488,30 @@ impl CameraPlanner {
         self.scorer.prepare(&self.grid, now);
         let actual = self.scorer.score(&t_actual, &self.occlusion, &self.grid);
         let pen_tip_visible = self.scorer.sees(&t_actual, &self.occlusion, &self.pen_w);
-        let clearance_arm_m = self.planner.clearance_mut().map_or(f64::INFINITY, |c| c.distances(&input.camera_q).0);
+        let (clearance_arm_m, measured) = match self.planner.clearance_mut() {
+            Some(c) => {
+                let (arm, table) = c.distances(&input.camera_q);
+                let guard = c.config().guard_arm_m;
+                self.measured_pair = c.closest_index();
+                (arm, (arm - self.min_arm_m - guard).min(table - c.config().min_table_m))
+            }
+            None => (f64::INFINITY, f64::INFINITY),
+        };
+        let violation = clearance_arm_m < self.min_arm_m;
+        self.clearance_violations += violation as u64;
+        self.clearance_min_m = self.clearance_min_m.min(clearance_arm_m);
         self.scorer.mark_seen(&t_actual, &self.occlusion, &mut self.grid, now);
         let (mut reachable, mut too_close) = (0, 0);
+        let mut backed_off = false;
         let status = match self.condition {
             CameraCondition::Stationary => {
-                self.q_target = self.q_stationary;
-                self.t_target = self.camera_pose(&self.q_stationary);
+                backed_off = self.stationary(measured);
                 FrameStatus::Stationary
             }
-            CameraCondition::Teleoperated => FrameStatus::Teleoperated,
+            CameraCondition::Teleoperated => {
+                backed_off = self.keep_target_clear(measured);
+                FrameStatus::Teleoperated
+            }
             CameraCondition::Autonomous if !input.drawing_fresh => {
                 self.stale_frames += 1;
                 FrameStatus::StaleState
@@ -352,10 +526,27 @@ impl CameraPlanner {
                     FrameStatus::Planned
                 } else {
                     self.unreachable_frames += 1;
+                    // No candidate keeps (or improves) the clearance: back off by itself.
+                    backed_off = self.keep_target_clear(measured);
+                    if backed_off {
+                        let q = self.q_target;
+                        self.planner.reset(q);
+                    }
                     FrameStatus::NoneReachable
                 }
             }
         };
+        if self.condition == CameraCondition::Autonomous && !input.drawing_fresh {
+            // Held on a stale state: still never towards a drawing arm last seen close.
+            backed_off = self.keep_target_clear(measured);
+            if backed_off {
+                let q = self.q_target;
+                self.planner.reset(q);
+            }
+        }
+        self.backoff_frames += backed_off as u64;
+        let q_sent = self.q_target;
+        let clearance_target_m = self.planner.clearance_mut().map_or(f64::INFINITY, |c| c.distances(&q_sent).0);
         // The target's quality with this frame's weights (after the measured view was marked).
         self.scorer.prepare(&self.grid, now);
         let quality_target = self.scorer.score(&self.t_target, &self.occlusion, &self.grid).quality;
@@ -369,6 +560,9 @@ impl CameraPlanner {
             reachable,
             too_close,
             clearance_arm_m: clearance_arm_m.min(0.5),
+            clearance_target_m: clearance_target_m.min(0.5),
+            violation,
+            backed_off,
         }
     }
 }

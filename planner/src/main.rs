@@ -211,6 +211,10 @@ fn run() -> Result<(), String> {
     let mut clock: Option<u64> = None;
     let up_to_frame = |tick: u64| tick.div_ceil(frame_ticks) * frame_ticks;
     let mut ended = "shutdown requested";
+    // Clearance messages, at most one a second of simulated time each.
+    let (mut violation_said_s, mut backoff_said_s) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let min_arm_mm = cfg.planner.clearance_arm_m * 1e3;
+    let act_mm = (cfg.planner.clearance_arm_m + planner::frame::clearance_guard_m(&cfg)) * 1e3;
     while !shutdown::requested() {
         // This frame's tick and state.
         let (frame, fresh) = match (mode, clock, next_frame) {
@@ -327,6 +331,27 @@ fn run() -> Result<(), String> {
             drawing_fresh: fresh,
             camera_q: state.arms[CAMERA_ARM].q,
         });
+        if o.violation && now_s - violation_said_s >= 1.0 {
+            let (cam, draw) = cp.measured_pair();
+            eprintln!(
+                "planner: clearance violated ({camera}): the camera arm is {:.1} mm from the drawing arm (minimum \
+                 {min_arm_mm:.0} mm), {cam} to {draw}, at t = {now_s:.3} s ({} frames so far)",
+                o.clearance_arm_m * 1e3,
+                cp.clearance_violations
+            );
+            violation_said_s = now_s;
+        }
+        if o.backed_off && now_s - backoff_said_s >= 1.0 {
+            let (cam, draw) = cp.measured_pair();
+            eprintln!(
+                "planner: the camera backs away ({camera}): measured {:.1} mm, target {:.1} mm from the drawing arm \
+                 (acting below {act_mm:.1} mm), {cam} to {draw}, at t = {now_s:.3} s ({} frames so far)",
+                o.clearance_arm_m * 1e3,
+                o.clearance_target_m * 1e3,
+                cp.backoff_frames
+            );
+            backoff_said_s = now_s;
+        }
         let _ = targets.send(CameraTarget {
             tick: frame,
             q_d: o.q_target,
@@ -367,6 +392,9 @@ fn run() -> Result<(), String> {
             pen_tip_visible: o.pen_tip_visible as u32,
             reachable: o.reachable as u32,
             drawn_points: cp.grid().drawn().iter().filter(|d| **d).count() as u32,
+            clearance_violations: cp.clearance_violations,
+            clearance_backoffs: cp.backoff_frames,
+            clearance_min_m: cp.clearance_min_m,
             ..Default::default()
         });
         if frames % SAVE_EVERY_FRAMES == 0
@@ -396,6 +424,9 @@ fn run() -> Result<(), String> {
         "stale_frames": cp.stale_frames,
         "unreachable_frames": cp.unreachable_frames,
         "refused_keys": cp.refused_keys,
+        "clearance_violations": cp.clearance_violations,
+        "clearance_backoff_frames": cp.backoff_frames,
+        "clearance_min_m": cp.clearance_min_m,
         "invalid_messages": invalid,
         "drawn_points": cp.grid().drawn().iter().filter(|d| **d).count(),
         "drawn_marks": drawn_marks,

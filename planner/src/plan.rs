@@ -170,6 +170,11 @@ impl Planner {
         self
     }
 
+    /// The clearance check, if any.
+    pub fn clearance(&self) -> Option<&Clearance> {
+        self.clearance.as_ref()
+    }
+
     /// The clearance check, if any (to update the drawing arm's pose each frame).
     pub fn clearance_mut(&mut self) -> Option<&mut Clearance> {
         self.clearance.as_mut()

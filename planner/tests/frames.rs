@@ -60,6 +60,9 @@ fn clearance_is_conservative_and_catches_near_collisions() {
     s.pose_drawing_arm(&q_draw);
     let mut cl = clearance(&s);
     cl.update_drawing_arm(&q_draw);
+    // The check demands the minimum plus the planner's guard from the drawing arm.
+    let arm_min = cl.config().min_arm_m + cl.config().guard_arm_m;
+    assert!(cl.config().guard_arm_m > 0.02 && cl.config().guard_arm_m < 0.025);
     // The start poses are clear of each other and of the table.
     let (arm, table) = cl.distances(&s.config.scene.camera_arm.q_start);
     println!("start poses: {arm:.3} m between the arms, {table:.3} m above the table");
@@ -83,11 +86,11 @@ fn clearance_is_conservative_and_catches_near_collisions() {
         assert!(arm <= vd + 1e-9, "hull distance {arm} above the mesh vertex distance {vd} at {q:?}");
         match cl.check(&q) {
             Ok(()) => {
-                assert!(arm >= 0.05 && table >= 0.05, "check passed at {arm} m / {table} m");
+                assert!(arm >= arm_min && table >= 0.05, "check passed at {arm} m / {table} m");
                 clear += 1;
             }
             Err(Violation::Arm { distance_m }) => {
-                assert!(distance_m < 0.05 && table >= 0.05);
+                assert!(distance_m < arm_min && table >= 0.05);
                 violations += 1;
             }
             Err(Violation::Table { distance_m }) => {
@@ -205,4 +208,92 @@ fn pen_contacts_draw_the_canvas_and_the_measured_view_resets_their_memory() {
     println!("{drawn} drawn, {seen_now} of them seen by the stationary camera; quality {:.3}", o.quality);
     assert_eq!(unseen_before, drawn);
     assert!(seen_now > 0, "the stationary camera sees part of the stroke");
+}
+
+/// rt-control's camera follower, roughly: each joint moves towards the target at most 1.3 rad/s.
+fn follow(q: &mut [f64; 7], target: &[f64; 7], dt: f64) {
+    for j in 0..7 {
+        q[j] += (target[j] - q[j]).clamp(-1.3 * dt, 1.3 * dt);
+    }
+}
+
+#[test]
+fn stationary_backs_off_from_a_drawing_arm_that_intrudes_and_returns_once_clear() {
+    let s = common::scene();
+    let min = s.config.planner.clearance_arm_m;
+    let qs = s.config.scene.camera_arm.q_start;
+    let q_draw0 = s.config.scene.drawing_arm.q_start;
+    // A drawing-arm pose within the minimum of the stationary camera arm: the drawing arm turned
+    // about its base towards the camera arm (+y) until they nearly touch.
+    let mut cl = clearance(&s);
+    let mut q_in = q_draw0;
+    while {
+        cl.update_drawing_arm(&q_in);
+        cl.distances(&qs).0 > 0.5 * min
+    } {
+        q_in[0] += 0.01;
+        assert!(q_in[0] < 2.8, "no intruding pose found");
+    }
+    cl.update_drawing_arm(&q_in);
+    println!(
+        "intruding pose: joint 1 at {:.2} rad, {:.1} mm from the stationary camera arm",
+        q_in[0],
+        cl.distances(&qs).0 * 1e3
+    );
+    let mut cp = CameraPlanner::new(&s.config, CameraCondition::Stationary).unwrap();
+    let dt = 0.033;
+    // In over 3 s (the arm's closest links move well under 0.5 m/s), 1 s there, out over 3 s, 2 s clear.
+    let n_move = 90;
+    let drawing_at = |k: usize| -> [f64; 7] {
+        let u = if k < n_move {
+            k as f64 / n_move as f64
+        } else if k < n_move + 30 {
+            1.0
+        } else if k < 2 * n_move + 30 {
+            1.0 - (k - n_move - 30) as f64 / n_move as f64
+        } else {
+            0.0
+        };
+        std::array::from_fn(|j| q_draw0[j] + u * (q_in[j] - q_draw0[j]))
+    };
+    let mut q_cam = qs;
+    let (mut leaves, mut returns, mut was_away) = (0, 0, false);
+    let mut min_measured = f64::INFINITY;
+    for k in 0..(2 * n_move + 30 + 60) {
+        let o = cp.frame(&FrameInput {
+            now_s: k as f64 * dt,
+            drawing_q: drawing_at(k),
+            drawing_fresh: true,
+            camera_q: q_cam,
+        });
+        assert_eq!(o.status, FrameStatus::Stationary);
+        min_measured = min_measured.min(o.clearance_arm_m);
+        assert!(
+            o.clearance_target_m >= min,
+            "frame {k}: target {:.1} mm from the drawing arm",
+            o.clearance_target_m * 1e3
+        );
+        let away = cp.away_from_stationary();
+        leaves += (away && !was_away) as u32;
+        returns += (!away && was_away) as u32;
+        was_away = away;
+        if !away {
+            assert_eq!(o.q_target, qs, "frame {k}: at the stationary pose when not away");
+        }
+        follow(&mut q_cam, &o.q_target, dt);
+    }
+    println!(
+        "measured clearance at least {:.1} mm; {} back-off frames, {} violations",
+        min_measured * 1e3,
+        cp.backoff_frames,
+        cp.clearance_violations
+    );
+    assert!(min_measured >= min, "the measured camera arm came {:.1} mm from the drawing arm", min_measured * 1e3);
+    assert_eq!(cp.clearance_violations, 0);
+    assert!((cp.clearance_min_m - min_measured).abs() < 1e-12);
+    assert!(cp.backoff_frames > 0);
+    // It left once, came back once (no oscillation), and ends at the stationary pose.
+    assert_eq!((leaves, returns), (1, 1));
+    assert!(!cp.away_from_stationary());
+    assert_eq!(*cp.q_target(), qs);
 }

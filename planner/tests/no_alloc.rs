@@ -53,3 +53,23 @@ fn camera_frames_with_clearance_do_not_allocate() {
     });
     assert_eq!(allocations, 0);
 }
+
+#[test]
+fn backing_off_from_an_intruding_drawing_arm_does_not_allocate() {
+    let s = common::scene();
+    let mut cp = CameraPlanner::new(&s.config, CameraCondition::Stationary).unwrap();
+    let q0 = s.config.scene.drawing_arm.q_start;
+    let mut q_cam = s.config.scene.camera_arm.q_start;
+    let ((), allocations) = count(|| {
+        for k in 0..240 {
+            // Joint 1 turns the drawing arm towards the stationary camera arm (+y) and back.
+            let mut q = q0;
+            q[0] += 0.6 * (std::f64::consts::PI * k as f64 / 240.0).sin();
+            let out =
+                cp.frame(&FrameInput { now_s: k as f64 * 0.033, drawing_q: q, drawing_fresh: true, camera_q: q_cam });
+            q_cam = out.q_target;
+        }
+    });
+    assert!(cp.backoff_frames > 0, "the camera never backed off");
+    assert_eq!(allocations, 0);
+}

@@ -524,6 +524,14 @@ pub struct ViewpointReport {
     pub stale_frames: u64,
     /// Frames held so far because no candidate was reachable.
     pub unreachable_frames: u64,
+    /// Frames so far whose measured clearance from the drawing arm (`clearance_arm_m`) was below
+    /// the configured minimum (`planner.clearance_arm_m`).
+    pub clearance_violations: u64,
+    /// Frames so far in which the planner moved the target to back the camera away from the
+    /// drawing arm.
+    pub clearance_backoffs: u64,
+    /// Smallest measured clearance from the drawing arm so far (this planner process), m.
+    pub clearance_min_m: f64,
     /// [`CameraCondition`] as u32.
     pub condition: u32,
     /// [`FrameStatus`] as u32.

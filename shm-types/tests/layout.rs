@@ -80,7 +80,12 @@ fn control_message_layouts_are_pinned() {
     assert_eq!(size_of::<PaperCalibration>(), 16 + 128 + 8 + 8);
     assert_eq!(size_of::<ControllerFeedback>(), 16 + 8 + 8 + 24 + 24 + 8 * 6);
     assert_eq!(size_of::<CameraTarget>(), 16 + 8 + 56 + 128 + 8 + 8);
-    assert_eq!(size_of::<ViewpointReport>(), 16 + 8 + 8 * 3 + 8 * 4 + 4 * 6);
+    // header, tick, three f64 (quality, quality_target, clearance_arm_m), step_ns and five u64
+    // counters, clearance_min_m, six u32 (the last the explicit padding): no implicit padding.
+    assert_eq!(size_of::<ViewpointReport>(), 16 + 8 + 8 * 3 + 8 * 6 + 8 + 4 * 6);
+    assert_eq!(std::mem::offset_of!(ViewpointReport, clearance_violations), 16 + 8 + 8 * 3 + 8 * 4);
+    assert_eq!(std::mem::offset_of!(ViewpointReport, clearance_min_m), 16 + 8 + 8 * 3 + 8 * 6);
+    assert_eq!(std::mem::offset_of!(ViewpointReport, condition), 16 + 8 + 8 * 3 + 8 * 6 + 8);
     for p in 0..6 {
         assert_eq!(Phase::from_u32(p).map(|p| p as u32), Some(p));
     }

@@ -186,6 +186,7 @@ pub fn metrics(
         "planner_restarts": planner_restarts,
         "camera_hold_max_s": hold_ticks as f64 * dt,
         "camera_clearance_min_m": t.viewpoints.iter().map(|v| v.clearance_arm_m).fold(0.5, f64::min),
+        "camera_clearance_violations": frames.iter().filter(|v| v.clearance_arm_m < cfg.planner.clearance_arm_m).count(),
         "planner_refused_keys": planner["refused_keys"],
         "camera_targets": t.camera_targets,
         "arms_stopped": arms_stopped,

@@ -209,3 +209,61 @@ fn a_realtime_planner_counts_and_skips_overruns_and_holds_on_a_stale_state() {
     assert!(n("frames") + n("skipped_frames") <= 1200, "{s}");
     assert!(n("stale_frames") >= 1, "{s}");
 }
+
+/// Follower lag allowed below `planner.clearance_arm_m` for the measured camera arm: rt-control
+/// follows the 30 Hz targets through a slew-limited reference, so the measured arm may trail a
+/// backing-off target by millimetres.
+const FOLLOWER_TOLERANCE_M: f64 = 0.010;
+
+/// `avatar draw circle --camera te --keys` with `keys` from 1 s on: (metrics, planner summary, stderr).
+fn teleoperated_circle(tag: &str, keys: &str) -> (Value, Value, String) {
+    let dir = scratch(tag);
+    let cfg_path = config(&dir, &[]);
+    let out = dir.join("run");
+    let script = dir.join("keys.txt");
+    std::fs::write(&script, format!("1.0 {keys}\n")).unwrap();
+    let o = Command::new(bin("avatar"))
+        .args(["draw", "circle", "--camera", "te", "--keys", script.to_str().unwrap()])
+        .args(["--config", cfg_path.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{}\n{err}", String::from_utf8_lossy(&o.stdout));
+    let summary = serde_json::from_str(&std::fs::read_to_string(out.join("planner_summary.json")).unwrap()).unwrap();
+    (metrics(&out), summary, err)
+}
+
+#[test]
+fn the_teleoperated_camera_keeps_its_clearance_from_the_moving_drawing_arm() {
+    let cfg = avatar_core::config::Config::load(&avatar_core::config::Config::default_path()).unwrap();
+    let min = cfg.planner.clearance_arm_m;
+    // Issue 8's script: 300 x f. Before the fix the camera arm came to 12.8 mm of the drawing arm
+    // (minimum 50 mm): the keys were checked when pressed, the drawing arm then moved into it.
+    // Then sideways towards the drawing arm (d) before going down: keys refused for clearance.
+    for (tag, keys) in [("clear-f300", "f".repeat(300)), ("clear-d150-f300", "d".repeat(150) + &"f".repeat(300))] {
+        let (m, s, err) = teleoperated_circle(tag, &keys);
+        eprintln!("{tag}: {m}\nplanner: {s}");
+        let measured_min = m["camera_clearance_min_m"].as_f64().unwrap();
+        assert!(
+            measured_min >= min - FOLLOWER_TOLERANCE_M,
+            "{tag}: the measured camera arm came {:.1} mm from the drawing arm (minimum {:.0} mm)",
+            measured_min * 1e3,
+            min * 1e3
+        );
+        assert_eq!(m["arms_stopped"], serde_json::json!([]), "{m}");
+        assert!(m["tracking_rms_mm"].as_f64().unwrap() < 1.0, "{m}");
+        // Violations are counted (frames below the minimum) and named; here there is none.
+        let violations = m["camera_clearance_violations"].as_u64().unwrap();
+        assert_eq!(violations > 0, err.contains("clearance violated (te)"), "{err}");
+        assert_eq!(violations > 0, measured_min < min, "{m}");
+        // The camera backed away from the approaching drawing arm by itself, and said so.
+        assert!(s["clearance_backoff_frames"].as_u64().unwrap() > 0, "{s}");
+        assert!(err.contains("the camera backs away (te)"), "{err}");
+        if tag == "clear-d150-f300" {
+            assert!(
+                err.contains("key 'f' refused: the camera arm would come within"),
+                "keys that reduce the margin are refused, by name: {err}"
+            );
+        }
+    }
+}

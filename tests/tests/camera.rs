@@ -267,3 +267,38 @@ fn the_teleoperated_camera_keeps_its_clearance_from_the_moving_drawing_arm() {
         }
     }
 }
+
+#[test]
+fn samples_rejected_from_a_recording_reach_the_metrics() {
+    // Issue 8 (c): a recording's bad samples are left out by tablet-io; metrics.json counted only
+    // rt-control's rejections. A short stroke (0.5 s hover, 1.5 s along x) with two bad lines.
+    let dir = scratch("rejected-samples");
+    let cfg_path = config(&dir, &[]);
+    let out = dir.join("run");
+    let rec = dir.join("stroke.rec");
+    let mut text = String::from("# avatar tablet recording v1\n");
+    for i in 0..=400 {
+        let t = i as f64 * 0.005;
+        let (x, p, b) = if t < 0.5 { (0.3, 0.0, 2) } else { (0.3 + 0.2 * (t - 0.5) / 1.5, 0.5, 3) };
+        match i {
+            200 => text.push_str(&format!("{t:.3} NaN 0.5 {p} 1.5708 0 {b}\n")),
+            300 => text.push_str(&format!("{t:.3} {x:.4} 0.5 1.7 1.5708 0 {b}\n")),
+            _ => text.push_str(&format!("{t:.3} {x:.4} 0.5 {p} 1.5708 0 {b}\n")),
+        }
+    }
+    std::fs::write(&rec, text).unwrap();
+    let o = Command::new(bin("avatar"))
+        .args(["draw", rec.to_str().unwrap(), "--camera", "st"])
+        .args(["--config", cfg_path.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{}\n{err}", String::from_utf8_lossy(&o.stdout));
+    let m = metrics(&out);
+    eprintln!("recording with two bad samples: {m}");
+    assert_eq!(m["rejected_samples"], 2, "{m}");
+    assert!(m["rejected_inputs"].as_u64().unwrap() >= 2, "{m}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("tablet_io_summary.json")).unwrap()).unwrap();
+    assert_eq!((s["samples"].as_u64(), s["rejected_at_read"].as_u64()), (Some(399), Some(2)), "{s}");
+    assert!(err.contains("line 202 rejected: x is not finite"), "{err}");
+}

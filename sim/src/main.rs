@@ -81,8 +81,12 @@ impl StateLog {
 const MAX_LOGGED_TICKS: usize = 600_000;
 
 /// With an external controller: once it has answered, a controller silent this long (wall
-/// time; in lockstep this long after the lockstep timeout) is gone, and the run ends in order.
+/// time; in lockstep this long after the lockstep timeout) whose command publisher is gone has
+/// ended, and so does the run, in order...
 const CONTROLLER_SILENT: Duration = Duration::from_secs(3);
+/// ... and one silent this long has too, even if its publisher is still registered (a killed
+/// process's stays until the dead-node cleanup).
+const CONTROLLER_DEAD: Duration = Duration::from_secs(30);
 
 fn run() -> Result<(), String> {
     let opts = parse_args()?;
@@ -197,10 +201,13 @@ fn run() -> Result<(), String> {
         }
         if cmd.is_some() {
             last_command = Some(std::time::Instant::now());
-        } else if opts.external_controller && last_command.is_some_and(|t| t.elapsed() > silent_limit) {
+        } else if opts.external_controller
+            && let Some(silent) = last_command.map(|t| t.elapsed())
+            && (silent > CONTROLLER_DEAD || (silent > silent_limit && commands.publisher_count() == 0))
+        {
             eprintln!(
-                "sim: tick {k}: the controller went silent for {:.1} s; ending the run",
-                silent_limit.as_secs_f64()
+                "sim: tick {k}: the controller is gone (silent for {:.1} s); ending the run",
+                silent.as_secs_f64()
             );
             break;
         }

@@ -113,8 +113,11 @@ impl Paper {
 }
 
 /// Once the robot side has published, this long without a new state (and at least the lockstep
-/// timeout plus 3 s) means it is gone: the process ends in order.
+/// timeout plus 3 s) with no state publisher left means it is gone: the process ends in order...
 const ROBOT_SILENT: Duration = Duration::from_secs(5);
+/// ... and this long without a state, even if its publisher is still registered (a killed
+/// process's stays until the dead-node cleanup).
+const ROBOT_DEAD: Duration = Duration::from_secs(30);
 
 fn run() -> Result<(), String> {
     let opts = parse_args()?;
@@ -189,10 +192,11 @@ fn run() -> Result<(), String> {
     let mut ended_reported = false;
     let mut last_state: Option<Instant> = None;
     let silent = ROBOT_SILENT.max(Duration::from_millis(cfg.run.lockstep_timeout_ms) + Duration::from_secs(3));
-    let robot_gone = |last_state: Option<Instant>| {
-        let gone = last_state.is_some_and(|t| t.elapsed() > silent);
+    let robot_gone = |last_state: Option<Instant>, states: &Reader<shm_types::RobotState>| {
+        let Some(quiet) = last_state.map(|t| t.elapsed()) else { return false };
+        let gone = quiet > ROBOT_DEAD || (quiet > silent && states.publisher_count() == 0);
         if gone {
-            eprintln!("tablet-io: the robot side went silent for {:.1} s; ending", silent.as_secs_f64());
+            eprintln!("tablet-io: the robot side is gone (silent for {:.1} s); ending", quiet.as_secs_f64());
         }
         gone
     };
@@ -215,7 +219,7 @@ fn run() -> Result<(), String> {
                     |_| true,
                     shutdown::requested,
                 ) else {
-                    if robot_gone(last_state) {
+                    if robot_gone(last_state, &states) {
                         break;
                     }
                     continue;
@@ -268,7 +272,7 @@ fn run() -> Result<(), String> {
                 if let Some(s) = states.latest() {
                     tick = s.tick;
                     last_state = Some(Instant::now());
-                } else if robot_gone(last_state) {
+                } else if robot_gone(last_state, &states) {
                     break;
                 }
                 if !started {

@@ -375,11 +375,15 @@ fn a_child_whose_supervisor_is_gone_exits_at_once() {
 fn the_simulator_ends_by_itself_when_its_controller_is_gone() {
     for mode in ["lockstep", "realtime"] {
         // A run capped at 600 s of simulated time, of which the controller serves 0.2 s.
-        let mut run = SimRun::start(&format!("lifecycle-silent-{mode}"), &[], "600", &["--mode", mode]);
+        let run = SimRun::start(&format!("lifecycle-silent-{mode}"), &[], "600", &["--mode", mode]);
+        let SimRun { dir, mut sim, mut ctl, .. } = run;
         let mut law = hold_law(q_start());
-        run.ctl.serve(Duration::from_secs(5), |s| if s.tick < 200 { law(s) } else { None });
+        ctl.serve(Duration::from_secs(5), |s| if s.tick < 200 { law(s) } else { None });
+        // The controller goes away (its process ends: its publisher is gone).
+        drop(ctl);
         let t0 = Instant::now();
-        let s = run.finish();
+        assert!(sim.wait(Duration::from_secs(25)).success(), "the simulator did not end in order");
+        let s = tests::summary(&dir);
         eprintln!("{mode}: the simulator ended {:.1} s after its controller fell silent", t0.elapsed().as_secs_f64());
         assert_eq!(s["arms"][0]["stop_reason"], "communication_constraints_violation", "{s}");
         assert!(s["ticks"].as_u64().unwrap() < 600_000, "{s}");

@@ -21,7 +21,8 @@
 //! [`TargetInterpolator`] turns targets arriving every `N` ticks (5 at 200 Hz, 33 at 30 Hz) into a
 //! smooth per-tick target: on each new target it starts a segment from where its output is now to
 //! the new target and crosses it in `N` ticks, linear in position and force, slerp in orientation,
-//! with the segment's constant twist as velocity feedforward. Targets arriving on time therefore
+//! with the segment's constant twist as velocity feedforward and the change of twist from the
+//! previous segment (per period) as acceleration feedforward. Targets arriving on time therefore
 //! cost exactly one sample of delay (N ticks) and the output interpolates between two known
 //! targets; a late target leaves the output resting at the last one; an early one starts the next
 //! segment from the current output, so the output never jumps.
@@ -229,12 +230,24 @@ pub struct TargetInterpolator {
     from: Option<PenGoal>,
     to: Option<PenGoal>,
     k: u32,
+    /// The current segment's constant twist, and its change from the previous segment's over
+    /// one period (the acceleration feedforward of a curving stream).
+    seg_twist: Vec6,
+    seg_accel: Vec6,
 }
 
 impl TargetInterpolator {
     /// For targets every `period_ticks` (>= 1) ticks of `dt` s.
     pub fn new(period_ticks: u32, dt: f64) -> Self {
-        Self { period_ticks: period_ticks.max(1), dt, from: None, to: None, k: 0 }
+        Self {
+            period_ticks: period_ticks.max(1),
+            dt,
+            from: None,
+            to: None,
+            k: 0,
+            seg_twist: Vec6::zeros(),
+            seg_accel: Vec6::zeros(),
+        }
     }
 
     /// Forgets everything (e.g. after a restart the handshake takes over).
@@ -242,6 +255,8 @@ impl TargetInterpolator {
         self.from = None;
         self.to = None;
         self.k = 0;
+        self.seg_twist = Vec6::zeros();
+        self.seg_accel = Vec6::zeros();
     }
 
     /// Starts from `goal` at rest (end of a handshake).
@@ -253,10 +268,19 @@ impl TargetInterpolator {
 
     /// A new target arrived.
     pub fn push(&mut self, goal: PenGoal) {
-        self.from = Some(match self.current() {
+        // Whether the segment just ended was still moving on schedule (the stream is continuous).
+        let continuous = self.from.is_some() && self.k <= self.period_ticks;
+        let from = match self.current() {
             Some(c) => c,
             None => goal,
-        });
+        };
+        let period_s = self.period_ticks as f64 * self.dt;
+        let v = (goal.pose.translation.vector - from.pose.translation.vector) / period_s;
+        let w = (goal.pose.rotation * from.pose.rotation.inverse()).scaled_axis() / period_s;
+        let twist = Vec6::new(v.x, v.y, v.z, w.x, w.y, w.z);
+        self.seg_accel = if continuous { (twist - self.seg_twist) / period_s } else { Vec6::zeros() };
+        self.seg_twist = twist;
+        self.from = Some(from);
         self.to = Some(goal);
         self.k = 0;
     }
@@ -288,7 +312,7 @@ impl TargetInterpolator {
         Some(PenGoal {
             pose: Isometry3::from_parts(Translation3::from(p), r),
             twist,
-            accel: Vec6::zeros(),
+            accel: if moving { self.seg_accel } else { Vec6::zeros() },
             pen_down: b.pen_down,
             force_n: a.force_n + (b.force_n - a.force_n) * s,
         })

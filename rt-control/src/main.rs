@@ -99,7 +99,11 @@ fn run() -> Result<(), String> {
     let mut planner_answering = true;
     let mut camera_waits_timed_out: u64 = 0;
     let mut camera_held_ticks: u64 = 0;
-    println!("rt-control ready: run {run_id} mode {mode:?}, {}", rt_report.describe());
+    println!(
+        "rt-control ready: run {run_id} mode {mode:?}, pen targets followed {} ms behind the operator (lookahead), {}",
+        tl.lookahead_ticks() * cfg.run.period_us / 1000,
+        rt_report.describe()
+    );
     let _ = std::io::stdout().flush();
 
     let mut expected_tick: Option<u64> = None;
@@ -320,9 +324,11 @@ fn run() -> Result<(), String> {
             .map(|p| format!("\"{}\": {}", p.as_str(), phase_ticks[*p as usize]))
             .collect();
     let json = format!(
-        "{{\n  \"ticks\": {ticks},\n  \"ended\": \"{ended}\",\n  \"phase_ticks\": {{{}}},\n  \"rejected_inputs\": {},\n  \"invalid_messages\": {invalid_messages},\n  \"target_waits_timed_out\": {target_waits_timed_out},\n  \"camera_waits_timed_out\": {camera_waits_timed_out},\n  \"camera_held_ticks\": {camera_held_ticks},\n  \"cycle_compute_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"wakeup_latency_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}}\n}}\n",
+        "{{\n  \"ticks\": {ticks},\n  \"ended\": \"{ended}\",\n  \"phase_ticks\": {{{}}},\n  \"rejected_inputs\": {},\n  \"invalid_messages\": {invalid_messages},\n  \"target_waits_timed_out\": {target_waits_timed_out},\n  \"camera_waits_timed_out\": {camera_waits_timed_out},\n  \"camera_held_ticks\": {camera_held_ticks},\n  \"lookahead_ticks\": {},\n  \"shaper_failures\": {},\n  \"cycle_compute_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"wakeup_latency_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}}\n}}\n",
         phases.join(", "),
         tl.guard().total_rejections() + invalid_messages,
+        tl.lookahead_ticks(),
+        tl.shaper().failures(),
         c.p50,
         c.p99,
         c.max,
@@ -330,7 +336,8 @@ fn run() -> Result<(), String> {
         w.p99,
         w.max
     );
-    std::fs::write(out.join("rt_control_summary.json"), json).map_err(|e| format!("writing {}: {e}", out.display()))?;
+    let summary = out.join("rt_control_summary.json");
+    std::fs::write(&summary, json).map_err(|e| format!("writing {}: {e}", summary.display()))?;
     println!("rt-control done: {ticks} ticks, {ended}; cycle compute p50 {:.1} us, p99 {:.1} us", c.p50, c.p99);
     Ok(())
 }

@@ -18,7 +18,7 @@
 //! - joints: every tick the velocity and acceleration bounds are scaled by factors `s <= 1` chosen
 //!   from the pen Jacobian's pseudo-inverse `J^+` at the measured `q` (`P`: `J^+` with its linear
 //!   columns turned into the paper frame), so that the joint velocity the goal asks for,
-//!   `|J^+ xdot|_i <= |P_i,xy| v_t + |P_iz| v_n + sum_k |P_ik| w_k`, stays within
+//!   `|J^+ xdot|_i <= sum_k |P_ik| v_k` over the box of per-coordinate bounds `v_k`, stays within
 //!   `joint_velocity_fraction * dq_max_i` on every joint, and the joint acceleration
 //!   (`J^+ xddot`, without the small `Jdot qdot` term) within `joint_acceleration_fraction *
 //!   ddq_max_i`; the translation gets `TRANSLATION_SHARE` of each joint's budget, the rotation the
@@ -39,7 +39,7 @@ use crate::{DOF, Jac, Vec6};
 
 /// Share of each joint's velocity and acceleration budget given to the pen's translation; the rest
 /// is for its rotation.
-pub const TRANSLATION_SHARE: f64 = 0.85;
+pub const TRANSLATION_SHARE: f64 = 0.9;
 
 /// Panda joint acceleration limits, rad/s^2 (REFERENCE.md section 2; a URDF has none).
 pub const PANDA_DDQ_MAX: [f64; DOF] = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0];
@@ -50,7 +50,7 @@ pub const PANDA_DDQ_MAX: [f64; DOF] = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0];
 pub struct ShapingLimits {
     /// Speed along the sheet, m/s. Default 1.0 (the Panda allows 1.7 in all).
     pub v_tangential_m_s: f64,
-    /// Acceleration along the sheet, m/s^2. Default 6 (the Panda allows 13).
+    /// Acceleration along the sheet, m/s^2. Default 8 (the Panda allows 13).
     pub a_tangential_m_s2: f64,
     /// Jerk along the sheet, m/s^3. Default 300 (the Panda allows 6500).
     pub j_tangential_m_s3: f64,
@@ -77,7 +77,7 @@ impl Default for ShapingLimits {
     fn default() -> Self {
         Self {
             v_tangential_m_s: 1.0,
-            a_tangential_m_s2: 6.0,
+            a_tangential_m_s2: 8.0,
             j_tangential_m_s3: 300.0,
             v_normal_m_s: 0.25,
             a_normal_m_s2: 3.0,
@@ -256,12 +256,11 @@ impl PenShaper {
         let l = &self.limits;
         let mut s = [[1.0f64; 2]; 2];
         for i in 0..DOF {
-            // Translation: |dq_i| <= |P_i,xy| |v_xy| + |P_iz| |v_n| with |v_xy| <= v_t (the tangential
-            // box's corner); rotation: the sum over its three coordinates.
-            let p_xy = pinv[(i, 0)].hypot(pinv[(i, 1)]);
+            // Translation: the largest |dq_i| over the box of paper-axis rates, |P_ix| v_x + |P_iy| v_y
+            // + |P_iz| v_z; rotation: likewise over its three coordinates.
+            let p_xy = pinv[(i, 0)].abs() + pinv[(i, 1)].abs();
             let p_n = pinv[(i, 2)].abs();
-            let need_t =
-                [p_xy * l.v_tangential_m_s + p_n * l.v_normal_m_s, p_xy * l.a_tangential_m_s2 + p_n * l.a_normal_m_s2];
+            let need_t = [p_xy * v[0] + p_n * v[2], p_xy * a[0] + p_n * a[2]];
             let need_r = [
                 (3..6).map(|k| pinv[(i, k)].abs() * v[k]).sum::<f64>(),
                 (3..6).map(|k| pinv[(i, k)].abs() * a[k]).sum(),
@@ -279,7 +278,7 @@ impl PenShaper {
         s.map(|p| p.map(|x| x.clamp(0.0, 1.0)))
     }
 
-    /// One tick towards `target` (its pose and twist; its acceleration is ignored), with the pen
+    /// One tick towards `target` (its pose, twist and acceleration), with the pen
     /// Jacobian `j_pen` at the measured joint positions. Allocates nothing.
     pub fn step(&mut self, target: &PenGoal, j_pen: &Jac) -> ShapedGoal {
         let scales = self.joint_scales(j_pen);
@@ -291,11 +290,11 @@ impl PenShaper {
             self.input.max_acceleration[k] = (a[k] * s_a).max(1e-4);
             self.input.max_jerk[k] = jk[k];
         }
-        let (x, xd, _) = self.coordinates(&target.pose, &target.twist, &Vec6::zeros());
+        let (x, xd, xdd) = self.coordinates(&target.pose, &target.twist, &target.accel);
         for k in 0..6 {
             self.target.position[k] = x[k];
             self.target.velocity[k] = xd[k];
-            self.target.acceleration[k] = 0.0;
+            self.target.acceleration[k] = xdd[k];
         }
         let ok = matches!(
             self.otg.update(&self.target, &self.input, &mut self.output),
@@ -440,9 +439,8 @@ mod tests {
         let j = jac_at(&[0.0, 0.5, 0.0, -0.08, 0.0, 1.0, 0.0]);
         let pinv = j.transpose() * (j * j.transpose()).try_inverse().unwrap();
         for i in 0..DOF {
-            let l = sh.limits();
-            let need = (pinv[(i, 0)].hypot(pinv[(i, 1)]) * l.v_tangential_m_s + pinv[(i, 2)].abs() * l.v_normal_m_s)
-                * s_stretched;
+            let (v, _, _) = sh.base;
+            let need: f64 = (0..3).map(|k| pinv[(i, k)].abs() * v[k]).sum::<f64>() * s_stretched;
             assert!(need <= TRANSLATION_SHARE * 0.8 * 2.175 * (1.0 + 1e-9), "joint {i}: {need}");
         }
     }

@@ -29,6 +29,16 @@ use crate::{DOF, Vec7};
 /// Height above the paper below which a descending pen-down goal switches to force control, m.
 pub const TOUCH_HEIGHT_M: f64 = 0.001;
 
+/// A stroke starts pressing only once the shaped tip is this close, along the paper, to the
+/// stroke's first point, m: a pen that lags behind the operator at a stroke's start touches down
+/// late rather than in the wrong place. Once pressing, it stays down to the stroke's end, however
+/// far it lags (that lag is measured, not hidden).
+pub const TOUCH_LAG_M: f64 = 0.002;
+
+/// ... or once it has waited this long at the touch height over the paper, ticks (a tip that cuts
+/// past the stroke's start never comes within [`TOUCH_LAG_M`]).
+pub const TOUCH_WAIT_TICKS: u64 = 100;
+
 /// Where the sequence is (mirrors `shm_types::Phase`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoopPhase {
@@ -193,6 +203,11 @@ pub struct TorqueLoop {
     lookahead_ticks: u64,
     /// Where the pen-up hold lifts the pen to.
     hold_pose: Isometry3<f64>,
+    /// The shaped goal presses (a stroke has touched down and not ended).
+    pressing: bool,
+    /// The first point of the stroke waiting to press, and the tick the tip got down to the touch
+    /// height over the paper, if it has.
+    stroke_start: Option<(Vector3<f64>, Option<u64>)>,
 }
 
 /// Ticks the shaper needs to bring the pen from `height_m` above the paper to
@@ -231,6 +246,8 @@ impl TorqueLoop {
             lookahead: std::collections::VecDeque::with_capacity(lookahead as usize + 2),
             lookahead_ticks: lookahead,
             hold_pose: Isometry3::identity(),
+            pressing: false,
+            stroke_start: None,
             camera: JointImpedance::default(),
             camera_follower: CameraFollower::new(
                 cfg.camera_q_hold,
@@ -311,12 +328,12 @@ impl TorqueLoop {
         done
     }
 
-    /// `g` moved along the paper normal to `h` above the paper where it is higher, at rest along
-    /// the normal (the pre-approach of a coming stroke).
-    fn no_higher_than(&self, mut g: PenGoal, h: f64) -> PenGoal {
+    /// `g` moved along the paper normal to `h` above the paper, at rest along the normal (the
+    /// pre-approach of a coming stroke, the wait before a stroke presses).
+    fn with_height(&self, mut g: PenGoal, h: f64) -> PenGoal {
         let n = self.normal();
         let h_g = n.dot(&(g.pose.translation.vector - self.t_br_paper.translation.vector));
-        if h_g > h {
+        if h_g != h {
             g.pose.translation.vector += n * (h - h_g);
             let v_n = n.dot(&g.twist.fixed_rows::<3>(0).into_owned());
             for i in 0..3 {
@@ -324,6 +341,19 @@ impl TorqueLoop {
             }
         }
         g
+    }
+
+    /// Whether a stroke that is waiting to press may now: the shaped tip is down at the touch height
+    /// and over the stroke's first point, or has waited [`TOUCH_WAIT_TICKS`] there.
+    fn may_press(&mut self, tick: u64, g: &PenGoal, sh: &ShapedGoal) -> bool {
+        let (first, down_since) = self.stroke_start.get_or_insert((g.pose.translation.vector, None));
+        if sh.height_m > TOUCH_HEIGHT_M + 1e-4 {
+            return false;
+        }
+        let since = *down_since.get_or_insert(tick);
+        let n = self.t_br_paper.rotation * Vector3::z();
+        let d = *first - sh.goal.pose.translation.vector;
+        (d - n * n.dot(&d)).norm() <= TOUCH_LAG_M || tick - since >= TOUCH_WAIT_TICKS
     }
 
     /// Moves the delayed targets whose time has come into the interpolator; true while a pen-down
@@ -410,6 +440,8 @@ impl TorqueLoop {
                     // The stream has been silent for the stale time: drop what waits, brake and
                     // lift within the shaper's bounds, hold.
                     self.phase = LoopPhase::PenUpHold;
+                    self.pressing = false;
+                    self.stroke_start = None;
                     self.lookahead.clear();
                     self.interp.reset();
                     self.hold_pose = self.lifted(&self.goal.pose);
@@ -419,15 +451,21 @@ impl TorqueLoop {
                         let coming = self.release_delayed(tick);
                         if let Some(mut g) = self.interp.tick() {
                             if !g.pen_down && coming {
-                                g = self.no_higher_than(g, TOUCH_HEIGHT_M);
+                                g = self.with_height(g, TOUCH_HEIGHT_M);
                             }
-                            let sh = self.shaper.step(&g, &j_pen);
-                            let mut goal = sh.goal;
-                            // Press only once the shaped tip is down at the paper: above it the
-                            // pen descends in position control.
-                            if goal.pen_down && sh.height_m > TOUCH_HEIGHT_M + 1e-4 {
-                                goal.pen_down = false;
-                                goal.force_n = 0.0;
+                            // Press only once the shaped tip is at the paper and over the stroke:
+                            // until then the shaper is sent to the touch height above the target.
+                            let press_now = g.pen_down && self.pressing;
+                            let to = if g.pen_down && !press_now {
+                                PenGoal { pen_down: false, force_n: 0.0, ..self.with_height(g, TOUCH_HEIGHT_M) }
+                            } else {
+                                g
+                            };
+                            let sh = self.shaper.step(&to, &j_pen);
+                            let goal = sh.goal;
+                            self.pressing = g.pen_down && (press_now || self.may_press(tick, &g, &sh));
+                            if !g.pen_down {
+                                self.stroke_start = None;
                             }
                             self.goal = goal;
                             shaped = Some(sh);

@@ -18,6 +18,7 @@ use avatar_core::args::Args;
 use avatar_core::config::{Config, Mode};
 use avatar_core::shutdown;
 use nalgebra::{Isometry3, Vector3};
+use serde_json::{Value, json};
 use shm_types::ipc::{Ipc, Reader};
 use shm_types::services::{
     CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIEWPOINT,
@@ -75,6 +76,10 @@ pub(crate) struct Track {
     pub(crate) viewpoints: Vec<ViewpointReport>,
     /// Camera targets received.
     pub(crate) camera_targets: u64,
+    /// Every teleoperation target: (tick, tip position in bR, pen down).
+    pub(crate) operator: Vec<(u64, Vector3<f64>, bool)>,
+    /// The shaped goal rt-control followed each tick: (tick, tip position in bR, pressing).
+    pub(crate) goals: Vec<(u64, Vector3<f64>, bool)>,
 }
 
 /// After a pen-up target the tip needs a moment to leave the paper; ink within this many ticks
@@ -189,6 +194,9 @@ impl Recorder {
                 t.force_d.resize(k + 1, 0.0);
             }
             t.force_d[k] = f.force_d_n;
+            if t.teleop_start_tick.is_some() {
+                t.goals.push((f.tick, Vector3::from(f.p_br_pen_d), f.force_d_n > 0.0));
+            }
             n += 1;
         }
         while let Some(c) = self.calibrations.try_next() {
@@ -210,6 +218,7 @@ impl Recorder {
             if p.tick < t0 {
                 continue;
             }
+            t.operator.push((p.tick, Vector3::new(p.t_br_pen[3], p.t_br_pen[7], p.t_br_pen[11]), down));
             if down {
                 t.drew = true;
                 t.last_pen_down_tick = p.tick;
@@ -408,6 +417,9 @@ pub fn run(mut a: Args) -> Result<(), String> {
         if track.done_tick.is_some() {
             break None;
         }
+        if let Some(cause) = track.last_state.as_ref().and_then(|s| robot_stop(s, period_ns)) {
+            break Some(cause);
+        }
         if last_child_check.elapsed() > Duration::from_millis(10) {
             if let Some((name, status)) = stack.poll() {
                 if name == "sim" && status.success() {
@@ -459,22 +471,53 @@ pub fn run(mut a: Args) -> Result<(), String> {
         unsafe { libc::tcsetattr(0, libc::TCSANOW, t) };
     }
     let _ = rec.poll(&mut track);
-    let mcap = rec.mcap.finish().map_err(|e| format!("log.mcap: {e}"))?;
-    drop(mcap);
+    let log_error = rec.mcap.finish().err().map(|e| format!("{}: {e}", out.join("log.mcap").display()));
     clean_dead_nodes("after the run");
-    for (name, status) in &ended {
-        if !status.success() && failure.is_none() {
-            return Err(format!("{name} {} while stopping", describe(status)));
+    // Whatever ended the run, the root cause first: an arm the robot stopped explains a child
+    // that exited after it.
+    let mut failure = failure;
+    if let (Some(f), Some(stop)) = (&failure, track.last_state.as_ref().and_then(|s| robot_stop(s, period_ns)))
+        && !f.starts_with("the robot stopped")
+    {
+        failure = Some(format!("{stop} (then {f})"));
+    }
+    if failure.is_none() {
+        if let Some((name, status)) = ended.iter().find(|(_, s)| !s.success()) {
+            failure = Some(format!("{name} {} while stopping", describe(status)));
+        } else if let Some(e) = &log_error {
+            failure = Some(e.clone());
         }
     }
+    let outcome = match &failure {
+        None => json!({"status": "completed"}),
+        Some(f) if f == "interrupted" => json!({"status": "interrupted", "cause": "Ctrl-C or SIGTERM"}),
+        Some(f) => {
+            let mut o = json!({"status": "stopped", "cause": f});
+            if let Some(s) = &track.last_state {
+                let arms: Vec<Value> = s
+                    .arms
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, a)| a.robot_mode() == shm_types::RobotMode::Stopped)
+                    .map(|(i, a)| arm_stop_json(i, a, period_ns))
+                    .collect();
+                o["arms_stopped"] = json!(arms);
+            }
+            o
+        }
+    };
+    let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
+    let mut metrics = crate::metrics::metrics(&cfg, mode_s, &camera, planner_restarts, &track, &shape, &out)?;
+    metrics["outcome"] = outcome;
+    crate::run_dir::write_metrics(&out, &metrics)?;
     if let Some(f) = failure {
         let what = if f == "interrupted" { "interrupted".to_string() } else { format!("stopped: {f}") };
         let stopped: Vec<String> = ended.iter().map(|(n, s)| format!("{n} ({})", describe(s))).collect();
-        return Err(format!("{what}; stopped {}; results so far in {out_s}", stopped.join(", ")));
+        return Err(format!(
+            "{what}; stopped {}; metrics and results so far in {out_s}",
+            if stopped.is_empty() { "nothing (all had ended)".to_string() } else { stopped.join(", ") }
+        ));
     }
-    let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
-    let metrics = crate::metrics::metrics(&cfg, mode_s, &camera, planner_restarts, &track, &shape, &out)?;
-    crate::run_dir::write_metrics(&out, &metrics)?;
     let m = &metrics;
     println!(
         "avatar: done in {:.1} s wall. {shape}: completion {:.2} s, tracking RMS {:.3} mm (max {:.3}), force RMS {:.3} N, contact {:.2} s, \
@@ -504,4 +547,39 @@ pub fn run(mut a: Args) -> Result<(), String> {
     );
     println!("  {}", out.join("drawing.png").display());
     Ok(())
+}
+
+/// Why the robot stopped an arm, in words, if it stopped one: which arm, which reflex or rule,
+/// when, and the joint and value where there is one.
+fn robot_stop(s: &RobotState, period_ns: u64) -> Option<String> {
+    let (i, a) = s.arms.iter().enumerate().find(|(_, a)| a.robot_mode() == shm_types::RobotMode::Stopped)?;
+    let arm = if i == shm_types::DRAWING_ARM { "drawing" } else { "camera" };
+    let reason = shm_types::StopReason::from_u32(a.stop_reason).map_or("unknown", |r| r.as_str());
+    let at = a.stop_tick as f64 * period_ns as f64 * 1e-9;
+    let detail = match shm_types::StopReason::from_u32(a.stop_reason) {
+        Some(shm_types::StopReason::JointVelocityViolation) if a.stop_joint > 0 => {
+            let j = a.stop_joint as usize;
+            let limit = ROBOT_DQ_MAX.get(j - 1).copied().unwrap_or(f64::NAN);
+            format!(": joint {j} at {:.3} rad/s (limit {limit} rad/s)", a.stop_value)
+        }
+        Some(shm_types::StopReason::CollisionReflex) => format!(": contact force {:.1} N", a.stop_value),
+        Some(shm_types::StopReason::CommunicationConstraintsViolation) => {
+            format!(": {:.0} commands lost in a row", a.stop_value)
+        }
+        _ => String::new(),
+    };
+    Some(format!("the robot stopped the {arm} arm at {at:.3} s of simulated time: {reason}{detail}"))
+}
+
+/// The Panda's joint velocity limits, rad/s (REFERENCE.md section 2), for the stop messages.
+const ROBOT_DQ_MAX: [f64; 7] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];
+
+fn arm_stop_json(i: usize, a: &shm_types::ArmState, period_ns: u64) -> Value {
+    json!({
+        "arm": if i == shm_types::DRAWING_ARM { "drawing" } else { "camera" },
+        "reason": shm_types::StopReason::from_u32(a.stop_reason).map_or("unknown", |r| r.as_str()),
+        "time_s": a.stop_tick as f64 * period_ns as f64 * 1e-9,
+        "joint": (a.stop_joint > 0).then_some(a.stop_joint),
+        "value": a.stop_value,
+    })
 }

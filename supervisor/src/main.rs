@@ -1,3 +1,4 @@
+#![recursion_limit = "256"]
 //! `avatar`: the command users run.
 //!
 //! ```text

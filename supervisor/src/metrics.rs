@@ -14,7 +14,7 @@ use crate::draw_cmd::{PEN_UP_GRACE_TICKS, Track, pose};
 /// Distance from each inked point to the commanded pen-down path (a polyline of the targets,
 /// searched within a second around the ink's time), both projected onto the paper plane.
 fn tracking_errors(
-    t: &Track,
+    commanded: &[(u64, Vector3<f64>)],
     inked: &[(u64, Vector3<f64>)],
     t_w_br: &Isometry3<f64>,
     t_br_paper: &Isometry3<f64>,
@@ -23,7 +23,7 @@ fn tracking_errors(
         let q = t_br_paper.inverse_transform_point(&Point3::from(*p_br));
         nalgebra::Vector2::new(q.x, q.y)
     };
-    let path: Vec<(u64, nalgebra::Vector2<f64>)> = t.commanded.iter().map(|(k, p)| (*k, to_plane(p))).collect();
+    let path: Vec<(u64, nalgebra::Vector2<f64>)> = commanded.iter().map(|(k, p)| (*k, to_plane(p))).collect();
     let mut out = Vec::with_capacity(inked.len());
     let mut lo = 0usize;
     for (k, p_w) in inked {
@@ -98,7 +98,15 @@ pub fn metrics(
     let inked: Vec<(u64, Vector3<f64>)> = window.clone().filter(|s| s.2).map(|s| (s.0, s.4)).collect();
     // The state of tick k follows the command of tick k - 1.
     let at = |v: &Vec<f64>, k: u64| v.get(k.saturating_sub(1) as usize).copied().unwrap_or(0.0);
-    let down_at = |k: u64| t.target_down.get(k as usize).copied().unwrap_or(false);
+    // rt-control follows the operator's targets `lookahead` ticks late (so that the pen is down
+    // when a stroke starts): pen-up rules are judged against the stream it follows.
+    let lookahead = std::fs::read_to_string(out.join("rt_control_summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str::<Value>(&s).ok())
+        .and_then(|v| v["lookahead_ticks"].as_u64())
+        .unwrap_or(0);
+    let down_at =
+        |k: u64| k.checked_sub(lookahead).and_then(|k| t.target_down.get(k as usize).copied()).unwrap_or(false);
     let (mut force_err2, mut force_n, mut contact_ticks) = (0.0, 0u64, 0u64);
     let (mut ink_while_up, mut lift_max, mut lifting_since, mut last_down_tick) = (0u64, 0u64, None::<u64>, 0u64);
     let mut prev_down = false;
@@ -128,7 +136,17 @@ pub fn metrics(
             lifting_since = None;
         }
     }
-    let errs = tracking_errors(t, &inked, &t_w_br, &t_br_paper);
+    let errs = tracking_errors(&t.commanded, &inked, &t_w_br, &t_br_paper);
+    // The shaped goal while pressing, against the operator's path (what the limits did not let the
+    // arm follow), and the ink against the shaped goal's path (the controller's own error).
+    let pressing: Vec<(u64, Vector3<f64>)> =
+        t.goals.iter().filter(|g| g.2 && g.0 >= t0 && g.0 < t1).map(|g| (g.0, g.1)).collect();
+    let pressing_w: Vec<(u64, Vector3<f64>)> =
+        pressing.iter().map(|(k, p)| (*k, t_w_br.transform_point(&Point3::from(*p)).coords)).collect();
+    let (shaped_rms, shaped_max) = stats(&tracking_errors(&t.commanded, &pressing_w, &t_w_br, &t_br_paper));
+    let (ctl_rms, ctl_max) = stats(&tracking_errors(&pressing, &inked, &t_w_br, &t_br_paper));
+    let coverage = ink_coverage(cfg, &t.commanded, &t_w_br, &t_w_paper_true, &out.join("ink.png"));
+    let lag = lag_behind_operator(t, t0, t1, dt);
     let (rms, max) = stats(&errs);
     let rt: Value = std::fs::read_to_string(out.join("rt_control_summary.json"))
         .ok()
@@ -196,6 +214,12 @@ pub fn metrics(
         "tracking_rms_mm": rms * 1e3,
         "tracking_max_mm": max * 1e3,
         "tracking_samples": errs.len(),
+        "ink_coverage": coverage,
+        "lag_ms": lag.0,
+        "lookahead_ms": lookahead as f64 * dt * 1e3,
+        "lag_distance_mm": {"p50": lag.1[0] * 1e3, "p99": lag.1[1] * 1e3, "max": lag.1[2] * 1e3},
+        "shaped_path_deviation_mm": {"rms": shaped_rms * 1e3, "max": shaped_max * 1e3},
+        "controller_tracking_mm": {"rms": ctl_rms * 1e3, "max": ctl_max * 1e3},
         "force_rms_n": if force_n > 0 { (force_err2 / force_n as f64).sqrt() } else { 0.0 },
         "contact_time_s": contact_ticks as f64 * dt,
         "calibration_offset_mm": offset_mm,
@@ -210,4 +234,100 @@ pub fn metrics(
         "wakeup_latency_us": rt["wakeup_latency_us"],
         "files": {"drawing": "drawing.png", "log": "log.mcap", "states": "states.bin"},
     }))
+}
+
+/// The share of the operator's pen-down path (during teleoperation, consecutive targets at most
+/// 20 ms apart, sampled every 0.25 mm) that has ink within the pen's width of it on the canvas
+/// (`ink.png`, pixel (col, row) at the true paper's (x, y)); `None` without a canvas or a path.
+fn ink_coverage(
+    cfg: &Config,
+    commanded: &[(u64, Vector3<f64>)],
+    t_w_br: &Isometry3<f64>,
+    t_w_paper_true: &Isometry3<f64>,
+    ink_png: &Path,
+) -> Option<f64> {
+    let file = std::fs::File::open(ink_png).ok()?;
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().ok()?;
+    let mut buf = vec![0; reader.output_buffer_size()?];
+    let info = reader.next_frame(&mut buf).ok()?;
+    if info.color_type != png::ColorType::Grayscale || info.bit_depth != png::BitDepth::Eight {
+        return None;
+    }
+    let (w, h) = (info.width as i64, info.height as i64);
+    let px = cfg.sim.canvas_pixel_m;
+    let radius_px = (cfg.scene.pen.width_m / px).ceil() as i64;
+    let inked = |x: f64, y: f64| {
+        let (c, r) = ((x / px).floor() as i64, (y / px).floor() as i64);
+        for dr in -radius_px..=radius_px {
+            for dc in -radius_px..=radius_px {
+                let (cc, rr) = (c + dc, r + dr);
+                if dc * dc + dr * dr <= radius_px * radius_px
+                    && (0..w).contains(&cc)
+                    && (0..h).contains(&rr)
+                    && buf[(rr * w + cc) as usize] < 128
+                {
+                    return true;
+                }
+            }
+        }
+        false
+    };
+    let t_paper_br = t_w_paper_true.inverse() * t_w_br;
+    let on_paper = |p: &Vector3<f64>| t_paper_br.transform_point(&Point3::from(*p)).coords;
+    let (mut covered, mut total) = (0u64, 0u64);
+    for pair in commanded.windows(2) {
+        let ((k0, a), (k1, b)) = (pair[0], pair[1]);
+        if k1 - k0 > 20 {
+            continue;
+        }
+        let (a, b) = (on_paper(&a), on_paper(&b));
+        let steps = ((b - a).xy().norm() / px).ceil().max(1.0) as usize;
+        for i in 0..steps {
+            let p = a + (b - a) * (i as f64 / steps as f64);
+            total += 1;
+            covered += inked(p.x, p.y) as u64;
+        }
+    }
+    (total > 0).then(|| covered as f64 / total as f64)
+}
+
+/// How far the shaped goal lags behind the operator, over teleoperation ticks `[t0, t1)`: the time
+/// shift (ms, 0..=1000 in steps of one tick) that best aligns the goal with the operator's
+/// targets (least mean distance), and the distance between the goal and the operator's latest
+/// target at the same tick (p50, p99, max, m).
+fn lag_behind_operator(t: &Track, t0: u64, t1: u64, dt: f64) -> (f64, [f64; 3]) {
+    let goals: Vec<&(u64, Vector3<f64>, bool)> = t.goals.iter().filter(|g| g.0 >= t0 && g.0 < t1).collect();
+    if goals.is_empty() || t.operator.is_empty() {
+        return (0.0, [0.0; 3]);
+    }
+    // The operator's target held at each tick from the first one on.
+    let k_first = t.operator[0].0;
+    let k_last = goals.last().map_or(k_first, |g| g.0);
+    let mut held = Vec::with_capacity((k_last.saturating_sub(k_first) + 1) as usize);
+    let mut j = 0;
+    for k in k_first..=k_last {
+        while j + 1 < t.operator.len() && t.operator[j + 1].0 <= k {
+            j += 1;
+        }
+        held.push(t.operator[j].1);
+    }
+    let at = |k: u64| held.get(k.checked_sub(k_first)? as usize).copied();
+    let mut dist: Vec<f64> = goals.iter().filter_map(|g| at(g.0).map(|p| (p - g.1).norm())).collect();
+    let max_shift = (1.0 / dt) as u64;
+    let mut best = (f64::INFINITY, 0u64);
+    for shift in 0..=max_shift {
+        let (mut sum, mut n) = (0.0, 0u64);
+        for g in goals.iter().step_by(5) {
+            if let Some(p) = g.0.checked_sub(shift).and_then(at) {
+                sum += (p - g.1).norm();
+                n += 1;
+            }
+        }
+        if n > 0 && sum / (n as f64) < best.0 {
+            best = (sum / n as f64, shift);
+        }
+    }
+    let max = dist.iter().copied().fold(0.0, f64::max);
+    let (p50, p99) = (percentile(&mut dist, 0.5), percentile(&mut dist, 0.99));
+    (best.1 as f64 * dt * 1e3, [p50, p99, max])
 }

@@ -18,18 +18,19 @@ use avatar_core::args::Args;
 use avatar_core::config::{Config, Mode};
 use avatar_core::shutdown;
 use nalgebra::{Isometry3, Vector3};
-use serde_json::{Value, json};
+use serde_json::json;
 use shm_types::ipc::{Ipc, Reader};
 use shm_types::services::{
     CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIEWPOINT,
 };
 use shm_types::{
     CameraCondition, CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState, SimTruth,
-    ViewpointReport, WireBytes,
+    StopReason, ViewpointReport, WireBytes,
 };
 
 use crate::children::{Stack, clean_dead_nodes, describe, sibling};
 use crate::mcap::McapWriter;
+use crate::metrics::{arm_name, reason_name, stopped_arms};
 
 /// Bit of `TabletSample::buttons`: the pen is within the tablet's range.
 const IN_RANGE: u32 = 1 << 1;
@@ -58,8 +59,6 @@ pub(crate) struct Track {
     pub(crate) drew: bool,
     pub(crate) last_pen_down_tick: u64,
     pub(crate) out_of_range_since: Option<u64>,
-    /// Pen-down targets during teleoperation: (tick, position in bR).
-    pub(crate) commanded: Vec<(u64, Vector3<f64>)>,
     /// Every SimTruth: (tick, in contact, inking, normal force N, tip in the world).
     pub(crate) truths: Vec<(u64, bool, bool, f64, Vector3<f64>)>,
     /// Desired normal force of each tick's command (from the feedback), indexed by tick.
@@ -76,7 +75,8 @@ pub(crate) struct Track {
     pub(crate) viewpoints: Vec<ViewpointReport>,
     /// Camera targets received.
     pub(crate) camera_targets: u64,
-    /// Every teleoperation target: (tick, tip position in bR, pen down).
+    /// Every teleoperation target: (tick, tip position in bR, pen down); the pen-down ones are the
+    /// commanded path the drawing is measured against.
     pub(crate) operator: Vec<(u64, Vector3<f64>, bool)>,
     /// The shaped goal rt-control followed each tick: (tick, tip position in bR, pressing).
     pub(crate) goals: Vec<(u64, Vector3<f64>, bool)>,
@@ -222,7 +222,6 @@ impl Recorder {
             if down {
                 t.drew = true;
                 t.last_pen_down_tick = p.tick;
-                t.commanded.push((p.tick, Vector3::new(p.t_br_pen[3], p.t_br_pen[7], p.t_br_pen[11])));
             }
             if p.sample.buttons & IN_RANGE == 0 {
                 t.out_of_range_since.get_or_insert(p.tick);
@@ -346,6 +345,12 @@ pub fn run(mut a: Args) -> Result<(), String> {
     let (source, shape) = source_arg(&what)?;
     let config = crate::run_dir::config_path(config)?;
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;
+    // The joints' velocity limits, as the simulator's reflex reads them, for the stop messages.
+    let dq_max: Vec<f64> = robot_model::Model::from_urdf(&cfg.robot.urdf)
+        .map_err(|e| format!("{}: {e}", cfg.robot.urdf.display()))?
+        .joint_limits()
+        .map(|l| l.velocity)
+        .collect();
     let mode = mode.unwrap_or(cfg.run.mode);
     let mode_s = if mode == Mode::Lockstep { "lockstep" } else { "realtime" };
     let source_s = check_source(&config, &source)?;
@@ -417,7 +422,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
         if track.done_tick.is_some() {
             break None;
         }
-        if let Some(cause) = track.last_state.as_ref().and_then(|s| robot_stop(s, period_ns)) {
+        if let Some(cause) = track.last_state.as_ref().and_then(|s| robot_stop(s, period_ns, &dq_max)) {
             break Some(cause);
         }
         if last_child_check.elapsed() > Duration::from_millis(10) {
@@ -476,7 +481,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
     // Whatever ended the run, the root cause first: an arm the robot stopped explains a child
     // that exited after it.
     let mut failure = failure;
-    if let (Some(f), Some(stop)) = (&failure, track.last_state.as_ref().and_then(|s| robot_stop(s, period_ns)))
+    if let (Some(f), Some(stop)) = (&failure, track.last_state.as_ref().and_then(|s| robot_stop(s, period_ns, &dq_max)))
         && !f.starts_with("the robot stopped")
     {
         failure = Some(format!("{stop} (then {f})"));
@@ -491,20 +496,8 @@ pub fn run(mut a: Args) -> Result<(), String> {
     let outcome = match &failure {
         None => json!({"status": "completed"}),
         Some(f) if f == "interrupted" => json!({"status": "interrupted", "cause": "Ctrl-C or SIGTERM"}),
-        Some(f) => {
-            let mut o = json!({"status": "stopped", "cause": f});
-            if let Some(s) = &track.last_state {
-                let arms: Vec<Value> = s
-                    .arms
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, a)| a.robot_mode() == shm_types::RobotMode::Stopped)
-                    .map(|(i, a)| arm_stop_json(i, a, period_ns))
-                    .collect();
-                o["arms_stopped"] = json!(arms);
-            }
-            o
-        }
+        // Which arms the robot stopped, and with what, is the metrics' `arms_stopped`.
+        Some(f) => json!({"status": "stopped", "cause": f}),
     };
     let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
     let mut metrics = crate::metrics::metrics(&cfg, mode_s, &camera, planner_restarts, &track, &shape, &out)?;
@@ -550,36 +543,24 @@ pub fn run(mut a: Args) -> Result<(), String> {
 }
 
 /// Why the robot stopped an arm, in words, if it stopped one: which arm, which reflex or rule,
-/// when, and the joint and value where there is one.
-fn robot_stop(s: &RobotState, period_ns: u64) -> Option<String> {
-    let (i, a) = s.arms.iter().enumerate().find(|(_, a)| a.robot_mode() == shm_types::RobotMode::Stopped)?;
-    let arm = if i == shm_types::DRAWING_ARM { "drawing" } else { "camera" };
-    let reason = shm_types::StopReason::from_u32(a.stop_reason).map_or("unknown", |r| r.as_str());
-    let at = a.stop_tick as f64 * period_ns as f64 * 1e-9;
-    let detail = match shm_types::StopReason::from_u32(a.stop_reason) {
-        Some(shm_types::StopReason::JointVelocityViolation) if a.stop_joint > 0 => {
+/// when, and the joint and value (with the joint's velocity limit `dq_max`, rad/s) where there is
+/// one.
+fn robot_stop(s: &RobotState, period_ns: u64, dq_max: &[f64]) -> Option<String> {
+    let (i, a) = stopped_arms(s).next()?;
+    let detail = match StopReason::from_u32(a.stop_reason) {
+        Some(StopReason::JointVelocityViolation) if a.stop_joint > 0 => {
             let j = a.stop_joint as usize;
-            let limit = ROBOT_DQ_MAX.get(j - 1).copied().unwrap_or(f64::NAN);
+            let limit = dq_max.get(j - 1).copied().unwrap_or(f64::NAN);
             format!(": joint {j} at {:.3} rad/s (limit {limit} rad/s)", a.stop_value)
         }
-        Some(shm_types::StopReason::CollisionReflex) => format!(": contact force {:.1} N", a.stop_value),
-        Some(shm_types::StopReason::CommunicationConstraintsViolation) => {
-            format!(": {:.0} commands lost in a row", a.stop_value)
-        }
+        Some(StopReason::CollisionReflex) => format!(": contact force {:.1} N", a.stop_value),
+        Some(StopReason::CommunicationConstraintsViolation) => format!(": {:.0} commands lost in a row", a.stop_value),
         _ => String::new(),
     };
-    Some(format!("the robot stopped the {arm} arm at {at:.3} s of simulated time: {reason}{detail}"))
-}
-
-/// The Panda's joint velocity limits, rad/s (REFERENCE.md section 2), for the stop messages.
-const ROBOT_DQ_MAX: [f64; 7] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];
-
-fn arm_stop_json(i: usize, a: &shm_types::ArmState, period_ns: u64) -> Value {
-    json!({
-        "arm": if i == shm_types::DRAWING_ARM { "drawing" } else { "camera" },
-        "reason": shm_types::StopReason::from_u32(a.stop_reason).map_or("unknown", |r| r.as_str()),
-        "time_s": a.stop_tick as f64 * period_ns as f64 * 1e-9,
-        "joint": (a.stop_joint > 0).then_some(a.stop_joint),
-        "value": a.stop_value,
-    })
+    Some(format!(
+        "the robot stopped the {} arm at {:.3} s of simulated time: {}{detail}",
+        arm_name(i),
+        a.stop_tick as f64 * period_ns as f64 * 1e-9,
+        reason_name(a)
+    ))
 }

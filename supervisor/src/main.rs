@@ -1,4 +1,3 @@
-#![recursion_limit = "256"]
 //! `avatar`: the command users run.
 //!
 //! ```text
@@ -6,6 +5,9 @@
 //! avatar run   [--config FILE] [--out DIR [--force]] [--duration-s S] [--mode lockstep|realtime]
 //! avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
 //! ```
+
+// metrics.json is one json! literal of some fifty keys.
+#![recursion_limit = "256"]
 
 mod children;
 mod draw_cmd;

@@ -7,7 +7,7 @@ use std::path::Path;
 use avatar_core::config::Config;
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde_json::{Value, json};
-use shm_types::ViewpointReport;
+use shm_types::{ArmState, DRAWING_ARM, RobotMode, RobotState, StopReason, ViewpointReport};
 
 use crate::draw_cmd::{PEN_UP_GRACE_TICKS, Track, pose};
 
@@ -59,6 +59,27 @@ fn stats(v: &[f64]) -> (f64, f64) {
     (rms, v.iter().copied().fold(0.0, f64::max))
 }
 
+/// A process's summary in the run folder (`rt_control_summary.json`, ...), `Null` if it is missing
+/// or unreadable (a process that did not get to write it).
+fn summary(out: &Path, name: &str) -> Value {
+    std::fs::read_to_string(out.join(name)).ok().and_then(|s| serde_json::from_str(&s).ok()).unwrap_or(Value::Null)
+}
+
+/// The arms the robot stopped in `s` (a reflex, lost commands, a fault), with their index.
+pub(crate) fn stopped_arms(s: &RobotState) -> impl Iterator<Item = (usize, &ArmState)> {
+    s.arms.iter().enumerate().filter(|(_, a)| a.robot_mode() == RobotMode::Stopped)
+}
+
+/// `drawing` or `camera`.
+pub(crate) fn arm_name(i: usize) -> &'static str {
+    if i == DRAWING_ARM { "drawing" } else { "camera" }
+}
+
+/// The name of what stopped `a` (`StopReason::as_str`).
+pub(crate) fn reason_name(a: &ArmState) -> &'static str {
+    StopReason::from_u32(a.stop_reason).map_or("unknown", |r| r.as_str())
+}
+
 /// `p`-th percentile (0..=1) of `v` by nearest rank; 0 for an empty list.
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     if v.is_empty() {
@@ -98,13 +119,10 @@ pub fn metrics(
     let inked: Vec<(u64, Vector3<f64>)> = window.clone().filter(|s| s.2).map(|s| (s.0, s.4)).collect();
     // The state of tick k follows the command of tick k - 1.
     let at = |v: &Vec<f64>, k: u64| v.get(k.saturating_sub(1) as usize).copied().unwrap_or(0.0);
+    let rt = summary(out, "rt_control_summary.json");
     // rt-control follows the operator's targets `lookahead` ticks late (so that the pen is down
     // when a stroke starts): pen-up rules are judged against the stream it follows.
-    let lookahead = std::fs::read_to_string(out.join("rt_control_summary.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str::<Value>(&s).ok())
-        .and_then(|v| v["lookahead_ticks"].as_u64())
-        .unwrap_or(0);
+    let lookahead = rt["lookahead_ticks"].as_u64().unwrap_or(0);
     let down_at =
         |k: u64| k.checked_sub(lookahead).and_then(|k| t.target_down.get(k as usize).copied()).unwrap_or(false);
     let (mut force_err2, mut force_n, mut contact_ticks) = (0.0, 0u64, 0u64);
@@ -136,27 +154,22 @@ pub fn metrics(
             lifting_since = None;
         }
     }
-    let errs = tracking_errors(&t.commanded, &inked, &t_w_br, &t_br_paper);
+    // The commanded path: the operator's pen-down targets.
+    let commanded: Vec<(u64, Vector3<f64>)> = t.operator.iter().filter(|o| o.2).map(|o| (o.0, o.1)).collect();
+    let errs = tracking_errors(&commanded, &inked, &t_w_br, &t_br_paper);
     // The shaped goal while pressing, against the operator's path (what the limits did not let the
     // arm follow), and the ink against the shaped goal's path (the controller's own error).
     let pressing: Vec<(u64, Vector3<f64>)> =
         t.goals.iter().filter(|g| g.2 && g.0 >= t0 && g.0 < t1).map(|g| (g.0, g.1)).collect();
     let pressing_w: Vec<(u64, Vector3<f64>)> =
         pressing.iter().map(|(k, p)| (*k, t_w_br.transform_point(&Point3::from(*p)).coords)).collect();
-    let (shaped_rms, shaped_max) = stats(&tracking_errors(&t.commanded, &pressing_w, &t_w_br, &t_br_paper));
+    let (shaped_rms, shaped_max) = stats(&tracking_errors(&commanded, &pressing_w, &t_w_br, &t_br_paper));
     let (ctl_rms, ctl_max) = stats(&tracking_errors(&pressing, &inked, &t_w_br, &t_br_paper));
-    let coverage = ink_coverage(cfg, &t.commanded, &t_w_br, &t_w_paper_true, &out.join("ink.png"));
+    let coverage = ink_coverage(cfg, &commanded, &t_w_br, &t_w_paper_true, &out.join("ink.png"));
     let lag = lag_behind_operator(t, t0, t1, dt);
     let (rms, max) = stats(&errs);
-    let rt: Value = std::fs::read_to_string(out.join("rt_control_summary.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str(&s).ok())
-        .unwrap_or(Value::Null);
     // tablet-io's samples left out (read from a recording, or rejected while streaming).
-    let tablet: Value = std::fs::read_to_string(out.join("tablet_io_summary.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str(&s).ok())
-        .unwrap_or(Value::Null);
+    let tablet = summary(out, "tablet_io_summary.json");
     let rejected_samples = tablet["rejected"].as_u64().unwrap_or(0);
     let lost = t.last_state.map_or(0, |s| s.arms.iter().map(|a| a.lost_commands).sum::<u64>());
     let completion = match (t.teleop_start_tick, t.done_tick) {
@@ -175,18 +188,23 @@ pub fn metrics(
     let mut step_ms: Vec<f64> = t.viewpoints.iter().map(|v| v.step_ns as f64 * 1e-6).collect();
     let step_max = step_ms.iter().copied().fold(0.0, f64::max);
     let (step_p50, step_p99) = (percentile(&mut step_ms, 0.5), percentile(&mut step_ms, 0.99));
-    let planner: Value = std::fs::read_to_string(out.join("planner_summary.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str(&s).ok())
-        .unwrap_or(Value::Null);
+    let planner = summary(out, "planner_summary.json");
     let last_vp = t.viewpoints.last();
-    // An arm the robot stopped (a reflex, a fault) by the end of the run, with why.
+    // An arm the robot stopped (a reflex, a fault) by the end of the run, with what stopped it.
+    let period_ns = cfg.run.period_us * 1000;
     let arms_stopped: Vec<Value> = t
         .last_state
         .iter()
-        .flat_map(|s| s.arms.iter().enumerate().map(|(i, a)| (i, *a)).collect::<Vec<_>>())
-        .filter(|(_, a)| a.robot_mode() == shm_types::RobotMode::Stopped)
-        .map(|(i, a)| json!({"arm": if i == 0 { "drawing" } else { "camera" }, "reason": shm_types::StopReason::from_u32(a.stop_reason).map_or("unknown", |r| r.as_str())}))
+        .flat_map(stopped_arms)
+        .map(|(i, a)| {
+            json!({
+                "arm": arm_name(i),
+                "reason": reason_name(a),
+                "time_s": a.stop_tick as f64 * period_ns as f64 * 1e-9,
+                "joint": (a.stop_joint > 0).then_some(a.stop_joint),
+                "value": a.stop_value,
+            })
+        })
         .collect();
     // The longest time the camera went without a frame (a planner restart, say), s.
     let hold_ticks = t.viewpoints.windows(2).map(|w| w[1].tick.saturating_sub(w[0].tick)).max().unwrap_or(0);

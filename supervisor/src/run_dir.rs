@@ -108,19 +108,33 @@ fn prepare_out(dir: &Path, force: bool) -> Result<(), String> {
     Ok(())
 }
 
+/// `text` padded with spaces to [`METRICS_RESERVED_BYTES`] (a longer one as it is), ending in a
+/// newline.
+fn padded(mut text: String) -> String {
+    if text.len() < METRICS_RESERVED_BYTES {
+        text.extend(std::iter::repeat_n(' ', METRICS_RESERVED_BYTES - text.len() - 1));
+        text.push('\n');
+    }
+    text
+}
+
+/// Writes `text` over `path` from its start, in place (the blocks it already has are reused, so
+/// a full disk cannot refuse a text no longer than the file), cuts the file to `text`'s length and
+/// syncs it.
+fn write_in_place(path: &Path, text: &str) -> std::io::Result<()> {
+    let mut f = std::fs::OpenOptions::new().write(true).create(true).truncate(false).open(path)?;
+    f.rewind()?;
+    f.write_all(text.as_bytes())?;
+    f.set_len(text.len() as u64)?;
+    f.sync_all()
+}
+
 /// Writes `dir/metrics.json` as a placeholder (`"outcome": "running"`) padded with spaces to
 /// [`METRICS_RESERVED_BYTES`]: the space the final metrics need is taken while there is space.
 pub fn reserve_metrics(dir: &Path) -> Result<(), String> {
     let path = dir.join("metrics.json");
-    let mut text = String::from("{\"outcome\": \"running\"}\n");
-    text.extend(std::iter::repeat_n(' ', METRICS_RESERVED_BYTES - text.len() - 1));
-    text.push('\n');
-    let write = || -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&path)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()
-    };
-    write().map_err(|e| format!("cannot reserve {}: {e}", path.display()))
+    write_in_place(&path, &padded("{\"outcome\": \"running\"}\n".into()))
+        .map_err(|e| format!("cannot reserve {}: {e}", path.display()))
 }
 
 /// Records in the reserved `metrics.json` that the run stopped early and why (`"outcome":
@@ -131,16 +145,7 @@ pub fn note_stopped(dir: &Path, reason: &str) {
     let mut text =
         serde_json::to_string(&serde_json::json!({"outcome": "stopped", "reason": reason})).unwrap_or_default();
     text.push('\n');
-    if text.len() < METRICS_RESERVED_BYTES {
-        text.extend(std::iter::repeat_n(' ', METRICS_RESERVED_BYTES - text.len() - 1));
-        text.push('\n');
-    }
-    let write = || -> std::io::Result<()> {
-        let mut f = std::fs::OpenOptions::new().write(true).create(true).truncate(false).open(&path)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()
-    };
-    if let Err(e) = write() {
+    if let Err(e) = write_in_place(&path, &padded(text)) {
         eprintln!("avatar: {}: {e}", path.display());
     }
 }
@@ -152,14 +157,7 @@ pub fn write_metrics(dir: &Path, metrics: &serde_json::Value) -> Result<(), Stri
     let path = dir.join("metrics.json");
     let mut text = serde_json::to_string_pretty(metrics).unwrap_or_default();
     text.push('\n');
-    let write = || -> std::io::Result<()> {
-        let mut f = std::fs::OpenOptions::new().write(true).create(true).truncate(false).open(&path)?;
-        f.rewind()?;
-        f.write_all(text.as_bytes())?;
-        f.set_len(text.len() as u64)?;
-        f.sync_all()
-    };
-    write().map_err(|e| {
+    write_in_place(&path, &text).map_err(|e| {
         eprintln!("avatar: the metrics, which could not be written to {}:\n{text}", path.display());
         format!("{}: {e}", path.display())
     })

@@ -133,10 +133,6 @@ pub struct ShapedGoal {
     pub goal: PenGoal,
     /// Distance from the shaped goal's tip to the target's, m.
     pub lag_m: f64,
-    /// The joint-limit factor applied to the translation's velocity bounds this tick, 0..=1.
-    pub velocity_scale: f64,
-    /// The joint-limit factor applied to the translation's acceleration bounds this tick, 0..=1.
-    pub acceleration_scale: f64,
     /// Height of the shaped tip above the paper, m.
     pub height_m: f64,
 }
@@ -333,13 +329,7 @@ impl PenShaper {
             pen_down: target.pen_down,
             force_n: target.force_n,
         };
-        ShapedGoal {
-            lag_m: (target.pose.translation.vector - p_br).norm(),
-            velocity_scale: scales[0][0],
-            acceleration_scale: scales[0][1],
-            height_m: p_paper.z,
-            goal,
-        }
+        ShapedGoal { lag_m: (target.pose.translation.vector - p_br).norm(), height_m: p_paper.z, goal }
     }
 }
 

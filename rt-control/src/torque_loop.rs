@@ -158,8 +158,6 @@ pub struct LoopOutput {
     pub rejected_total: u64,
     /// The tick teleoperation began (the tablet's time origin), once it has.
     pub teleoperation_since: Option<u64>,
-    /// The shaper's tick, while it shapes the goal (teleoperation and pen-up hold).
-    pub shaped: Option<ShapedGoal>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -236,8 +234,10 @@ impl TorqueLoop {
     /// Builds the loop for `model` (the flange frame `flange`).
     pub fn new(model: Model, flange: FrameId, cfg: LoopConfig) -> Result<Self, DrawingError> {
         let n = cfg.calibration_points.len();
-        let dq_max: Vec<f64> = ctl_model_dq_max(&model);
-        let dq_max: [f64; DOF] = core::array::from_fn(|i| dq_max[i]);
+        let mut dq_max = [f64::INFINITY; DOF];
+        for (limit, l) in dq_max.iter_mut().zip(model.joint_limits()) {
+            *limit = l.velocity;
+        }
         // The joint-limit factor rarely drops below one half over the sheet: size for that.
         let lookahead = lookahead_ticks(&cfg.shaping, cfg.dt, cfg.pen_up_height_m, cfg.target_period_ticks, 0.5);
         let ctl = DrawingController::new(model, flange, cfg.drawing)?;
@@ -378,7 +378,6 @@ impl TorqueLoop {
     pub fn step(&mut self, input: &LoopInput) -> LoopOutput {
         let tick = input.tick;
         let (pen_now, j_pen) = self.ctl.pen_kinematics(&input.drawing.q);
-        let mut shaped = None;
         if !self.started {
             // Keep the start's yaw; tilt the pen axis onto the paper's inward normal.
             let z0 = pen_now.rotation * Vector3::z();
@@ -462,19 +461,16 @@ impl TorqueLoop {
                                 g
                             };
                             let sh = self.shaper.step(&to, &j_pen);
-                            let goal = sh.goal;
                             self.pressing = g.pen_down && (press_now || self.may_press(tick, &g, &sh));
                             if !g.pen_down {
                                 self.stroke_start = None;
                             }
-                            self.goal = goal;
-                            shaped = Some(sh);
+                            self.goal = sh.goal;
                         }
                     }
                     LoopPhase::PenUpHold => {
                         let sh = self.shaper.step(&PenGoal::at_rest(self.hold_pose, false, 0.0), &j_pen);
                         self.goal = sh.goal;
-                        shaped = Some(sh);
                     }
                     _ => self.goal = PenGoal::at_rest(self.goal.pose, false, 0.0),
                 }
@@ -501,7 +497,6 @@ impl TorqueLoop {
             rejected,
             rejected_total: self.guard.total_rejections() + self.camera_follower.rejected(),
             teleoperation_since: self.teleoperation_since,
-            shaped,
         }
     }
 
@@ -622,9 +617,4 @@ impl LoopConfig {
             pen_up_height_m: cfg.tablet.pen_up_height_m,
         }
     }
-}
-
-/// The model's joint velocity limits, rad/s.
-fn ctl_model_dq_max(model: &Model) -> Vec<f64> {
-    model.joint_limits().map(|l| l.velocity).collect()
 }

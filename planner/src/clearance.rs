@@ -290,6 +290,12 @@ impl Clearance {
     /// min_table)`; negative when a clearance (with the guard) is broken. Allocation-free.
     pub fn margin(&mut self, q_cam: &[f64; 7]) -> f64 {
         let (arm, table) = self.distances(q_cam);
+        self.margin_of(arm, table)
+    }
+
+    /// [`Clearance::margin`] of distances already measured (`arm`, `table`, m, as
+    /// [`Clearance::distances`] returns them).
+    pub fn margin_of(&self, arm: f64, table: f64) -> f64 {
         (arm - self.config.min_arm_m - self.config.guard_arm_m).min(table - self.config.min_table_m)
     }
 

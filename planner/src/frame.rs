@@ -210,7 +210,6 @@ pub struct CameraPlanner {
     measured_pair: (usize, usize),
     /// `st`: away from the stationary pose, backing off or on the way back.
     st_away: bool,
-    min_arm_m: f64,
 }
 
 impl CameraPlanner {
@@ -270,7 +269,6 @@ impl CameraPlanner {
             backoff_frames: 0,
             measured_pair: (0, 0),
             st_away: false,
-            min_arm_m: cfg.planner.clearance_arm_m,
         })
     }
 
@@ -435,6 +433,17 @@ impl CameraPlanner {
         }
     }
 
+    /// `au`: [`Self::keep_target_clear`], and the planner's next candidates start from the pose
+    /// backed off to. Returns whether it backed off.
+    fn back_off_and_replan(&mut self, measured: f64) -> bool {
+        let backed_off = self.keep_target_clear(measured);
+        if backed_off {
+            let q = self.q_target;
+            self.planner.reset(q);
+        }
+        backed_off
+    }
+
     /// `st`: the stationary pose while it is clear of the drawing arm; otherwise away from it,
     /// backing off, and back (a bounded joint step a frame, each step clear) once it is clear by
     /// [`STATIONARY_RETURN_M`] more. Returns whether it backed off.
@@ -488,16 +497,14 @@ impl CameraPlanner {
         self.scorer.prepare(&self.grid, now);
         let actual = self.scorer.score(&t_actual, &self.occlusion, &self.grid);
         let pen_tip_visible = self.scorer.sees(&t_actual, &self.occlusion, &self.pen_w);
-        let (clearance_arm_m, measured) = match self.planner.clearance_mut() {
+        let (clearance_arm_m, measured, violation) = match self.planner.clearance_mut() {
             Some(c) => {
                 let (arm, table) = c.distances(&input.camera_q);
-                let guard = c.config().guard_arm_m;
                 self.measured_pair = c.closest_index();
-                (arm, (arm - self.min_arm_m - guard).min(table - c.config().min_table_m))
+                (arm, c.margin_of(arm, table), arm < c.config().min_arm_m)
             }
-            None => (f64::INFINITY, f64::INFINITY),
+            None => (f64::INFINITY, f64::INFINITY, false),
         };
-        let violation = clearance_arm_m < self.min_arm_m;
         self.clearance_violations += violation as u64;
         self.clearance_min_m = self.clearance_min_m.min(clearance_arm_m);
         self.scorer.mark_seen(&t_actual, &self.occlusion, &mut self.grid, now);
@@ -514,6 +521,8 @@ impl CameraPlanner {
             }
             CameraCondition::Autonomous if !input.drawing_fresh => {
                 self.stale_frames += 1;
+                // Held on a stale state: still never towards a drawing arm last seen close.
+                backed_off = self.back_off_and_replan(measured);
                 FrameStatus::StaleState
             }
             CameraCondition::Autonomous => {
@@ -527,23 +536,11 @@ impl CameraPlanner {
                 } else {
                     self.unreachable_frames += 1;
                     // No candidate keeps (or improves) the clearance: back off by itself.
-                    backed_off = self.keep_target_clear(measured);
-                    if backed_off {
-                        let q = self.q_target;
-                        self.planner.reset(q);
-                    }
+                    backed_off = self.back_off_and_replan(measured);
                     FrameStatus::NoneReachable
                 }
             }
         };
-        if self.condition == CameraCondition::Autonomous && !input.drawing_fresh {
-            // Held on a stale state: still never towards a drawing arm last seen close.
-            backed_off = self.keep_target_clear(measured);
-            if backed_off {
-                let q = self.q_target;
-                self.planner.reset(q);
-            }
-        }
         self.backoff_frames += backed_off as u64;
         let q_sent = self.q_target;
         let clearance_target_m = self.planner.clearance_mut().map_or(f64::INFINITY, |c| c.distances(&q_sent).0);

@@ -15,6 +15,18 @@ pub const SUPERVISOR_PID_ENV: &str = "AVATAR_SUPERVISOR_PID";
 /// The signal a child gets when its supervisor dies.
 pub const PARENT_DEATH_SIGNAL: i32 = libc::SIGTERM;
 
+/// How long a peer may stay silent, however it looks, before a process takes it for gone: a
+/// killed process's publisher stays registered with iceoryx2 until the dead-node cleanup, s.
+pub const PEER_DEAD: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// Whether a peer that has been heard from before and is silent for `quiet` is gone: silent
+/// longer than `silent_limit` with none of its publishers left (`publishers`), or longer than
+/// [`PEER_DEAD`] whatever iceoryx2 says. A peer that is there but silent (a controller counted
+/// lost, a starved process) is not gone before [`PEER_DEAD`].
+pub fn peer_gone(quiet: std::time::Duration, silent_limit: std::time::Duration, publishers: usize) -> bool {
+    quiet > PEER_DEAD || (quiet > silent_limit && publishers == 0)
+}
+
 /// Exits the process (status 2, saying why on stderr, as `name: ...`) if it was started by a
 /// supervisor that is no longer its parent. Call it once, near the top of `main`, from the main
 /// thread.
@@ -48,6 +60,16 @@ pub fn check_parent(value: &str, parent: i32) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_silent_peer_is_gone_once_its_publishers_are_or_after_the_dead_time() {
+        let s = |secs: u64| std::time::Duration::from_secs(secs);
+        assert!(!peer_gone(s(2), s(3), 0));
+        assert!(peer_gone(s(4), s(3), 0));
+        assert!(!peer_gone(s(4), s(3), 1));
+        assert!(!peer_gone(s(29), s(3), 1));
+        assert!(peer_gone(s(31), s(3), 1));
+    }
 
     #[test]
     fn the_parent_must_be_the_supervisor() {

@@ -82,11 +82,9 @@ const MAX_LOGGED_TICKS: usize = 600_000;
 
 /// With an external controller: once it has answered, a controller silent this long (wall
 /// time; in lockstep this long after the lockstep timeout) whose command publisher is gone has
-/// ended, and so does the run, in order...
+/// ended, and so does the run, in order; so has one silent for `lifecycle::PEER_DEAD`, even if its
+/// publisher is still registered (`avatar_core::lifecycle::peer_gone`).
 const CONTROLLER_SILENT: Duration = Duration::from_secs(3);
-/// ... and one silent this long has too, even if its publisher is still registered (a killed
-/// process's stays until the dead-node cleanup).
-const CONTROLLER_DEAD: Duration = Duration::from_secs(30);
 
 fn run() -> Result<(), String> {
     let opts = parse_args()?;
@@ -203,7 +201,7 @@ fn run() -> Result<(), String> {
             last_command = Some(std::time::Instant::now());
         } else if opts.external_controller
             && let Some(silent) = last_command.map(|t| t.elapsed())
-            && (silent > CONTROLLER_DEAD || (silent > silent_limit && commands.publisher_count() == 0))
+            && avatar_core::lifecycle::peer_gone(silent, silent_limit, commands.publisher_count())
         {
             eprintln!(
                 "sim: tick {k}: the controller is gone (silent for {:.1} s); ending the run",

@@ -113,11 +113,10 @@ impl Paper {
 }
 
 /// Once the robot side has published, this long without a new state (and at least the lockstep
-/// timeout plus 3 s) with no state publisher left means it is gone: the process ends in order...
+/// timeout plus 3 s) with no state publisher left means it is gone: the process ends in order; so
+/// does `lifecycle::PEER_DEAD` without a state, even if its publisher is still registered
+/// (`avatar_core::lifecycle::peer_gone`).
 const ROBOT_SILENT: Duration = Duration::from_secs(5);
-/// ... and this long without a state, even if its publisher is still registered (a killed
-/// process's stays until the dead-node cleanup).
-const ROBOT_DEAD: Duration = Duration::from_secs(30);
 
 fn run() -> Result<(), String> {
     let opts = parse_args()?;
@@ -194,7 +193,7 @@ fn run() -> Result<(), String> {
     let silent = ROBOT_SILENT.max(Duration::from_millis(cfg.run.lockstep_timeout_ms) + Duration::from_secs(3));
     let robot_gone = |last_state: Option<Instant>, states: &Reader<shm_types::RobotState>| {
         let Some(quiet) = last_state.map(|t| t.elapsed()) else { return false };
-        let gone = quiet > ROBOT_DEAD || (quiet > silent && states.publisher_count() == 0);
+        let gone = avatar_core::lifecycle::peer_gone(quiet, silent, states.publisher_count());
         if gone {
             eprintln!("tablet-io: the robot side is gone (silent for {:.1} s); ending", quiet.as_secs_f64());
         }

@@ -92,6 +92,18 @@ pub fn config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
     path
 }
 
+/// Waits for `child` to exit and reaps it, failing the test if it still runs after `limit`.
+pub fn wait_exit(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(t0.elapsed() < limit, "process {} still running after {limit:?}", child.id());
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
 /// A started process whose ready line was seen; killed and reaped on drop if still running.
 pub struct Proc {
     /// The child.
@@ -139,14 +151,7 @@ impl Proc {
 
     /// Waits for the process to exit (at most `limit`), returning its status.
     pub fn wait(&mut self, limit: Duration) -> std::process::ExitStatus {
-        let t0 = Instant::now();
-        loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                return s;
-            }
-            assert!(t0.elapsed() < limit, "process still running after {limit:?}");
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        wait_exit(&mut self.child, limit)
     }
 
     /// Sends a signal.

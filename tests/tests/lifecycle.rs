@@ -13,7 +13,7 @@ use serde_json::Value;
 use shm_types::RobotState;
 use shm_types::ipc::Ipc;
 use shm_types::services::ROBOT_STATE;
-use tests::{Proc, SimRun, bin, config, hold_law, q_start, run_id, scratch};
+use tests::{Proc, SimRun, bin, config, hold_law, q_start, run_id, scratch, wait_exit};
 
 /// `avatar draw` started with its output read in threads: every line of stdout and stderr goes
 /// to `lines` (stderr prefixed `E `), and the whole of both to `all` once the process ends.
@@ -68,14 +68,7 @@ impl Draw {
 
     /// Waits for avatar itself to end (at most `limit`) and reaps it.
     fn reap(&mut self, limit: Duration) -> std::process::ExitStatus {
-        let t0 = Instant::now();
-        loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                return s;
-            }
-            assert!(t0.elapsed() < limit, "avatar still running after {limit:?}");
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_exit(&mut self.child, limit)
     }
 
     /// Waits for the end (at most `limit`) and returns the status, stdout and stderr (once every

@@ -34,6 +34,7 @@ pub mod guard;
 pub mod impedance;
 pub mod joint_impedance;
 pub mod limits;
+pub mod retiming;
 pub mod shaping;
 pub mod tank;
 pub mod torque_loop;

@@ -74,6 +74,7 @@ fn run() -> Result<(), String> {
         .ok_or_else(|| format!("robot.flange_frame '{}' is not in the URDF", cfg.robot.flange_frame))?;
     let lc = LoopConfig::from_config(&cfg);
     let every = lc.target_period_ticks as u64;
+    let dt = lc.dt;
     let mut tl = TorqueLoop::new(model, flange, lc).map_err(|e| format!("{e:?}"))?;
 
     let ipc = Ipc::new(&run_id, "rt-control").map_err(|e| e.to_string())?;
@@ -87,6 +88,11 @@ fn run() -> Result<(), String> {
     let rt_report = rt::apply(&cfg.control.process.rt_request(mode));
     let mut compute = Histogram::new(10_000);
     let mut wakeup = Histogram::new(10_000);
+    // The retimer's lag behind the operator in teleoperation, ms (recorded as if us: 1 ms bins).
+    let mut lag = Histogram::new(10_000);
+    // How far the shaped goal was from the retimed target while pressing, nm (recorded as if ns:
+    // 1 um bins up to 50 mm).
+    let mut shaper_lag = Histogram::new(50_000);
     let mut phase_ticks = [0u64; 6];
     let mut last_phase = None;
     let mut invalid_messages: u64 = 0;
@@ -297,6 +303,11 @@ fn run() -> Result<(), String> {
             // Realtime: how far after its absolute deadline this cycle woke.
             wakeup_latency_ns: last_wakeup_ns,
             rejected_inputs: out.rejected_total + invalid_messages,
+            followed_tick: if out.phase == rt_control::torque_loop::LoopPhase::Teleoperation {
+                tl.retimer().followed_tick()
+            } else {
+                0
+            },
             ..Default::default()
         };
         // Feedback first: it must be in every reader's buffer before the next state exists.
@@ -305,6 +316,12 @@ fn run() -> Result<(), String> {
             TorqueCommand { tick: k, tau_d: [out.tau_drawing, out.tau_camera], enabled: [1, 1], ..Default::default() };
         let _ = commands.send(cmd);
         compute.record_ns(compute_ns);
+        if out.phase == rt_control::torque_loop::LoopPhase::Teleoperation {
+            lag.record_ns((tl.retimer().lag_ticks(k) * dt * 1e6) as u64);
+            if out.goal.pen_down {
+                shaper_lag.record_ns((tl.shaper_lag_m() * 1e9) as u64);
+            }
+        }
         expected_tick = Some(k + 1);
         ticks += 1;
     }
@@ -317,18 +334,26 @@ fn run() -> Result<(), String> {
     });
     eprintln!("rt-control: phase stopped ({ended})");
     phase_ticks[Phase::Stopped as usize] += 1;
-    let (c, w) = (compute.summary(), wakeup.summary());
+    let (c, w, l, sl) = (compute.summary(), wakeup.summary(), lag.summary(), shaper_lag.summary());
     let phases: Vec<String> =
         [Phase::Idle, Phase::Calibration, Phase::Handshake, Phase::Teleoperation, Phase::PenUpHold, Phase::Stopped]
             .iter()
             .map(|p| format!("\"{}\": {}", p.as_str(), phase_ticks[*p as usize]))
             .collect();
     let json = format!(
-        "{{\n  \"ticks\": {ticks},\n  \"ended\": \"{ended}\",\n  \"phase_ticks\": {{{}}},\n  \"rejected_inputs\": {},\n  \"invalid_messages\": {invalid_messages},\n  \"target_waits_timed_out\": {target_waits_timed_out},\n  \"camera_waits_timed_out\": {camera_waits_timed_out},\n  \"camera_held_ticks\": {camera_held_ticks},\n  \"lookahead_ticks\": {},\n  \"shaper_failures\": {},\n  \"cycle_compute_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"wakeup_latency_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}}\n}}\n",
+        "{{\n  \"ticks\": {ticks},\n  \"ended\": \"{ended}\",\n  \"phase_ticks\": {{{}}},\n  \"rejected_inputs\": {},\n  \"invalid_messages\": {invalid_messages},\n  \"target_waits_timed_out\": {target_waits_timed_out},\n  \"camera_waits_timed_out\": {camera_waits_timed_out},\n  \"camera_held_ticks\": {camera_held_ticks},\n  \"lookahead_ticks\": {},\n  \"shaper_failures\": {},\n  \"retimed_lag_ms\": {{\"p50\": {:.0}, \"p99\": {:.0}, \"max\": {:.0}}},\n  \"retimer_skipped_targets\": {},\n  \"shaper_lag_pressing_mm\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"retimer_holds_expired\": {},\n  \"cycle_compute_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}},\n  \"wakeup_latency_us\": {{\"p50\": {:.3}, \"p99\": {:.3}, \"max\": {:.3}}}\n}}\n",
         phases.join(", "),
         tl.guard().total_rejections() + invalid_messages,
         tl.lookahead_ticks(),
         tl.shaper().failures(),
+        l.p50,
+        l.p99,
+        l.max,
+        tl.retimer().skipped(),
+        sl.p50 * 1e-3,
+        sl.p99 * 1e-3,
+        sl.max * 1e-3,
+        tl.retimer().holds_expired(),
         c.p50,
         c.p99,
         c.max,

@@ -35,6 +35,7 @@ use rsruckig::prelude::{
 };
 
 use crate::drawing::PenGoal;
+use crate::retiming::PlanBounds;
 use crate::{DOF, Jac, Vec6};
 
 /// Share of each joint's velocity and acceleration budget given to the pen's translation; the rest
@@ -150,6 +151,16 @@ pub struct PenShaper {
     ddq_max: [f64; DOF],
     base: ([f64; 6], [f64; 6], [f64; 6]),
     failures: u64,
+    /// The error tracker: shaped minus target, driven to zero within what the target leaves of
+    /// the bounds (see [`PenShaper::step`]).
+    err_otg: Trackig<6, IgnoreErrorHandler>,
+    err_input: InputParameter<6>,
+    err_output: OutputParameter<6>,
+    zero: TargetState<6>,
+    /// The last target's coordinates (position, velocity, acceleration), once there is one.
+    last_target: Option<([f64; 6], [f64; 6], [f64; 6])>,
+    /// Ticks in which some coordinate pursued the target (it was outside the bounds).
+    pursuit_ticks: u64,
 }
 
 impl core::fmt::Debug for PenShaper {
@@ -174,8 +185,12 @@ impl PenShaper {
     pub fn new(limits: ShapingLimits, dt: f64, dq_max: [f64; DOF], ddq_max: [f64; DOF]) -> Self {
         let mut input = InputParameter::new(None);
         input.synchronization = Synchronization::None;
+        let base = limits.per_axis();
+        for k in 0..6 {
+            (input.max_velocity[k], input.max_acceleration[k], input.max_jerk[k]) = (base.0[k], base.1[k], base.2[k]);
+        }
         Self {
-            base: limits.per_axis(),
+            base,
             limits,
             otg: Trackig::new(None, dt),
             input,
@@ -186,6 +201,16 @@ impl PenShaper {
             dq_max,
             ddq_max,
             failures: 0,
+            err_otg: Trackig::new(None, dt),
+            err_input: {
+                let mut e = InputParameter::new(None);
+                e.synchronization = Synchronization::None;
+                e
+            },
+            err_output: OutputParameter::new(None),
+            zero: TargetState::new(None),
+            last_target: None,
+            pursuit_ticks: 0,
         }
     }
 
@@ -194,7 +219,20 @@ impl PenShaper {
         &self.limits
     }
 
-    /// Cycles in which Ruckig found no new profile and the last one was followed.
+    /// The bounds applied at the last step, per paper axis, for the retimer's plan.
+    pub fn plan_bounds(&self) -> PlanBounds {
+        let i = &self.input;
+        PlanBounds { v: i.max_velocity[0], a: i.max_acceleration[0], j: i.max_jerk[0] }
+    }
+
+    /// Ticks in which a coordinate's target was outside the bounds and was pursued (see
+    /// [`PenShaper::step`]).
+    pub fn pursuit_ticks(&self) -> u64 {
+        self.pursuit_ticks
+    }
+
+    /// Cycles in which Ruckig found no profile within the bounds from the state (it then brakes
+    /// with bounds widened to the state's own, or coasts).
     pub fn failures(&self) -> u64 {
         self.failures
     }
@@ -234,6 +272,8 @@ impl PenShaper {
             self.input.current_acceleration[k] = 0.0;
         }
         self.otg.reset();
+        self.err_otg.reset();
+        self.last_target = None;
     }
 
     /// The joint-limit factors at the pen Jacobian `j` (base frame, at the tip): `[velocity,
@@ -287,29 +327,124 @@ impl PenShaper {
             self.input.max_jerk[k] = jk[k];
         }
         let (x, xd, xdd) = self.coordinates(&target.pose, &target.twist, &target.accel);
-        for k in 0..6 {
-            self.target.position[k] = x[k];
-            self.target.velocity[k] = xd[k];
-            self.target.acceleration[k] = xdd[k];
+        let dt = self.otg.delta_time;
+        // Each coordinate whose target is within the bounds (speed, acceleration, and jerk from
+        // the last target) follows it exactly but for an error `e = shaped - target` that a
+        // second Ruckig drives to zero within what the target leaves of each bound, so that
+        // `|shaped| <= |target| + |e| <= bound` (superposition). A coordinate whose target is not
+        // within them pursues it with the whole bounds (Ruckig towards the target's state; it
+        // lags). A target that moves within the bounds is thus followed without lag.
+        let mut within = [false; 6];
+        if let Some((px, pv, pa)) = self.last_target {
+            let s = &self.input;
+            for k in 0..6 {
+                let jerk = (xdd[k] - pa[k]).abs() / dt;
+                let left =
+                    [s.max_velocity[k] - xd[k].abs(), s.max_acceleration[k] - xdd[k].abs(), s.max_jerk[k] - jerk];
+                // ... and it moves as its own velocity and acceleration say (no jump).
+                let moved = (x[k] - px[k] - 0.5 * (xd[k] + pv[k]) * dt).abs();
+                let sped = (xd[k] - pv[k] - 0.5 * (xdd[k] + pa[k]) * dt).abs();
+                within[k] = left[0] > 0.02 * s.max_velocity[k]
+                    && left[1] > 0.02 * s.max_acceleration[k]
+                    && left[2] > 0.02 * s.max_jerk[k]
+                    && moved <= 1e-7 + 0.01 * s.max_velocity[k] * dt
+                    && sped <= 0.2 * s.max_acceleration[k] * dt;
+                let err =
+                    [s.current_position[k] - px[k], s.current_velocity[k] - pv[k], s.current_acceleration[k] - pa[k]];
+                let e = &mut self.err_input;
+                if within[k] {
+                    (e.current_position[k], e.current_velocity[k], e.current_acceleration[k]) =
+                        (err[0], err[1], err[2]);
+                    (e.max_velocity[k], e.max_acceleration[k], e.max_jerk[k]) = (left[0], left[1], left[2]);
+                } else {
+                    // Not this coordinate's tracker this tick: a trivial problem.
+                    (e.current_position[k], e.current_velocity[k], e.current_acceleration[k]) = (0.0, 0.0, 0.0);
+                    (e.max_velocity[k], e.max_acceleration[k], e.max_jerk[k]) =
+                        (s.max_velocity[k], s.max_acceleration[k], s.max_jerk[k]);
+                }
+            }
         }
-        let ok = matches!(
-            self.otg.update(&self.target, &self.input, &mut self.output),
-            Ok(RuckigResult::Working | RuckigResult::Finished)
-        );
-        if !ok {
+        // Both trackers start each tick from the state given (no fallback onto an old plan: the
+        // state is overwritten between ticks).
+        self.err_otg.reset();
+        let tracked = within.iter().any(|w| *w);
+        let error_ok = tracked
+            && matches!(
+                self.err_otg.update(&self.zero, &self.err_input, &mut self.err_output),
+                Ok(RuckigResult::Working | RuckigResult::Finished)
+            );
+        if tracked && !error_ok {
             self.failures += 1;
         }
-        let (p, pv, pa) = (&self.output.new_position, &self.output.new_velocity, &self.output.new_acceleration);
-        let finite = (0..6).all(|k| p[k].is_finite() && pv[k].is_finite() && pa[k].is_finite());
-        if ok && finite {
-            self.output.pass_to_input(&mut self.input);
-        } else {
-            // Nothing usable: stay where the shaper was, at rest.
+        if !error_ok {
+            within = [false; 6];
+        }
+        let pursue = within.iter().any(|w| !*w);
+        let mut ok = true;
+        if pursue {
+            self.pursuit_ticks += 1;
+            // A target state strictly inside the bounds: Ruckig finds no profile to some states
+            // on them (the velocity bound with an acceleration away from it).
             for k in 0..6 {
+                let (v, a) = (0.95 * self.input.max_velocity[k], 0.95 * self.input.max_acceleration[k]);
+                self.target.position[k] = x[k];
+                self.target.velocity[k] = xd[k].clamp(-v, v);
+                self.target.acceleration[k] = xdd[k].clamp(-a, a);
+            }
+            self.otg.reset();
+            ok = matches!(
+                self.otg.update(&self.target, &self.input, &mut self.output),
+                Ok(RuckigResult::Working | RuckigResult::Finished)
+            );
+            if !ok {
+                // A state outside the bounds (they shrink with the posture): brake from it with
+                // bounds widened to the state's own speed and acceleration, once.
+                self.failures += 1;
+                for k in 0..6 {
+                    let i = &mut self.input;
+                    i.max_velocity[k] = i.max_velocity[k].max(1.05 * i.current_velocity[k].abs());
+                    i.max_acceleration[k] = i.max_acceleration[k].max(1.05 * i.current_acceleration[k].abs());
+                }
+                self.otg.reset();
+                ok = matches!(
+                    self.otg.update(&self.target, &self.input, &mut self.output),
+                    Ok(RuckigResult::Working | RuckigResult::Finished)
+                );
+            }
+        }
+        let (p, pv, pa) = (&self.output.new_position, &self.output.new_velocity, &self.output.new_acceleration);
+        let (ep, ev, ea) =
+            (&self.err_output.new_position, &self.err_output.new_velocity, &self.err_output.new_acceleration);
+        let mut next = ([0.0; 6], [0.0; 6], [0.0; 6]);
+        for k in 0..6 {
+            if within[k] {
+                next.0[k] = x[k] + ep[k];
+                next.1[k] = xd[k] + ev[k];
+                next.2[k] = xdd[k] + ea[k];
+            } else if ok {
+                (next.0[k], next.1[k], next.2[k]) = (p[k], pv[k], pa[k]);
+            } else {
+                // Nothing usable: coast on at the current velocity (no jump in it).
+                next.0[k] = self.input.current_position[k] + self.input.current_velocity[k] * dt;
+                next.1[k] = self.input.current_velocity[k];
+            }
+        }
+        let finite = (0..6).all(|k| next.0[k].is_finite() && next.1[k].is_finite() && next.2[k].is_finite());
+        for k in 0..6 {
+            if finite {
+                self.input.current_position[k] = next.0[k];
+                self.input.current_velocity[k] = next.1[k];
+                self.input.current_acceleration[k] = next.2[k];
+            } else {
                 self.input.current_velocity[k] = 0.0;
                 self.input.current_acceleration[k] = 0.0;
             }
         }
+        // The pursuit's own profile starts afresh from the state each tick (its target moves).
+        if pursue {
+            self.otg.reset();
+        }
+        self.last_target = Some((x, xd, xdd));
         let s = &self.input;
         let p_paper = Vector3::new(s.current_position[0], s.current_position[1], s.current_position[2]);
         let theta = Vector3::new(s.current_position[3], s.current_position[4], s.current_position[5]);

@@ -2,12 +2,16 @@
 //! drawing arm, joint impedance holding the camera arm, one call per 1 ms tick.
 //!
 //! During teleoperation the operator's targets pass, in this order, through the guard
-//! ([`TargetGuard`]), a lookahead delay line of `lookahead_ticks`, the per-tick interpolator and
-//! the jerk-limited shaper ([`PenShaper`]) before they reach the impedance law. The delay line
-//! lets the pen start descending as soon as a stroke's first pen-down target arrives, so that
-//! the pen is at the paper (`TOUCH_HEIGHT_M`) when the delayed stream reaches the stroke: the
-//! whole stroke is inked, at the cost of that fixed lag (the time the shaper needs to bring the
-//! pen down from the hover height, computed at start-up).
+//! ([`TargetGuard`]), the retimer ([`Retimer`]: the operator's path, followed point for point at
+//! the pace the bounds allow, at least `lookahead_ticks` behind the newest target) and the
+//! jerk-limited shaper ([`PenShaper`]) before they reach the impedance law. The lookahead lets
+//! the pen start descending as soon as a stroke's first pen-down target arrives, so that the pen
+//! is at the paper (`TOUCH_HEIGHT_M`) when the clock reaches the stroke (the time the shaper needs
+//! to bring the pen down from the hover height, computed at start-up). A stroke's clock then
+//! waits until the pen presses on the paper (force above `CONTACT_FORCE_N`, at most
+//! `retiming::MAX_HOLD_TICKS`), so every stroke is inked from its start and a tap is pressed as
+//! long as the person pressed; at a stroke's end it waits until the pen has left the paper
+//! (force under [`LIFTED_FORCE_N`]) before moving on.
 //!
 //! A plain struct over the laws of this crate; the process (`src/main.rs`) feeds it the robot's
 //! state and the pen targets and sends what it returns. `step` allocates nothing (the calibration
@@ -18,10 +22,11 @@ use robot_model::{FrameId, Model};
 
 use crate::calibration::{PlaneFit, fit_plane, paper_frame, surface_point_from_touch};
 use crate::camera::CameraFollower;
-use crate::drawing::{ArmMeasurement, DrawingConfig, DrawingController, DrawingError, PenGoal};
-use crate::guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetInterpolator, TargetStatus};
+use crate::drawing::{ArmMeasurement, CONTACT_FORCE_N, DrawingConfig, DrawingController, DrawingError, PenGoal};
+use crate::guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetStatus};
 use crate::joint_impedance::JointImpedance;
 use crate::limits::TorqueLimiter;
+use crate::retiming::{MAX_RATE, Retimer};
 use crate::shaping::{PANDA_DDQ_MAX, PenShaper, ShapedGoal, ShapingLimits};
 use crate::trajectory::MinJerk;
 use crate::{DOF, Vec7};
@@ -33,11 +38,15 @@ pub const TOUCH_HEIGHT_M: f64 = 0.001;
 /// stroke's first point, m: a pen that lags behind the operator at a stroke's start touches down
 /// late rather than in the wrong place. Once pressing, it stays down to the stroke's end, however
 /// far it lags (that lag is measured, not hidden).
-pub const TOUCH_LAG_M: f64 = 0.002;
+pub const TOUCH_LAG_M: f64 = 0.0005;
 
-/// ... or once it has waited this long at the touch height over the paper, ticks (a tip that cuts
-/// past the stroke's start never comes within [`TOUCH_LAG_M`]).
-pub const TOUCH_WAIT_TICKS: u64 = 100;
+/// ... or once it has waited this long at the touch height over the paper, ticks (should the tip
+/// never come within [`TOUCH_LAG_M`]; it travels there at the shaper's bounds from wherever the
+/// air between strokes left it, up to about a second across the sheet).
+pub const TOUCH_WAIT_TICKS: u64 = 800;
+
+/// Below this estimated force a lifting pen has left the paper, N.
+pub const LIFTED_FORCE_N: f64 = 0.1;
 
 /// Where the sequence is (mirrors `shm_types::Phase`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -182,7 +191,6 @@ pub struct TorqueLoop {
     camera_follower: CameraFollower,
     camera_limiter: TorqueLimiter,
     guard: TargetGuard,
-    interp: TargetInterpolator,
     phase: LoopPhase,
     t_br_paper: Isometry3<f64>,
     r_br_pen: UnitQuaternion<f64>,
@@ -196,21 +204,31 @@ pub struct TorqueLoop {
     teleoperation_since: Option<u64>,
     started: bool,
     shaper: PenShaper,
-    /// Accepted targets waiting `lookahead_ticks` before they are followed: (tick, goal).
-    lookahead: std::collections::VecDeque<(u64, PenGoal)>,
+    /// The operator's path, followed at the pace the bounds allow, `lookahead_ticks` behind at
+    /// the least.
+    retimer: Retimer,
     lookahead_ticks: u64,
+    /// Last tick's goal was pen-down but the pen has not touched the paper in this stroke yet:
+    /// the clock waits for the touch-down.
+    waiting_to_press: bool,
+    /// This tick's followed goal is pen-down.
+    goal_down: bool,
+    /// The pen has pressed on the paper (force above `CONTACT_FORCE_N`) since the stroke began.
+    stroke_touched: bool,
+    /// How far the shaped goal was from the retimed target last tick, m.
+    shaper_lag_m: f64,
     /// Where the pen-up hold lifts the pen to.
     hold_pose: Isometry3<f64>,
     /// The shaped goal presses (a stroke has touched down and not ended).
     pressing: bool,
-    /// The first point of the stroke waiting to press, and the tick the tip got down to the touch
-    /// height over the paper, if it has.
+    /// The point of the stroke waiting to press (where its clock waits), and the tick the tip got
+    /// down to the touch height over the paper, if it has.
     stroke_start: Option<(Vector3<f64>, Option<u64>)>,
 }
 
 /// Ticks the shaper needs to bring the pen from `height_m` above the paper to
 /// [`TOUCH_HEIGHT_M`] at rest, with the normal bounds scaled by `scale` (the joint-limit factor
-/// may slow it down): the lookahead of the delay line, rounded up to whole target periods.
+/// may slow it down): the retimer's lookahead, rounded up to whole target periods.
 fn lookahead_ticks(limits: &ShapingLimits, dt: f64, height_m: f64, period_ticks: u32, scale: f64) -> u64 {
     use rsruckig::prelude::{IgnoreErrorHandler, InputParameter, OutputParameter, Ruckig, RuckigResult};
     let mut otg = Ruckig::<1, IgnoreErrorHandler>::new(None, dt);
@@ -243,8 +261,12 @@ impl TorqueLoop {
         let ctl = DrawingController::new(model, flange, cfg.drawing)?;
         Ok(Self {
             shaper: PenShaper::new(cfg.shaping, cfg.dt, dq_max, PANDA_DDQ_MAX),
-            lookahead: std::collections::VecDeque::with_capacity(lookahead as usize + 2),
+            retimer: Retimer::new(cfg.dt, lookahead, cfg.target_period_ticks),
             lookahead_ticks: lookahead,
+            waiting_to_press: false,
+            goal_down: false,
+            stroke_touched: false,
+            shaper_lag_m: 0.0,
             hold_pose: Isometry3::identity(),
             pressing: false,
             stroke_start: None,
@@ -256,7 +278,6 @@ impl TorqueLoop {
             ),
             camera_limiter: TorqueLimiter::new(cfg.drawing.tau_max, cfg.drawing.rate_max_nm),
             guard: TargetGuard::new(cfg.guard),
-            interp: TargetInterpolator::new(cfg.target_period_ticks, cfg.dt),
             phase: LoopPhase::Calibration,
             t_br_paper: cfg.t_br_paper_nominal,
             r_br_pen: UnitQuaternion::identity(),
@@ -287,6 +308,17 @@ impl TorqueLoop {
     /// How far the followed targets lag behind the operator's, ticks (see the module doc).
     pub fn lookahead_ticks(&self) -> u64 {
         self.lookahead_ticks
+    }
+
+    /// The retimer (its lag, skips and expired holds).
+    pub fn retimer(&self) -> &Retimer {
+        &self.retimer
+    }
+
+    /// How far the shaped goal was from the retimed target in the last teleoperation tick, m:
+    /// what the shaper's bounds did not let it follow (the plan's own margin of error).
+    pub fn shaper_lag_m(&self) -> f64 {
+        self.shaper_lag_m
     }
 
     /// The shaper (its bounds, its failure count).
@@ -346,7 +378,10 @@ impl TorqueLoop {
     /// Whether a stroke that is waiting to press may now: the shaped tip is down at the touch height
     /// and over the stroke's first point, or has waited [`TOUCH_WAIT_TICKS`] there.
     fn may_press(&mut self, tick: u64, g: &PenGoal, sh: &ShapedGoal) -> bool {
+        // The stroke's point is where its clock waits (it may have run a tick or two into the
+        // stroke before the wait began).
         let (first, down_since) = self.stroke_start.get_or_insert((g.pose.translation.vector, None));
+        *first = g.pose.translation.vector;
         if sh.height_m > TOUCH_HEIGHT_M + 1e-4 {
             return false;
         }
@@ -354,19 +389,6 @@ impl TorqueLoop {
         let n = self.t_br_paper.rotation * Vector3::z();
         let d = *first - sh.goal.pose.translation.vector;
         (d - n * n.dot(&d)).norm() <= TOUCH_LAG_M || tick - since >= TOUCH_WAIT_TICKS
-    }
-
-    /// Moves the delayed targets whose time has come into the interpolator; true while a pen-down
-    /// target is still waiting (a stroke is coming).
-    fn release_delayed(&mut self, tick: u64) -> bool {
-        while let Some(&(k, g)) = self.lookahead.front() {
-            if k + self.lookahead_ticks > tick {
-                break;
-            }
-            self.interp.push(g);
-            self.lookahead.pop_front();
-        }
-        self.lookahead.iter().any(|(_, g)| g.pen_down)
     }
 
     fn lifted(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
@@ -409,8 +431,8 @@ impl TorqueLoop {
                 }
                 if self.motion.is_some() && self.follow_move(tick, false, 0.0) {
                     let last = *self.guard.last_good().expect("a move starts only from a good target");
-                    self.interp.start_at(PenGoal { pen_down: false, force_n: 0.0, ..last });
-                    self.lookahead.clear();
+                    let start = PenGoal { pen_down: false, force_n: 0.0, ..last };
+                    self.retimer.start_at(tick, start, &self.t_br_paper);
                     self.shaper.reset(&self.t_br_paper, &self.r_br_pen, &self.goal.pose, &self.goal.twist);
                     self.phase = LoopPhase::Teleoperation;
                     self.teleoperation_since.get_or_insert(tick);
@@ -421,18 +443,10 @@ impl TorqueLoop {
                     if a.restart {
                         // Targets came back after a pause: reach them again smoothly.
                         self.phase = LoopPhase::Handshake;
-                        self.interp.reset();
-                        self.lookahead.clear();
+                        self.retimer.reset();
                     } else {
                         self.phase = LoopPhase::Teleoperation;
-                        if self.lookahead.len() == self.lookahead.capacity() {
-                            // More targets than ticks (cannot happen at one target per tick):
-                            // follow the oldest now rather than grow the buffer.
-                            if let Some((_, g)) = self.lookahead.pop_front() {
-                                self.interp.push(g);
-                            }
-                        }
-                        self.lookahead.push_back((tick, a.goal));
+                        self.retimer.push(tick, a.goal);
                     }
                 }
                 if self.phase == LoopPhase::Teleoperation && self.guard.status(tick) == TargetStatus::Stale {
@@ -441,14 +455,19 @@ impl TorqueLoop {
                     self.phase = LoopPhase::PenUpHold;
                     self.pressing = false;
                     self.stroke_start = None;
-                    self.lookahead.clear();
-                    self.interp.reset();
+                    self.waiting_to_press = false;
+                    self.goal_down = false;
+                    self.stroke_touched = false;
+                    self.retimer.reset();
                     self.hold_pose = self.lifted(&self.goal.pose);
                 }
                 match self.phase {
                     LoopPhase::Teleoperation => {
-                        let coming = self.release_delayed(tick);
-                        if let Some(mut g) = self.interp.tick() {
+                        // Plan with the bounds the shaper applies now; look for a coming stroke as
+                        // far ahead as the clock may run in the lookahead.
+                        self.retimer.set_bounds(self.shaper.plan_bounds());
+                        let coming = self.retimer.pen_down_within(self.lookahead_ticks as f64 * MAX_RATE);
+                        if let Some(mut g) = self.retimer.step(tick, self.waiting_to_press) {
                             if !g.pen_down && coming {
                                 g = self.with_height(g, TOUCH_HEIGHT_M);
                             }
@@ -461,9 +480,14 @@ impl TorqueLoop {
                                 g
                             };
                             let sh = self.shaper.step(&to, &j_pen);
+                            self.shaper_lag_m = sh.lag_m;
                             self.pressing = g.pen_down && (press_now || self.may_press(tick, &g, &sh));
                             if !g.pen_down {
                                 self.stroke_start = None;
+                            }
+                            self.goal_down = g.pen_down;
+                            if !g.pen_down {
+                                self.stroke_touched = false;
                             }
                             self.goal = sh.goal;
                         }
@@ -478,6 +502,15 @@ impl TorqueLoop {
         }
         let n = self.normal();
         let out = self.ctl.torque(&input.drawing, &self.goal, &n);
+        if self.phase == LoopPhase::Teleoperation {
+            // A stroke goes on once its pen has touched the paper: until then its clock waits
+            // (so a stroke is inked from its first point, a tap for as long as it was pressed).
+            self.stroke_touched |= self.pressing && out.force_n > CONTACT_FORCE_N;
+            // ... and once it has ended, waits until the pen has left the paper (so that the pen
+            // does not drag a line to the next stroke while its spring relaxes).
+            let on_paper = out.force_n > LIFTED_FORCE_N;
+            self.waiting_to_press = (self.goal_down && !self.stroke_touched) || (!self.goal_down && on_paper);
+        }
         let (q, dq) = (Vec7::from(input.camera_q), Vec7::from(input.camera_dq));
         if let Some(q_d) = &input.camera_target {
             self.camera_follower.push(tick, q_d);

@@ -396,6 +396,9 @@ pub struct ControllerFeedback {
     pub wakeup_latency_ns: u64,
     /// Inputs rejected so far (non-finite, out of workspace, jumps).
     pub rejected_inputs: u64,
+    /// The operator's time the goal follows, ticks (the retimer's clock: the goal is where the
+    /// operator's pen was then); 0 outside teleoperation.
+    pub followed_tick: u64,
 }
 
 /// The camera arm's next target, from the planner (30 Hz).

@@ -55,6 +55,9 @@ pub(crate) fn pose(m: &[f64; 16]) -> Isometry3<f64> {
 #[derive(Default)]
 pub(crate) struct Track {
     pub(crate) teleop_start_tick: Option<u64>,
+    /// The operator's tick at which the drawing was over (pen up or away long enough).
+    pub(crate) operator_done_tick: Option<u64>,
+    /// The robot's tick at which rt-control's clock reached that point: the drawing is done.
     pub(crate) done_tick: Option<u64>,
     pub(crate) drew: bool,
     pub(crate) last_pen_down_tick: u64,
@@ -78,8 +81,9 @@ pub(crate) struct Track {
     /// Every teleoperation target: (tick, tip position in bR, pen down); the pen-down ones are the
     /// commanded path the drawing is measured against.
     pub(crate) operator: Vec<(u64, Vector3<f64>, bool)>,
-    /// The shaped goal rt-control followed each tick: (tick, tip position in bR, pressing).
-    pub(crate) goals: Vec<(u64, Vector3<f64>, bool)>,
+    /// The shaped goal rt-control followed each tick: (tick, tip position in bR, pressing, the
+    /// operator's tick it follows).
+    pub(crate) goals: Vec<(u64, Vector3<f64>, bool, u64)>,
 }
 
 /// After a pen-up target the tip needs a moment to leave the paper; ink within this many ticks
@@ -195,7 +199,14 @@ impl Recorder {
             }
             t.force_d[k] = f.force_d_n;
             if t.teleop_start_tick.is_some() {
-                t.goals.push((f.tick, Vector3::from(f.p_br_pen_d), f.force_d_n > 0.0));
+                t.goals.push((f.tick, Vector3::from(f.p_br_pen_d), f.force_d_n > 0.0, f.followed_tick));
+            }
+            // Done once rt-control's clock has reached the operator's end (it follows the path
+            // at the pace the arm allows, up to seconds behind), or it has lifted and holds.
+            if let (Some(end), None) = (t.operator_done_tick, t.done_tick)
+                && (f.followed_tick >= end || phase == Some(Phase::PenUpHold))
+            {
+                t.done_tick = Some(f.tick);
             }
             n += 1;
         }
@@ -231,8 +242,8 @@ impl Recorder {
             let secs = |ticks: u64| ticks as f64 * self.period_ns as f64 * 1e-9;
             let up_long = t.drew && !down && secs(p.tick - t.last_pen_down_tick) >= PEN_UP_DONE_S;
             let away = t.drew && t.out_of_range_since.is_some_and(|s| secs(p.tick - s) >= OUT_OF_RANGE_DONE_S);
-            if (up_long || away) && t.done_tick.is_none() {
-                t.done_tick = Some(p.tick);
+            if (up_long || away) && t.operator_done_tick.is_none() {
+                t.operator_done_tick = Some(p.tick);
             }
         }
         while let Some(c) = self.camera_targets.try_next() {

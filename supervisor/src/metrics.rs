@@ -12,7 +12,8 @@ use shm_types::{ArmState, DRAWING_ARM, RobotMode, RobotState, StopReason, Viewpo
 use crate::draw_cmd::{PEN_UP_GRACE_TICKS, Track, pose};
 
 /// Distance from each inked point to the commanded pen-down path (a polyline of the targets,
-/// searched within a second around the ink's time), both projected onto the paper plane.
+/// searched within a quarter second around the ink's time, both in the operator's time),
+/// projected onto the paper plane.
 fn tracking_errors(
     commanded: &[(u64, Vector3<f64>)],
     inked: &[(u64, Vector3<f64>)],
@@ -28,12 +29,12 @@ fn tracking_errors(
     let mut lo = 0usize;
     for (k, p_w) in inked {
         let p = to_plane(&t_w_br.inverse_transform_point(&Point3::from(*p_w)).coords);
-        while lo < path.len() && path[lo].0 + 1000 < *k {
+        while lo < path.len() && path[lo].0 + 250 < *k {
             lo += 1;
         }
         let mut best = f64::INFINITY;
         let mut i = lo.saturating_sub(1);
-        while i + 1 < path.len() && path[i].0 <= k + 1000 {
+        while i + 1 < path.len() && path[i].0 <= k + 250 {
             let (a, b) = (path[i].1, path[i + 1].1);
             // Consecutive targets more than 20 ms apart belong to different strokes.
             if path[i + 1].0 - path[i].0 <= 20 {
@@ -120,11 +121,18 @@ pub fn metrics(
     // The state of tick k follows the command of tick k - 1.
     let at = |v: &Vec<f64>, k: u64| v.get(k.saturating_sub(1) as usize).copied().unwrap_or(0.0);
     let rt = summary(out, "rt_control_summary.json");
-    // rt-control follows the operator's targets `lookahead` ticks late (so that the pen is down
-    // when a stroke starts): pen-up rules are judged against the stream it follows.
+    // rt-control follows the operator's path on its own clock, at least `lookahead` ticks late
+    // (so that the pen is down when a stroke starts) and later where the arm's limits slow it:
+    // pen-up rules and the tracking are judged against the operator's time it followed.
     let lookahead = rt["lookahead_ticks"].as_u64().unwrap_or(0);
-    let down_at =
-        |k: u64| k.checked_sub(lookahead).and_then(|k| t.target_down.get(k as usize).copied()).unwrap_or(false);
+    let followed = followed_ticks(t, t0, lookahead);
+    let followed_at = |k: u64| {
+        k.checked_sub(t0).and_then(|i| followed.get(i as usize).copied()).unwrap_or_else(|| k.saturating_sub(lookahead))
+    };
+    let down_at = |k: u64| t.target_down.get(followed_at(k) as usize).copied().unwrap_or(false);
+    let in_operator_time = |v: &[(u64, Vector3<f64>)]| -> Vec<(u64, Vector3<f64>)> {
+        v.iter().map(|(k, p)| (followed_at(*k), *p)).collect()
+    };
     let (mut force_err2, mut force_n, mut contact_ticks) = (0.0, 0u64, 0u64);
     let (mut ink_while_up, mut lift_max, mut lifting_since, mut last_down_tick) = (0u64, 0u64, None::<u64>, 0u64);
     let mut prev_down = false;
@@ -156,17 +164,19 @@ pub fn metrics(
     }
     // The commanded path: the operator's pen-down targets.
     let commanded: Vec<(u64, Vector3<f64>)> = t.operator.iter().filter(|o| o.2).map(|o| (o.0, o.1)).collect();
-    let errs = tracking_errors(&commanded, &inked, &t_w_br, &t_br_paper);
+    let inked_op = in_operator_time(&inked);
+    let errs = tracking_errors(&commanded, &inked_op, &t_w_br, &t_br_paper);
     // The shaped goal while pressing, against the operator's path (what the limits did not let the
     // arm follow), and the ink against the shaped goal's path (the controller's own error).
     let pressing: Vec<(u64, Vector3<f64>)> =
         t.goals.iter().filter(|g| g.2 && g.0 >= t0 && g.0 < t1).map(|g| (g.0, g.1)).collect();
     let pressing_w: Vec<(u64, Vector3<f64>)> =
         pressing.iter().map(|(k, p)| (*k, t_w_br.transform_point(&Point3::from(*p)).coords)).collect();
-    let (shaped_rms, shaped_max) = stats(&tracking_errors(&commanded, &pressing_w, &t_w_br, &t_br_paper));
-    let (ctl_rms, ctl_max) = stats(&tracking_errors(&pressing, &inked, &t_w_br, &t_br_paper));
+    let (shaped_rms, shaped_max) =
+        stats(&tracking_errors(&commanded, &in_operator_time(&pressing_w), &t_w_br, &t_br_paper));
+    let (ctl_rms, ctl_max) = stats(&tracking_errors(&in_operator_time(&pressing), &inked_op, &t_w_br, &t_br_paper));
     let coverage = ink_coverage(cfg, &commanded, &t_w_br, &t_w_paper_true, &out.join("ink.png"));
-    let lag = lag_behind_operator(t, t0, t1, dt);
+    let lag = lag_behind_operator(t, t0, t1, &followed);
     let (rms, max) = stats(&errs);
     // tablet-io's samples left out (read from a recording, or rejected while streaming).
     let tablet = summary(out, "tablet_io_summary.json");
@@ -233,7 +243,9 @@ pub fn metrics(
         "tracking_max_mm": max * 1e3,
         "tracking_samples": errs.len(),
         "ink_coverage": coverage,
-        "lag_ms": lag.0,
+        "lag_ms": lag.0[0] * dt * 1e3,
+        "lag_ms_p99": lag.0[1] * dt * 1e3,
+        "lag_ms_max": lag.0[2] * dt * 1e3,
         "lookahead_ms": lookahead as f64 * dt * 1e3,
         "lag_distance_mm": {"p50": lag.1[0] * 1e3, "p99": lag.1[1] * 1e3, "max": lag.1[2] * 1e3},
         "shaped_path_deviation_mm": {"rms": shaped_rms * 1e3, "max": shaped_max * 1e3},
@@ -309,14 +321,32 @@ fn ink_coverage(
     (total > 0).then(|| covered as f64 / total as f64)
 }
 
-/// How far the shaped goal lags behind the operator, over teleoperation ticks `[t0, t1)`: the time
-/// shift (ms, 0..=1000 in steps of one tick) that best aligns the goal with the operator's
-/// targets (least mean distance), and the distance between the goal and the operator's latest
-/// target at the same tick (p50, p99, max, m).
-fn lag_behind_operator(t: &Track, t0: u64, t1: u64, dt: f64) -> (f64, [f64; 3]) {
-    let goals: Vec<&(u64, Vector3<f64>, bool)> = t.goals.iter().filter(|g| g.0 >= t0 && g.0 < t1).collect();
+/// The operator's tick that rt-control's clock followed at each tick from `t0` on (index `k -
+/// t0`), from the feedback; `k - lookahead` where it reported none.
+fn followed_ticks(t: &Track, t0: u64, lookahead: u64) -> Vec<u64> {
+    let mut out: Vec<u64> = Vec::new();
+    for g in t.goals.iter().filter(|g| g.0 >= t0) {
+        let i = (g.0 - t0) as usize;
+        let f = if g.3 > 0 { g.3 } else { g.0.saturating_sub(lookahead) };
+        let last = out.last().copied().unwrap_or(f);
+        if out.len() < i {
+            out.resize(i, last);
+        }
+        if out.len() == i {
+            out.push(f);
+        }
+    }
+    out
+}
+
+/// How far the shaped goal lags behind the operator, over teleoperation ticks `[t0, t1)`: the
+/// time behind the operator's clock (`followed`, from [`followed_ticks`]) in ticks (p50, p99,
+/// max), and the distance between the goal and the operator's latest target at the same tick
+/// (p50, p99, max, m).
+fn lag_behind_operator(t: &Track, t0: u64, t1: u64, followed: &[u64]) -> ([f64; 3], [f64; 3]) {
+    let goals: Vec<&(u64, Vector3<f64>, bool, u64)> = t.goals.iter().filter(|g| g.0 >= t0 && g.0 < t1).collect();
     if goals.is_empty() || t.operator.is_empty() {
-        return (0.0, [0.0; 3]);
+        return ([0.0; 3], [0.0; 3]);
     }
     // The operator's target held at each tick from the first one on.
     let k_first = t.operator[0].0;
@@ -331,21 +361,11 @@ fn lag_behind_operator(t: &Track, t0: u64, t1: u64, dt: f64) -> (f64, [f64; 3]) 
     }
     let at = |k: u64| held.get(k.checked_sub(k_first)? as usize).copied();
     let mut dist: Vec<f64> = goals.iter().filter_map(|g| at(g.0).map(|p| (p - g.1).norm())).collect();
-    let max_shift = (1.0 / dt) as u64;
-    let mut best = (f64::INFINITY, 0u64);
-    for shift in 0..=max_shift {
-        let (mut sum, mut n) = (0.0, 0u64);
-        for g in goals.iter().step_by(5) {
-            if let Some(p) = g.0.checked_sub(shift).and_then(at) {
-                sum += (p - g.1).norm();
-                n += 1;
-            }
-        }
-        if n > 0 && sum / (n as f64) < best.0 {
-            best = (sum / n as f64, shift);
-        }
-    }
+    let mut behind: Vec<f64> =
+        goals.iter().filter_map(|g| followed.get((g.0 - t0) as usize).map(|f| g.0.saturating_sub(*f) as f64)).collect();
+    let behind_max = behind.iter().copied().fold(0.0, f64::max);
+    let time = [percentile(&mut behind, 0.5), percentile(&mut behind, 0.99), behind_max];
     let max = dist.iter().copied().fold(0.0, f64::max);
     let (p50, p99) = (percentile(&mut dist, 0.5), percentile(&mut dist, 0.99));
-    (best.1 as f64 * dt * 1e3, [p50, p99, max])
+    (time, [p50, p99, max])
 }

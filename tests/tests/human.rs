@@ -52,73 +52,72 @@ fn draw(tag: &str, what: &str, edits: &[(&str, &str)]) -> Value {
     m
 }
 
-fn recording(name: &str) -> Value {
+/// Draws the recording `name` and checks that at least `floor` of its pen-down path was inked
+/// (issue 8: 95 % for strokes up to 0.3 m/s; reported, and guarded lower, for faster ones).
+fn recording(name: &str, floor: f64) -> Value {
     let path = root().join("tests/fixtures/recordings").join(format!("{name}.txt"));
     let m = draw(&format!("human-{name}"), path.to_str().unwrap(), &[]);
-    if name != "quick_taps" {
-        // Something of every stroke was inked where the operator drew.
-        assert!(m["ink_coverage"].as_f64().unwrap() > 0.05, "{name}: {m}");
-    }
+    assert!(m["ink_coverage"].as_f64().unwrap() >= floor, "{name}: coverage under {floor}: {m}");
     m
 }
 
+/// Issue 8's target for strokes up to 0.3 m/s.
+const UP_TO_0_3: f64 = 0.95;
+
 #[test]
 fn zigzag_at_0_3_m_s_draws_without_a_reflex() {
-    recording("zigzag_0_3");
+    recording("zigzag_0_3", UP_TO_0_3);
 }
 
 #[test]
 fn zigzag_at_0_5_m_s_draws_without_a_reflex() {
-    recording("zigzag_0_5");
+    recording("zigzag_0_5", 0.9);
 }
 
 #[test]
 fn sharp_reversals_at_a_constant_0_3_m_s_draw_without_a_reflex() {
-    recording("zigzag_sharp_0_3");
+    recording("zigzag_sharp_0_3", UP_TO_0_3);
 }
 
 #[test]
 fn a_scribble_draws_without_a_reflex() {
-    recording("scribble");
+    recording("scribble", 0.85);
 }
 
 #[test]
 fn a_star_of_sharp_corners_draws_without_a_reflex() {
-    recording("star_corners");
+    recording("star_corners", UP_TO_0_3);
 }
 
 #[test]
 fn quick_taps_draw_without_a_reflex() {
-    recording("quick_taps");
+    recording("quick_taps", 0.6);
 }
 
 #[test]
 fn long_holds_draw_without_a_reflex() {
-    let m = recording("long_hold");
+    let m = recording("long_hold", UP_TO_0_3);
     // Pressed still for seconds: the force stays regulated.
     assert!(m["force_rms_n"].as_f64().unwrap() < 0.5, "{m}");
 }
 
 #[test]
 fn a_fast_signature_draws_without_a_reflex() {
-    recording("signature");
+    recording("signature", 0.85);
 }
 
 #[test]
 fn a_circle_in_1_2_s_and_a_line_at_0_28_m_s_draw_without_a_reflex() {
-    recording("circle_fast");
-    recording("line_fast");
+    recording("circle_fast", UP_TO_0_3);
+    recording("line_fast", UP_TO_0_3);
 }
 
-/// The reference shapes at five times their speed (0.15 m/s). Issue 8's target is a tracking RMS
-/// under 1 mm for each; today only the line meets it (the square's corners cost 2.1 mm RMS: each
-/// paper axis is shaped on its own within about 2 m/s^2, what joints 2 and 4's acceleration limits
-/// allow at the sheet, so a corner is rounded and overshot; measured: square 2.1 mm and 98 %
-/// inked, triangle 4.4 mm and 82 %, circle 2.3 mm and 76 %). This test guards what holds now, every
-/// shape under 6 mm RMS with at least 70 % inked and the line under 1 mm, and prints the figures;
-/// the issue stays open on the 1 mm and 95 % targets.
+/// The reference shapes at five times their speed (0.15 m/s), each under issue 8's 1 mm RMS
+/// (measured: line 0.14, square 0.08, triangle 0.97, circle 0.94 mm; lockstep runs are
+/// deterministic) with at least 85 % inked: the retimer slows each corner down to what the
+/// joints allow instead of rounding it.
 #[test]
-fn reference_shapes_at_0_15_m_s_are_drawn_and_the_line_within_1_mm() {
+fn reference_shapes_at_0_15_m_s_are_drawn_within_1_mm() {
     let mut worst = Vec::new();
     for shape in ["line", "square", "triangle", "circle"] {
         let m = draw(&format!("fast-{shape}"), shape, &[("shape_speed_m_s = 0.03", "shape_speed_m_s = 0.15")]);
@@ -126,7 +125,6 @@ fn reference_shapes_at_0_15_m_s_are_drawn_and_the_line_within_1_mm() {
     }
     eprintln!("reference shapes at 0.15 m/s (shape, tracking RMS mm, coverage): {worst:?}");
     for (shape, rms, coverage) in &worst {
-        assert!(*rms < 6.0 && *coverage > 0.7, "{shape} at 0.15 m/s: tracking RMS {rms} mm, coverage {coverage}");
+        assert!(*rms < 1.0 && *coverage > 0.85, "{shape} at 0.15 m/s: tracking RMS {rms} mm, coverage {coverage}");
     }
-    assert!(worst[0].1 < 1.0, "the line at 0.15 m/s: tracking RMS {} mm", worst[0].1);
 }

@@ -13,10 +13,15 @@ pub struct JointImpedance {
 }
 
 impl Default for JointImpedance {
-    /// The libfranka joint impedance example (REFERENCE.md section 5):
-    /// k = [600, 600, 600, 600, 250, 150, 50] Nm/rad, d = [50, 50, 50, 50, 30, 25, 15] Nm s/rad.
+    /// The libfranka joint impedance example's stiffness (REFERENCE.md section 5),
+    /// k = [600, 600, 600, 600, 250, 150, 50] Nm/rad, with less damping on the wrist than its
+    /// d = [50, 50, 50, 50, 30, 25, 15] Nm s/rad: d = [50, 50, 50, 50, 20, 15, 6]. The wrist's
+    /// links are light, and with the example's damping joint 7 of the camera arm oscillated at
+    /// about 100 Hz and tripped its velocity reflex whenever a wake-up spike of this machine's
+    /// kernel delayed a few commands in a row (realtime `--camera au`, 3 runs of 3); with these,
+    /// 2 runs of 2 completed.
     fn default() -> Self {
-        Self { k: [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0], d: [50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0] }
+        Self { k: [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0], d: [50.0, 50.0, 50.0, 50.0, 20.0, 15.0, 6.0] }
     }
 }
 

@@ -183,10 +183,11 @@ fn a_killed_supervisor_takes_its_children_with_it_and_the_next_draw_replaces_its
     let t0 = Instant::now();
     let status = draw.reap(Duration::from_secs(10));
     assert_eq!(status.code(), None, "avatar was killed");
-    // Each child got SIGTERM from the kernel when its parent died, and ended in order.
-    // Measured 0.24-0.9 s with other stacks on the two cores; the deadline leaves room for load.
+    // Each child got SIGTERM from the kernel when its parent died, and ended in order (writing its
+    // results) within issue 8's second. Measured 0.45 s for these dev-profile binaries with the
+    // other lifecycle tests on the two cores, 0.21-0.26 s for release ones (3 runs).
     let mut ended_after = vec![None; children.len()];
-    while children.iter().any(alive) && t0.elapsed() < Duration::from_secs(3) {
+    while children.iter().any(alive) && t0.elapsed() < Duration::from_secs(1) {
         for (p, t) in children.iter().zip(&mut ended_after) {
             if t.is_none() && !alive(p) {
                 *t = Some(t0.elapsed().as_secs_f64());

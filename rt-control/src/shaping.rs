@@ -357,22 +357,40 @@ impl PenShaper {
                         (err[0], err[1], err[2]);
                     (e.max_velocity[k], e.max_acceleration[k], e.max_jerk[k]) = (left[0], left[1], left[2]);
                 } else {
-                    // Not this coordinate's tracker this tick: a trivial problem.
+                    // Not this coordinate's tracker this tick: a trivial problem (and disabled).
                     (e.current_position[k], e.current_velocity[k], e.current_acceleration[k]) = (0.0, 0.0, 0.0);
                     (e.max_velocity[k], e.max_acceleration[k], e.max_jerk[k]) =
                         (s.max_velocity[k], s.max_acceleration[k], s.max_jerk[k]);
                 }
             }
         }
+        // Each tracker computes only the coordinates it serves this tick.
+        for k in 0..6 {
+            self.err_input.enabled[k] = within[k];
+        }
         // Both trackers start each tick from the state given (no fallback onto an old plan: the
         // state is overwritten between ticks).
         self.err_otg.reset();
         let tracked = within.iter().any(|w| *w);
+        // Following exactly (no error on any tracked coordinate): nothing to plan.
+        let e = &self.err_input;
+        let exact = (0..6).all(|k| {
+            !within[k]
+                || (e.current_position[k] == 0.0 && e.current_velocity[k] == 0.0 && e.current_acceleration[k] == 0.0)
+        });
+        if exact {
+            for k in 0..6 {
+                self.err_output.new_position[k] = 0.0;
+                self.err_output.new_velocity[k] = 0.0;
+                self.err_output.new_acceleration[k] = 0.0;
+            }
+        }
         let error_ok = tracked
-            && matches!(
-                self.err_otg.update(&self.zero, &self.err_input, &mut self.err_output),
-                Ok(RuckigResult::Working | RuckigResult::Finished)
-            );
+            && (exact
+                || matches!(
+                    self.err_otg.update(&self.zero, &self.err_input, &mut self.err_output),
+                    Ok(RuckigResult::Working | RuckigResult::Finished)
+                ));
         if tracked && !error_ok {
             self.failures += 1;
         }
@@ -383,6 +401,9 @@ impl PenShaper {
         let mut ok = true;
         if pursue {
             self.pursuit_ticks += 1;
+            for k in 0..6 {
+                self.input.enabled[k] = !within[k];
+            }
             // A target state strictly inside the bounds: Ruckig finds no profile to some states
             // on them (the velocity bound with an acceleration away from it).
             for k in 0..6 {

@@ -1,7 +1,13 @@
-//! A latency histogram sized once, cheap enough to record into on every 1 kHz cycle.
+//! A latency histogram sized once, cheap enough to record into on every 1 kHz cycle, and small:
+//! its memory is all written when it is made, so a process's resident memory does not creep up as
+//! new values land in untouched buckets (the soak measures that growth).
+//!
+//! Hand-written (rather than a crate such as `hdrhistogram`) because it sits in the 1 kHz loop:
+//! recording is a branch, a division or a logarithm, and an increment, with no allocation.
 
-/// Counts of durations in 100 ns buckets up to `max_us`, plus an overflow count and the exact
-/// maximum. Percentiles are bucket upper edges (resolution 0.1 us).
+/// Durations in 100 ns buckets below [`LINEAR_NS`] (exact to 0.1 us where cycle times live), in
+/// buckets 1 % wide above it up to `max_us`; longer ones count as overflow (their maximum is still
+/// exact). Percentiles are bucket upper edges.
 #[derive(Debug, Clone)]
 pub struct Histogram {
     buckets: Vec<u64>,
@@ -25,11 +31,44 @@ pub struct Summary {
 
 const BUCKET_NS: u64 = 100;
 
+/// Below this the buckets are [`BUCKET_NS`] wide, ns.
+pub const LINEAR_NS: u64 = 100_000;
+
+const LINEAR_BUCKETS: usize = (LINEAR_NS / BUCKET_NS) as usize;
+
+/// Width of the buckets above [`LINEAR_NS`], as a ratio of their edges.
+const RATIO: f64 = 1.01;
+
 impl Histogram {
-    /// Covers 0..`max_us` with 0.1 us resolution; longer durations count as overflow (their
-    /// maximum is still exact).
+    /// Covers 0..`max_us` (0.1 us resolution to 100 us, 1 % above); longer durations count as
+    /// overflow. Allocates and writes its buckets (a few kB).
     pub fn new(max_us: u64) -> Self {
-        Self { buckets: vec![0; (max_us * 1000 / BUCKET_NS) as usize], overflow: 0, count: 0, max_ns: 0 }
+        let max_ns = max_us.saturating_mul(1000);
+        let n = if max_ns <= LINEAR_NS {
+            (max_ns / BUCKET_NS) as usize
+        } else {
+            LINEAR_BUCKETS + ((max_ns as f64 / LINEAR_NS as f64).ln() / RATIO.ln()).ceil() as usize
+        };
+        let mut buckets = Vec::with_capacity(n);
+        buckets.resize(n, 0);
+        Self { buckets, overflow: 0, count: 0, max_ns: 0 }
+    }
+
+    fn index(ns: u64) -> usize {
+        if ns < LINEAR_NS {
+            (ns / BUCKET_NS) as usize
+        } else {
+            LINEAR_BUCKETS + ((ns as f64 / LINEAR_NS as f64).ln() / RATIO.ln()) as usize
+        }
+    }
+
+    /// The upper edge of bucket `i`, ns.
+    fn upper_ns(i: usize) -> u64 {
+        if i < LINEAR_BUCKETS {
+            (i as u64 + 1) * BUCKET_NS
+        } else {
+            (LINEAR_NS as f64 * RATIO.powi((i - LINEAR_BUCKETS + 1) as i32)).ceil() as u64
+        }
     }
 
     /// Records one duration. Allocates nothing.
@@ -37,7 +76,7 @@ impl Histogram {
     pub fn record_ns(&mut self, ns: u64) {
         self.count += 1;
         self.max_ns = self.max_ns.max(ns);
-        match self.buckets.get_mut((ns / BUCKET_NS) as usize) {
+        match self.buckets.get_mut(Self::index(ns)) {
             Some(b) => *b += 1,
             None => self.overflow += 1,
         }
@@ -58,7 +97,7 @@ impl Histogram {
         for (i, b) in self.buckets.iter().enumerate() {
             seen += b;
             if seen >= target {
-                return ((i as u64 + 1) * BUCKET_NS).min(self.max_ns) as f64 / 1000.0;
+                return Self::upper_ns(i).min(self.max_ns) as f64 / 1000.0;
             }
         }
         self.max_ns as f64 / 1000.0
@@ -92,5 +131,27 @@ mod tests {
         assert!((s.p99 - 100.0).abs() < 0.11, "{s:?}");
         assert_eq!(s.max, 5000.0);
         assert_eq!(Histogram::new(1).summary(), Summary::default());
+    }
+
+    /// Above 100 us the buckets are 1 % wide, and the whole of 10 s fits in a few kB.
+    #[test]
+    fn long_durations_keep_one_per_cent() {
+        let mut h = Histogram::new(10_000_000);
+        assert!(h.buckets.len() < 2500, "{} buckets", h.buckets.len());
+        for ms in 1..=1000u64 {
+            h.record_ns(ms * 1_000_000);
+        }
+        let s = h.summary();
+        assert!((s.p50 / 500_000.0 - 1.0).abs() < 0.011, "{s:?}");
+        assert!((s.p99 / 990_000.0 - 1.0).abs() < 0.011, "{s:?}");
+        assert_eq!(s.max, 1_000_000.0);
+        // The edges are where the index says.
+        for ns in [99_999u64, 100_000, 150_000, 7_654_321, 9_999_999_999] {
+            let i = Histogram::index(ns);
+            assert!(Histogram::upper_ns(i) >= ns, "{ns}: bucket {i} ends at {}", Histogram::upper_ns(i));
+            if i > 0 {
+                assert!(Histogram::upper_ns(i - 1) <= ns + 1, "{ns}: bucket {i} starts after it");
+            }
+        }
     }
 }

@@ -88,10 +88,11 @@ fn run() -> Result<(), String> {
     let rt_report = rt::apply(&cfg.control.process.rt_request(mode));
     let mut compute = Histogram::new(10_000);
     let mut wakeup = Histogram::new(10_000);
-    // The retimer's lag behind the operator in teleoperation, ms (recorded as if us: 1 ms bins).
+    // The retimer's lag behind the operator in teleoperation: us recorded as ns, so that the
+    // summary's "us" read as ms (1 % resolution, up to 10 s).
     let mut lag = Histogram::new(10_000);
-    // How far the shaped goal was from the retimed target while pressing, nm (recorded as if ns:
-    // 1 um bins up to 50 mm).
+    // How far the shaped goal was from the retimed target while pressing: nm recorded as ns, the
+    // summary's "us" read as um (0.1 um resolution to 0.1 mm, 1 % above, up to 50 mm).
     let mut shaper_lag = Histogram::new(50_000);
     let mut phase_ticks = [0u64; 6];
     let mut last_phase = None;

@@ -90,7 +90,32 @@ pub(crate) struct Track {
 /// is the lift itself, not drawing with the pen up.
 pub(crate) const PEN_UP_GRACE_TICKS: u64 = 150;
 
+/// Reserves room for `n` more elements of `v` and writes it (the pages are touched now, so the
+/// process's resident memory does not grow while the run goes).
+fn prefault<T: Default>(v: &mut Vec<T>, n: usize) {
+    v.reserve_exact(n);
+    for x in v.spare_capacity_mut() {
+        x.write(T::default());
+    }
+}
+
 impl Track {
+    /// A track with room for a whole run of at most `max_s` simulated seconds (the simulator's
+    /// cap) at `period_ns` per tick, `target_period` ticks per tablet target and `frame_ticks` per
+    /// camera frame, all of it allocated and written before the run starts: the recorder's memory
+    /// stays flat while the run goes (bounded by the cap, about 110 bytes a tick).
+    pub(crate) fn for_run(max_s: f64, period_ns: u64, target_period: u64, frame_ticks: u64) -> Self {
+        let ticks = (max_s * 1e9 / period_ns.max(1) as f64).ceil() as usize + 1;
+        let mut t = Self::default();
+        prefault(&mut t.truths, ticks);
+        prefault(&mut t.force_d, ticks);
+        prefault(&mut t.target_down, ticks);
+        prefault(&mut t.goals, ticks);
+        prefault(&mut t.operator, ticks / target_period.max(1) as usize + 1);
+        prefault(&mut t.viewpoints, ticks / frame_ticks.max(1) as usize + 1);
+        t
+    }
+
     fn note_tick(&mut self, topic: usize, tick: u64, step: u64) {
         if let Some(t) = self.last_ticks[topic]
             && tick > t + step
@@ -382,7 +407,8 @@ pub fn run(mut a: Args) -> Result<(), String> {
     let period_ns = cfg.run.period_us * 1000;
     let ipc = Ipc::new(&run_id, "supervisor").map_err(|e| stopped(e.to_string()))?;
     let mut rec = Recorder::new(&ipc, &out.join("log.mcap"), period_ns).map_err(stopped)?;
-    let mut track = Track::default();
+    let target_period = ((1e6 / cfg.tablet.rate_hz) / cfg.run.period_us as f64).round().max(1.0) as u64;
+    let mut track = Track::for_run(max_s, period_ns, target_period, cfg.planner.frame_ticks);
     let (cfg_s, out_s) = (config.display().to_string(), out.display().to_string());
     let common = ["--config", cfg_s.as_str(), "--mode", mode_s];
     let mut stack = Stack::new(&run_id);
@@ -524,11 +550,15 @@ pub fn run(mut a: Args) -> Result<(), String> {
     }
     let m = &metrics;
     println!(
-        "avatar: done in {:.1} s wall. {shape}: completion {:.2} s, tracking RMS {:.3} mm (max {:.3}), force RMS {:.3} N, contact {:.2} s, \
+        "avatar: done in {:.1} s wall. {shape}: completion {:.2} s, ink coverage {:.1} %, lag behind the operator p50/max {:.0}/{:.0} ms, \
+         tracking RMS {:.3} mm (max {:.3}), force RMS {:.3} N, contact {:.2} s, \
          calibration {:.3} mm / {:.4} deg, lost commands {}, rejected inputs {}; cycle compute p50/p99/max {}/{}/{} us, wake-up {}/{}/{} us; \
          camera {camera}: viewpoint quality {:.3}, pen tip visible {:.0} %, planner step p50/p99/max {:.2}/{:.2}/{:.2} ms",
         wall0.elapsed().as_secs_f64(),
         m["completion_time_s"].as_f64().unwrap_or(0.0),
+        m["ink_coverage"].as_f64().unwrap_or(0.0) * 100.0,
+        m["lag_ms"].as_f64().unwrap_or(0.0),
+        m["lag_ms_max"].as_f64().unwrap_or(0.0),
         m["tracking_rms_mm"].as_f64().unwrap_or(0.0),
         m["tracking_max_mm"].as_f64().unwrap_or(0.0),
         m["force_rms_n"].as_f64().unwrap_or(0.0),

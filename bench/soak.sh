@@ -5,13 +5,16 @@
 # Builds the release binaries, then until MINUTES have passed runs
 #   target/release/avatar draw SHAPE --mode realtime --camera CAMERA --out OUT/run-N
 # cycling through the four reference shapes and the committed human-speed recordings
-# (tests/fixtures/recordings). While each run goes, it samples the resident memory (VmRSS) of every
-# process of the run once a second from /proc. At the end it prints, over all runs:
+# (tests/fixtures/recordings). While each run goes, it samples the resident memory of every process
+# of the run once a second from /proc, split into its private part (RssAnon: the heap, stacks; a
+# leak shows here) and its shared-memory part (RssShmem: the iceoryx2 segments, which grow as a
+# reader first touches their pages, up to their fixed size). At the end it prints, over all runs:
 #   - runs, how each ended (metrics.json's outcome.status) and every stop's cause;
 #   - commands lost per 10 000 ticks (metrics.json lost_commands over the simulated ticks);
-#   - per process (sim, rt-control, planner, tablet-io, avatar): resident memory at the start
-#     and at the end of the soak (first and last sample of that process in the first and last run),
-#     and the largest growth within one run (first to last sample), kB.
+#   - per process (sim, rt-control, planner, tablet-io, avatar): private and shared resident
+#     memory at the start and at the end of the soak (first and last sample of that process in the
+#     first and last run), and the largest growth of each within one run, from its 5th sample (once
+#     the process is ready) to its last, kB.
 # Each run's folder is removed once its figures are read, keeping only the last one, so that a
 # 30-minute soak does not fill the disk. Exit status 1 if any run did not complete.
 set -euo pipefail
@@ -36,7 +39,7 @@ while [ "$(date +%s)" -lt "$deadline" ]; do
   while kill -0 "$sup" 2>/dev/null; do
     for pid in "$sup" $(cat /proc/"$sup"/task/*/children 2>/dev/null); do
       name=$(cat /proc/"$pid"/comm 2>/dev/null) || continue
-      rss=$(awk '/^VmRSS/ {print $2}' /proc/"$pid"/status 2>/dev/null) || continue
+      rss=$(awk '/^RssAnon/ {a=$2} /^RssShmem/ {s=$2} END {if (a != "") print a "\t" s}' /proc/"$pid"/status 2>/dev/null) || continue
       [ -n "$rss" ] && printf '%s\t%s\t%s\n' "$n" "$name" "$rss" >> "$out/mem.tsv"
     done
     sleep 1
@@ -70,12 +73,14 @@ for r in runs:
 print(f"  commands lost: {lost} of {ticks} ticks = {1e4 * lost / max(ticks, 1):.1f} per 10 000")
 mem = collections.defaultdict(lambda: collections.defaultdict(list))
 for l in open(f"{out}/mem.tsv"):
-    n, name, rss = l.split("\t")
-    mem[name][int(n)].append(int(rss))
+    n, name, anon, shmem = l.split("\t")
+    mem[name][int(n)].append((int(anon), int(shmem)))
 for name, by_run in sorted(mem.items()):
     first, last = min(by_run), max(by_run)
-    growth = max(v[-1] - v[0] for v in by_run.values())
-    print(f"  {name}: resident {by_run[first][0]} kB at the start, {by_run[last][-1]} kB at the end; "
-          f"largest growth within a run {growth} kB")
+    def growth(i):
+        return max(v[-1][i] - v[min(4, len(v) - 1)][i] for v in by_run.values())
+    print(f"  {name}: private {by_run[first][0][0]} kB at the start, {by_run[last][-1][0]} kB at the end, "
+          f"largest growth within a run {growth(0)} kB; shared {by_run[first][0][1]} -> {by_run[last][-1][1]} kB, "
+          f"largest growth within a run {growth(1)} kB")
 sys.exit(0 if status.get("completed", 0) == len(runs) else 1)
 EOF

@@ -1,5 +1,5 @@
-//! Input safety for pen targets (DESIGN.md "Safety in rt-control") and their per-tick
-//! interpolation.
+//! Input safety for pen targets (DESIGN.md "Safety in rt-control"); what follows them per tick is
+//! the retimer (`retiming`).
 //!
 //! [`TargetGuard`] checks every incoming target before use, in this order, and rejects it with
 //! the first reason that applies (counted per [`Rejection`]):
@@ -17,15 +17,6 @@
 //! holds. The jump check compares with the last good target only while that one is fresh: the
 //! first target, and the first one after staleness, are accepted as a new start
 //! ([`Accepted::restart`]) and the caller reaches them with a handshake move, not a step.
-//!
-//! [`TargetInterpolator`] turns targets arriving every `N` ticks (5 at 200 Hz, 33 at 30 Hz) into a
-//! smooth per-tick target: on each new target it starts a segment from where its output is now to
-//! the new target and crosses it in `N` ticks, linear in position and force, slerp in orientation,
-//! with the segment's constant twist as velocity feedforward and the change of twist from the
-//! previous segment (per period) as acceleration feedforward. Targets arriving on time therefore
-//! cost exactly one sample of delay (N ticks) and the output interpolates between two known
-//! targets; a late target leaves the output resting at the last one; an early one starts the next
-//! segment from the current output, so the output never jumps.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
@@ -222,103 +213,6 @@ pub fn rigid_from_row_major(m: &[f64; 16]) -> Option<Isometry3<f64>> {
     Some(Isometry3::from_parts(Translation3::new(m[3], m[7], m[11]), q))
 }
 
-/// Per-tick interpolation of targets arriving every `period_ticks` ticks (see the module doc).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TargetInterpolator {
-    period_ticks: u32,
-    dt: f64,
-    from: Option<PenGoal>,
-    to: Option<PenGoal>,
-    k: u32,
-    /// The current segment's constant twist, and its change from the previous segment's over
-    /// one period (the acceleration feedforward of a curving stream).
-    seg_twist: Vec6,
-    seg_accel: Vec6,
-}
-
-impl TargetInterpolator {
-    /// For targets every `period_ticks` (>= 1) ticks of `dt` s.
-    pub fn new(period_ticks: u32, dt: f64) -> Self {
-        Self {
-            period_ticks: period_ticks.max(1),
-            dt,
-            from: None,
-            to: None,
-            k: 0,
-            seg_twist: Vec6::zeros(),
-            seg_accel: Vec6::zeros(),
-        }
-    }
-
-    /// Forgets everything (e.g. after a restart the handshake takes over).
-    pub fn reset(&mut self) {
-        self.from = None;
-        self.to = None;
-        self.k = 0;
-        self.seg_twist = Vec6::zeros();
-        self.seg_accel = Vec6::zeros();
-    }
-
-    /// Starts from `goal` at rest (end of a handshake).
-    pub fn start_at(&mut self, goal: PenGoal) {
-        self.from = Some(goal);
-        self.to = Some(goal);
-        self.k = self.period_ticks + 1;
-    }
-
-    /// A new target arrived.
-    pub fn push(&mut self, goal: PenGoal) {
-        // Whether the segment just ended was still moving on schedule (the stream is continuous).
-        let continuous = self.from.is_some() && self.k <= self.period_ticks;
-        let from = match self.current() {
-            Some(c) => c,
-            None => goal,
-        };
-        let period_s = self.period_ticks as f64 * self.dt;
-        let v = (goal.pose.translation.vector - from.pose.translation.vector) / period_s;
-        let w = (goal.pose.rotation * from.pose.rotation.inverse()).scaled_axis() / period_s;
-        let twist = Vec6::new(v.x, v.y, v.z, w.x, w.y, w.z);
-        self.seg_accel = if continuous { (twist - self.seg_twist) / period_s } else { Vec6::zeros() };
-        self.seg_twist = twist;
-        self.from = Some(from);
-        self.to = Some(goal);
-        self.k = 0;
-    }
-
-    /// Advances one tick and returns the target for it (`None` before the first push).
-    pub fn tick(&mut self) -> Option<PenGoal> {
-        // k runs to N + 1: at k = N the output is at the segment's end but still moving on
-        // schedule (the next target is due now); one tick later without a new target it rests.
-        if self.k <= self.period_ticks {
-            self.k += 1;
-        }
-        self.current()
-    }
-
-    fn current(&self) -> Option<PenGoal> {
-        let (a, b) = (self.from?, self.to?);
-        let n = self.period_ticks as f64;
-        let s = self.k.min(self.period_ticks) as f64 / n;
-        let p = a.pose.translation.vector.lerp(&b.pose.translation.vector, s);
-        let r = a.pose.rotation.slerp(&b.pose.rotation, s);
-        let moving = self.k <= self.period_ticks && self.k > 0;
-        let twist = if moving {
-            let v = (b.pose.translation.vector - a.pose.translation.vector) / (n * self.dt);
-            let w = (b.pose.rotation * a.pose.rotation.inverse()).scaled_axis() / (n * self.dt);
-            Vec6::new(v.x, v.y, v.z, w.x, w.y, w.z)
-        } else {
-            Vec6::zeros()
-        };
-        Some(PenGoal {
-            pose: Isometry3::from_parts(Translation3::from(p), r),
-            twist,
-            accel: if moving { self.seg_accel } else { Vec6::zeros() },
-            pen_down: b.pen_down,
-            force_n: a.force_n + (b.force_n - a.force_n) * s,
-        })
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -370,52 +264,5 @@ mod tests {
         let a = g.submit(200, &target([0.6, 0.1, 0.0], false, 0.0)).unwrap();
         assert!(a.restart);
         assert_eq!(g.status(201), TargetStatus::Fresh);
-    }
-
-    #[test]
-    fn interpolation_is_linear_delayed_by_one_sample_and_never_jumps() {
-        let mut g = TargetGuard::new(GuardConfig::default());
-        let mut it = TargetInterpolator::new(5, 1e-3);
-        assert!(it.tick().is_none());
-        let mut last: Option<PenGoal> = None;
-        let mut max_step = 0.0f64;
-        for tick in 0..200u64 {
-            if tick % 5 == 0 {
-                // 3 cm/s along y: 0.15 mm per 5 ms sample.
-                let y = 0.03 * tick as f64 * 1e-3;
-                it.push(g.submit(tick, &target([0.45, y, 0.0], true, 3.0)).unwrap().goal);
-            }
-            let out = it.tick().unwrap();
-            if let Some(l) = last {
-                max_step = max_step.max((out.pose.translation.vector - l.pose.translation.vector).norm());
-            }
-            if tick >= 5 {
-                // One sample (5 ticks) behind the stream, exactly on the line.
-                let y_expected = 0.03 * (tick as f64 + 1.0 - 5.0) * 1e-3;
-                assert!((out.pose.translation.y - y_expected).abs() < 1e-12, "tick {tick}");
-                assert!((out.twist[1] - 0.03).abs() < 1e-9);
-            }
-            last = Some(out);
-        }
-        assert!(max_step <= 0.03e-3 + 1e-12);
-        // A late sample: the output rests at the last target.
-        for _ in 0..20 {
-            let out = it.tick().unwrap();
-            assert_eq!(out.twist, Vec6::zeros());
-        }
-    }
-
-    #[test]
-    fn orientation_is_slerped() {
-        let mut it = TargetInterpolator::new(4, 1e-3);
-        let a = Isometry3::new(Vector3::new(0.4, 0.0, 0.1), Vector3::zeros());
-        let b = Isometry3::new(Vector3::new(0.4, 0.0, 0.1), Vector3::new(0.0, 0.0, 0.08));
-        let g = |pose| PenGoal { pose, twist: Vec6::zeros(), accel: Vec6::zeros(), pen_down: false, force_n: 0.0 };
-        it.push(g(a));
-        it.push(g(b));
-        let angles: Vec<f64> = (0..4).map(|_| it.tick().unwrap().pose.rotation.angle()).collect();
-        for (k, ang) in angles.iter().enumerate() {
-            assert!((ang - 0.02 * (k + 1) as f64).abs() < 1e-12);
-        }
     }
 }

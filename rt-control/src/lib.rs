@@ -12,7 +12,8 @@
 //! | [`force`] | force PI along the paper normal with anti-windup |
 //! | [`tank`] | the energy tank that keeps the force branch passive (REFERENCE.md section 6) |
 //! | [`contact`] | the contact shaping `rho` |
-//! | [`guard`] | target validation, staleness, and the per-tick interpolation of targets |
+//! | [`guard`] | target validation and staleness |
+//! | [`retiming`] | the operator's path followed point for point at the pace the bounds allow (a virtual clock over the targets) |
 //! | [`limits`] | torque saturation, rate limit, NaN safety |
 //! | [`shaping`] | jerk-limited online shaping of the pen goal within the Cartesian and joint limits (Ruckig) |
 //! | [`trajectory`] | minimum-jerk Cartesian moves (handshake, calibration) |
@@ -44,10 +45,11 @@ pub use calibration::{CalibrationError, PlaneFit, fit_plane, paper_frame, surfac
 pub use contact::ContactShaping;
 pub use drawing::{ArmMeasurement, DrawingConfig, DrawingController, DrawingOutput, PenGoal};
 pub use force::{ForceGains, ForcePi};
-pub use guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetInterpolator, TargetStatus};
+pub use guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetStatus};
 pub use impedance::{CartesianImpedance, ImpedanceGains};
 pub use joint_impedance::JointImpedance;
 pub use limits::{LimitReport, TorqueLimiter};
+pub use retiming::{PlanBounds, Retimer};
 pub use shaping::{PenShaper, ShapedGoal, ShapingLimits};
 pub use tank::{EnergyTank, TankConfig};
 pub use torque_loop::{Calibrated, LoopConfig, LoopInput, LoopOutput, LoopPhase, TorqueLoop};

@@ -5,7 +5,8 @@ mod common;
 
 use common::{Cell, rms};
 use rt_control::PenGoal;
-use rt_control::guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetInterpolator, TargetStatus};
+use rt_control::guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetStatus};
+use rt_control::retiming::Retimer;
 
 /// Paper point used for pressing, m (paper frame).
 const P: (f64, f64) = (0.2, 0.15);
@@ -76,7 +77,8 @@ fn sliding_ten_centimetres_at_three_centimetres_per_second_tracks_path_and_force
     let (x0, y0, len, speed): (f64, f64, f64, f64) = (0.15, 0.15, 0.10, 0.03);
     press(&mut cell, x0, y0, 3.0, 1000);
     let mut guard = TargetGuard::new(GuardConfig::default());
-    let mut interp = TargetInterpolator::new(5, 1e-3);
+    // The product's path from targets to per-tick goals, one sample (5 ticks) behind.
+    let mut clock = Retimer::new(1e-3, 5, 5);
     let duration_ticks = (len / speed * 1000.0).round() as u64;
     let (mut e_stream, mut e_goal, mut e_force, mut e_cross) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let t_br_paper = cell.t_br_paper;
@@ -92,13 +94,17 @@ fn sliding_ten_centimetres_at_three_centimetres_per_second_tracks_path_and_force
                 }
             }
             let a = guard.submit(tick, &PenTargetIn { t_br_pen: t, force_n: 3.0, pen_down: true }).unwrap();
-            interp.push(a.goal);
+            if tick == 0 {
+                clock.start_at(tick, a.goal, &cell.t_br_paper);
+            } else {
+                clock.push(tick, a.goal);
+            }
         }
-        let goal = interp.tick().unwrap();
+        let goal = clock.step(tick, false).unwrap();
         cell.step(&goal);
         let truth = cell.sim.truth();
-        // Commanded path, time-indexed: the target stream at this tick (includes the one-sample
-        // interpolation delay) and the per-tick goal the controller got.
+        // Commanded path, time-indexed: the target stream at this tick (includes the clock's
+        // one-sample delay) and the per-tick goal the controller got.
         let s_now = (tick as f64 * 1e-3 * speed).min(len);
         let g_paper = t_br_paper.inverse_transform_point(&goal.pose.translation.vector.into());
         let (px, py) = (truth.p_paper_pen[0], truth.p_paper_pen[1]);
@@ -124,7 +130,12 @@ fn sliding_ten_centimetres_at_three_centimetres_per_second_tracks_path_and_force
         max(&e_force),
         cell.sim.truth().inked_pixels
     );
-    assert!(rms(&e_stream) < 1e-3, "path rms {} m", rms(&e_stream));
+    // The clock follows the path point for point, never faster than the stream on paper, so the
+    // lag it built while starting from rest stays (about 70 ms here): judged on the path (the
+    // goal the controller got, the cross-track error), and the lag bounded.
+    assert!(rms(&e_goal) < 0.3e-3, "tracking of the goal rms {} m", rms(&e_goal));
+    assert!(rms(&e_cross) < 0.1e-3, "cross-track rms {} m", rms(&e_cross));
+    assert!(max(&e_stream) < 3e-3, "behind the stream by {} m", max(&e_stream));
     assert!(rms(&e_force) < 0.3, "force rms {} N", rms(&e_force));
     assert_eq!(guard.total_rejections(), 0);
 }
@@ -135,7 +146,7 @@ fn a_nan_or_a_ten_centimetre_jump_is_rejected_and_the_arm_holds() {
     let hold = cell.pose_at(P.0, P.1, 0.01);
     cell.move_to(hold, 300);
     let mut guard = TargetGuard::new(GuardConfig::default());
-    let mut interp = TargetInterpolator::new(5, 1e-3);
+    let mut clock = Retimer::new(1e-3, 5, 5);
     let to_in = |pose: nalgebra::Isometry3<f64>| {
         let m = pose.to_homogeneous();
         let mut t = [0.0; 16];
@@ -162,10 +173,14 @@ fn a_nan_or_a_ten_centimetre_jump_is_rejected_and_the_arm_holds() {
                 _ => good,
             };
             if let Ok(a) = guard.submit(tick, &t) {
-                interp.push(a.goal);
+                if tick == 0 {
+                    clock.start_at(tick, a.goal, &cell.t_br_paper);
+                } else {
+                    clock.push(tick, a.goal);
+                }
             }
         }
-        let goal = interp.tick().unwrap();
+        let goal = clock.step(tick, false).unwrap();
         assert!(goal.pose.translation.vector.iter().all(|v| v.is_finite()));
         cell.step(&goal);
         if tick > 100 {

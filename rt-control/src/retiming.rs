@@ -8,24 +8,26 @@
 //!   pen needs to come down for a stroke, see `torque_loop`);
 //! - where the path is too fast or too sharply curved for the bounds, `r < 1`: the pen slows
 //!   down and stays on the path, and falls further behind;
-//! - in the air (segments not between two pen-down knots: nothing is drawn, the path is not kept, the shaper cuts its
-//!   corners) it catches up with `r` up to [`MAX_RATE`], back to `lookahead` behind, never
-//!   nearer (`r <= (tick - tau) / lookahead`); on paper `r <= 1`, so that a tap or a hold
-//!   presses as long as the person's did. The lag is bounded below by the lookahead and above by
-//!   the buffer ([`MAX_LAG_S`]; beyond it the clock skips the oldest knots, counted).
+//! - in the air (segments not between two pen-down knots: nothing is drawn, the path is not kept,
+//!   the shaper cuts its corners) it catches up with `r` up to [`MAX_RATE`], back to `lookahead`
+//!   behind, never nearer (`r <= (tick - tau) / lookahead`); on paper `r <= 1`, so that a tap or
+//!   a hold presses as long as the person's did. The lag is bounded below by the lookahead and
+//!   above by the buffer ([`MAX_LAG_S`]; beyond it the clock skips the oldest knots, counted, and
+//!   the loop lifts the pen over what was skipped).
 //!
 //! This is the feed-rate look-ahead of CNC interpolators, and a cautious form of time-optimal path
 //! parametrisation (Bobrow, Dubowsky and Gibson 1985; Pham, "TOPP-RA", 2018): between two knots
 //! the path is a cubic Hermite spline through the targets in the paper's plane (Catmull-Rom
 //! tangents, so the curve passes through every target and a reversal has zero speed at its
-//! corner), linear along the normal, slerp in orientation. For each segment the largest rate
-//! that keeps the speed (`|p'| r`), the centripetal acceleration (`|p''| r^2`, with
-//! [`CENTRIPETAL_SHARE`] of the acceleration bound) and the jerk (`|p'''| r^3`) within the
-//! shaper's bounds, and the largest change of rate (`|p'| rdot` within the rest of the
-//! acceleration bound), are computed when the segment is known; a backward pass from the newest
-//! knot, where the rate must be able to reach zero (the path beyond it is unknown), limits each
-//! knot's rate to what can still be braked (`r_i^2 <= r_{i+1}^2 + 2 rdot_max h_i`). Each tick
-//! the clock takes the largest rate allowed, rising at most `rdot_max`.
+//! corner), linear along the normal, slerp in orientation. For each segment, once it is known:
+//! the largest rate that keeps the speed (`|p'| r`), the turning acceleration (`|p''| r^2`, at
+//! most [`CENTRIPETAL_SHARE`] of the acceleration bound) and the jerk (`|p'''| r^3`,
+//! [`JERK_SHARE`] of its bound) within the shaper's bounds. A backward pass from the newest knot,
+//! where the rate must be able to reach zero (the path beyond it is unknown), limits each knot's
+//! rate to what can still be braked for with what turning leaves of [`BRAKE_SHARE`] of the
+//! acceleration bound (`r_i^2 <= r_{i+1}^2 + 2 h_i (a - |p''| r_i^2) / |p'|`). Each tick the
+//! clock moves towards the largest rate allowed (braking judged a jerk ramp ahead), its change of
+//! rate jerk-limited and settling onto a bound with time constant [`SETTLE_S`].
 //!
 //! The retimed goal is not trusted: it feeds the jerk-limited shaper (`shaping`), which enforces
 //! every bound whatever comes in; when the plan's bounds (the shaper's, scaled by the joint
@@ -34,9 +36,10 @@
 //! leaves no ink) are left to the shaper, which lags them where it must: only the paper-plane path
 //! is planned.
 //!
-//! While a pen-down goal waits for the pen to touch the paper, the loop holds the clock
-//! ([`Retimer::step`] with `hold`), so a stroke starts where it starts and a quick tap is pressed
-//! for as long as the person pressed. [`Retimer::step`] and [`Retimer::push`] allocate nothing.
+//! The loop holds the clock ([`Retimer::step`] with `hold`) while a stroke's pen has not touched
+//! the paper yet and, at its end, until the pen has left it, so that a stroke starts where it
+//! starts and a quick tap is pressed for as long as the person pressed. [`Retimer::step`] and
+//! [`Retimer::push`] allocate nothing.
 
 use std::collections::VecDeque;
 
@@ -69,7 +72,8 @@ pub const SETTLE_S: f64 = 0.02;
 /// The most the clock falls behind the newest target, s: the buffer holds this much of the path.
 pub const MAX_LAG_S: f64 = 4.0;
 
-/// The longest the clock holds for a pen to touch down, ticks.
+/// The longest the clock holds for a pen to touch down or lift, ticks (the pen may have to travel
+/// across the sheet first).
 pub const MAX_HOLD_TICKS: u64 = 1000;
 
 /// Bounds of the planned path, per paper axis (x, y alike), as the shaper applies them now.
@@ -211,7 +215,7 @@ impl Retimer {
         self.skipped
     }
 
-    /// Holds for a touch-down that ended after [`MAX_HOLD_TICKS`] without one.
+    /// Holds (for a touch-down or a lift) that ended after [`MAX_HOLD_TICKS`] without it.
     pub fn holds_expired(&self) -> u64 {
         self.holds_expired
     }
@@ -336,8 +340,8 @@ impl Retimer {
         if self.knots.is_empty() {
             return None;
         }
-        // A hold lasts at most MAX_HOLD_TICKS in a row (a pen that never touches down must not
-        // stop the drawing for good).
+        // A hold lasts at most MAX_HOLD_TICKS in a row (a pen that never touches down, or never
+        // leaves the paper, must not stop the drawing for good).
         let hold = if hold {
             self.held += 1;
             if self.held == MAX_HOLD_TICKS + 1 {

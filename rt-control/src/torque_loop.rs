@@ -446,7 +446,16 @@ impl TorqueLoop {
                         self.retimer.reset();
                     } else {
                         self.phase = LoopPhase::Teleoperation;
+                        let skipped = self.retimer.skipped();
                         self.retimer.push(tick, a.goal);
+                        if self.retimer.skipped() > skipped && self.pressing {
+                            // The clock fell MAX_LAG_S behind and jumped over path it could not
+                            // draw: lift rather than drag a line across it, and touch down again
+                            // where the clock is (it waits for that).
+                            self.pressing = false;
+                            self.stroke_start = None;
+                            self.stroke_touched = false;
+                        }
                     }
                 }
                 if self.phase == LoopPhase::Teleoperation && self.guard.status(tick) == TargetStatus::Stale {
@@ -482,11 +491,9 @@ impl TorqueLoop {
                             let sh = self.shaper.step(&to, &j_pen);
                             self.shaper_lag_m = sh.lag_m;
                             self.pressing = g.pen_down && (press_now || self.may_press(tick, &g, &sh));
-                            if !g.pen_down {
-                                self.stroke_start = None;
-                            }
                             self.goal_down = g.pen_down;
                             if !g.pen_down {
+                                self.stroke_start = None;
                                 self.stroke_touched = false;
                             }
                             self.goal = sh.goal;

@@ -81,7 +81,7 @@ fn sharp_reversals_at_a_constant_0_3_m_s_draw_without_a_reflex() {
 
 #[test]
 fn a_scribble_draws_without_a_reflex() {
-    recording("scribble", 0.85);
+    recording("scribble", 0.75);
 }
 
 #[test]

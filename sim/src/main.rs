@@ -143,7 +143,14 @@ fn run() -> Result<(), String> {
     let mut waiting_for_first = opts.external_controller && mode == Mode::Lockstep;
     let silent_limit = if mode == Mode::Lockstep { timeout + CONTROLLER_SILENT } else { CONTROLLER_SILENT };
     let mut last_command: Option<std::time::Instant> = None;
-    let t0 = rt::now_ns();
+    // Realtime: tick k is due at anchor + (k + 1) * period. When the simulator itself wakes more
+    // than a period late (its CPU was taken: this machine's hypervisor stalls for milliseconds),
+    // it moves the anchor on rather than run the missed ticks back to back: those would leave the
+    // controller no time to answer, and the robot's "more than 20 commands lost in a row" rule
+    // would stop the arm for the simulator's own stall, which a real robot never has. Simulated
+    // time then runs behind the wall clock by the stalls, counted in sim_summary.json.
+    let mut anchor = rt::now_ns();
+    let mut stalls = Stalls::default();
     while !shutdown::requested() && ticks.is_none_or(|t| sim.tick() < t) {
         let k = sim.tick();
         let cmd = match mode {
@@ -180,9 +187,14 @@ fn run() -> Result<(), String> {
             }
             Mode::Lockstep => None,
             Mode::Realtime => {
-                let deadline = t0 + (k + 1) * period_ns;
+                let deadline = anchor + (k + 1) * period_ns;
                 rt::sleep_until_ns(deadline);
-                wakeup.record_ns(rt::now_ns().saturating_sub(deadline));
+                let late = rt::now_ns().saturating_sub(deadline);
+                wakeup.record_ns(late);
+                if late > period_ns {
+                    anchor += late;
+                    stalls.note(late);
+                }
                 // The answer to state k had to arrive before this tick boundary.
                 let mut c = None;
                 while let Some(m) = commands.try_next() {
@@ -215,10 +227,27 @@ fn run() -> Result<(), String> {
         compute.record_ns(rt::now_ns() - start);
     }
     let wall_s = wall0.elapsed().as_secs_f64();
-    write_outputs(&opts, &sim, &log, mode, wall_s, &compute, &wakeup, rejected)
+    write_outputs(&opts, &sim, &log, mode, wall_s, &compute, &wakeup, rejected, &stalls)
         .map_err(|e| format!("writing results to {}: {e}", opts.out.display()))?;
     println!("sim done: {} ticks in {wall_s:.2} s wall, {} pixels inked", sim.tick(), sim.canvas().inked_pixels());
     Ok(())
+}
+
+/// The simulator's own stalls in realtime: wake-ups more than a period late, after which it moved
+/// its schedule on (see the loop).
+#[derive(Debug, Default)]
+struct Stalls {
+    count: u64,
+    total_ns: u64,
+    max_ns: u64,
+}
+
+impl Stalls {
+    fn note(&mut self, late_ns: u64) {
+        self.count += 1;
+        self.total_ns += late_ns;
+        self.max_ns = self.max_ns.max(late_ns);
+    }
 }
 
 fn json_summary(h: &Histogram) -> String {
@@ -236,6 +265,7 @@ fn write_outputs(
     compute: &Histogram,
     wakeup: &Histogram,
     rejected: u64,
+    stalls: &Stalls,
 ) -> std::io::Result<()> {
     sim.canvas().write_png(&opts.out.join("ink.png"))?;
     let mut f = std::io::BufWriter::new(std::fs::File::create(opts.out.join("states.bin"))?);
@@ -260,7 +290,7 @@ fn write_outputs(
         .collect();
     let (w, h) = sim.canvas().size();
     let json = format!(
-        "{{\n  \"mode\": \"{}\",\n  \"ticks\": {},\n  \"wall_time_s\": {wall_s:.4},\n  \"arms\": [{}],\n  \"inked_pixels\": {},\n  \"canvas\": {{\"file\": \"ink.png\", \"width\": {w}, \"height\": {h}, \"pixel_m\": {}}},\n  \"rejected_commands\": {rejected},\n  \"state_log\": {{\"file\": \"states.bin\", \"record\": \"RobotState\", \"record_bytes\": {}, \"records\": {}, \"dropped\": {}}},\n  \"tick_compute_us\": {},\n  \"wakeup_latency_us\": {}\n}}\n",
+        "{{\n  \"mode\": \"{}\",\n  \"ticks\": {},\n  \"wall_time_s\": {wall_s:.4},\n  \"arms\": [{}],\n  \"inked_pixels\": {},\n  \"canvas\": {{\"file\": \"ink.png\", \"width\": {w}, \"height\": {h}, \"pixel_m\": {}}},\n  \"rejected_commands\": {rejected},\n  \"state_log\": {{\"file\": \"states.bin\", \"record\": \"RobotState\", \"record_bytes\": {}, \"records\": {}, \"dropped\": {}}},\n  \"tick_compute_us\": {},\n  \"wakeup_latency_us\": {},\n  \"own_stalls\": {{\"count\": {}, \"total_ms\": {:.3}, \"max_ms\": {:.3}}}\n}}\n",
         if mode == Mode::Lockstep { "lockstep" } else { "realtime" },
         sim.tick(),
         arms.join(", "),
@@ -271,6 +301,9 @@ fn write_outputs(
         log.dropped,
         json_summary(compute),
         json_summary(wakeup),
+        stalls.count,
+        stalls.total_ns as f64 * 1e-6,
+        stalls.max_ns as f64 * 1e-6,
     );
     std::fs::write(opts.out.join("sim_summary.json"), json)
 }

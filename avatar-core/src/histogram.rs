@@ -49,8 +49,13 @@ impl Histogram {
         } else {
             LINEAR_BUCKETS + ((max_ns as f64 / LINEAR_NS as f64).ln() / RATIO.ln()).ceil() as usize
         };
-        let mut buckets = Vec::with_capacity(n);
-        buckets.resize(n, 0);
+        // Written, not zero-allocated (`vec![0; n]` may map pages that are touched only later).
+        #[allow(clippy::slow_vector_initialization)]
+        let buckets = {
+            let mut b = Vec::with_capacity(n);
+            b.resize(n, 0);
+            b
+        };
         Self { buckets, overflow: 0, count: 0, max_ns: 0 }
     }
 

@@ -143,14 +143,7 @@ fn run() -> Result<(), String> {
     let mut waiting_for_first = opts.external_controller && mode == Mode::Lockstep;
     let silent_limit = if mode == Mode::Lockstep { timeout + CONTROLLER_SILENT } else { CONTROLLER_SILENT };
     let mut last_command: Option<std::time::Instant> = None;
-    // Realtime: tick k is due at anchor + (k + 1) * period. When the simulator itself wakes more
-    // than a period late (its CPU was taken: this machine's hypervisor stalls for milliseconds),
-    // it moves the anchor on rather than run the missed ticks back to back: those would leave the
-    // controller no time to answer, and the robot's "more than 20 commands lost in a row" rule
-    // would stop the arm for the simulator's own stall, which a real robot never has. Simulated
-    // time then runs behind the wall clock by the stalls, counted in sim_summary.json.
-    let mut anchor = rt::now_ns();
-    let mut stalls = Stalls::default();
+    let t0 = rt::now_ns();
     while !shutdown::requested() && ticks.is_none_or(|t| sim.tick() < t) {
         let k = sim.tick();
         let cmd = match mode {
@@ -187,14 +180,9 @@ fn run() -> Result<(), String> {
             }
             Mode::Lockstep => None,
             Mode::Realtime => {
-                let deadline = anchor + (k + 1) * period_ns;
+                let deadline = t0 + (k + 1) * period_ns;
                 rt::sleep_until_ns(deadline);
-                let late = rt::now_ns().saturating_sub(deadline);
-                wakeup.record_ns(late);
-                if late > period_ns {
-                    anchor += late;
-                    stalls.note(late);
-                }
+                wakeup.record_ns(rt::now_ns().saturating_sub(deadline));
                 // The answer to state k had to arrive before this tick boundary.
                 let mut c = None;
                 while let Some(m) = commands.try_next() {
@@ -227,27 +215,10 @@ fn run() -> Result<(), String> {
         compute.record_ns(rt::now_ns() - start);
     }
     let wall_s = wall0.elapsed().as_secs_f64();
-    write_outputs(&opts, &sim, &log, mode, wall_s, &compute, &wakeup, rejected, &stalls)
+    write_outputs(&opts, &sim, &log, mode, wall_s, &compute, &wakeup, rejected)
         .map_err(|e| format!("writing results to {}: {e}", opts.out.display()))?;
     println!("sim done: {} ticks in {wall_s:.2} s wall, {} pixels inked", sim.tick(), sim.canvas().inked_pixels());
     Ok(())
-}
-
-/// The simulator's own stalls in realtime: wake-ups more than a period late, after which it moved
-/// its schedule on (see the loop).
-#[derive(Debug, Default)]
-struct Stalls {
-    count: u64,
-    total_ns: u64,
-    max_ns: u64,
-}
-
-impl Stalls {
-    fn note(&mut self, late_ns: u64) {
-        self.count += 1;
-        self.total_ns += late_ns;
-        self.max_ns = self.max_ns.max(late_ns);
-    }
 }
 
 fn json_summary(h: &Histogram) -> String {
@@ -265,7 +236,6 @@ fn write_outputs(
     compute: &Histogram,
     wakeup: &Histogram,
     rejected: u64,
-    stalls: &Stalls,
 ) -> std::io::Result<()> {
     sim.canvas().write_png(&opts.out.join("ink.png"))?;
     let mut f = std::io::BufWriter::new(std::fs::File::create(opts.out.join("states.bin"))?);
@@ -290,7 +260,7 @@ fn write_outputs(
         .collect();
     let (w, h) = sim.canvas().size();
     let json = format!(
-        "{{\n  \"mode\": \"{}\",\n  \"ticks\": {},\n  \"wall_time_s\": {wall_s:.4},\n  \"arms\": [{}],\n  \"inked_pixels\": {},\n  \"canvas\": {{\"file\": \"ink.png\", \"width\": {w}, \"height\": {h}, \"pixel_m\": {}}},\n  \"rejected_commands\": {rejected},\n  \"state_log\": {{\"file\": \"states.bin\", \"record\": \"RobotState\", \"record_bytes\": {}, \"records\": {}, \"dropped\": {}}},\n  \"tick_compute_us\": {},\n  \"wakeup_latency_us\": {},\n  \"own_stalls\": {{\"count\": {}, \"total_ms\": {:.3}, \"max_ms\": {:.3}}}\n}}\n",
+        "{{\n  \"mode\": \"{}\",\n  \"ticks\": {},\n  \"wall_time_s\": {wall_s:.4},\n  \"arms\": [{}],\n  \"inked_pixels\": {},\n  \"canvas\": {{\"file\": \"ink.png\", \"width\": {w}, \"height\": {h}, \"pixel_m\": {}}},\n  \"rejected_commands\": {rejected},\n  \"state_log\": {{\"file\": \"states.bin\", \"record\": \"RobotState\", \"record_bytes\": {}, \"records\": {}, \"dropped\": {}}},\n  \"tick_compute_us\": {},\n  \"wakeup_latency_us\": {}\n}}\n",
         if mode == Mode::Lockstep { "lockstep" } else { "realtime" },
         sim.tick(),
         arms.join(", "),
@@ -301,9 +271,6 @@ fn write_outputs(
         log.dropped,
         json_summary(compute),
         json_summary(wakeup),
-        stalls.count,
-        stalls.total_ns as f64 * 1e-6,
-        stalls.max_ns as f64 * 1e-6,
     );
     std::fs::write(opts.out.join("sim_summary.json"), json)
 }

@@ -80,37 +80,6 @@ fn realtime_mode_reuses_the_last_command_counts_losses_and_stops_after_twenty_in
     assert_eq!(s["arms"][1]["stop_reason"], "communication_constraints_violation");
 }
 
-/// The simulator's own stall (its CPU taken for 60 ms, here by SIGSTOP; on this machine the
-/// hypervisor does it) is not the controller's fault: the simulator moves its schedule on instead of
-/// running the missed ticks back to back, so a controller that answers every state in time loses
-/// no command and the arm is not stopped; the stall is counted.
-#[test]
-fn a_stall_of_the_simulator_itself_costs_the_controller_no_command() {
-    let mut run = SimRun::start("a_stall_of_the_simulator", &[], "1.0", &["--mode", "realtime"]);
-    let pid = run.sim.child.id() as libc::pid_t;
-    let stall = std::thread::spawn(move || {
-        std::thread::sleep(Duration::from_millis(400));
-        // SAFETY: kill(2) on the test's own child.
-        unsafe { libc::kill(pid, libc::SIGSTOP) };
-        std::thread::sleep(Duration::from_millis(60));
-        unsafe { libc::kill(pid, libc::SIGCONT) };
-    });
-    // A controller that takes 0.3 ms to answer, as a real one does (compute, wake-up): it keeps up
-    // with a 1 ms tick, not with ticks run back to back.
-    let mut law = hold_law(q_start());
-    run.ctl.serve(Duration::from_secs(5), |s| {
-        std::thread::sleep(Duration::from_micros(300));
-        law(s)
-    });
-    stall.join().unwrap();
-    let s = run.finish();
-    assert_eq!(s["arms"][0]["stop_reason"], "none", "{s}");
-    assert!(s["own_stalls"]["count"].as_u64().unwrap() >= 1, "{s}");
-    assert!(s["own_stalls"]["max_ms"].as_f64().unwrap() >= 50.0, "{s}");
-    // What was lost was lost to this machine's ordinary wake-up noise, never 20 in a row.
-    assert!(s["arms"][0]["lost_commands"].as_u64().unwrap() < 20, "{s}");
-}
-
 #[test]
 fn a_nan_command_stops_the_arm_with_its_reason_and_the_run_completes() {
     let mut run = SimRun::start("a_nan_command_stops_the_", &[], "0.5", &[]);

@@ -335,7 +335,7 @@ impl Retimer {
     }
 
     /// Advances the clock by one tick (`tick` now) and returns the goal at it; `hold` stops the
-    /// clock (a pen waiting to touch down). `None` before the first target.
+    /// clock (a pen waiting to touch down, or to leave the paper). `None` before the first target.
     pub fn step(&mut self, tick: u64, hold: bool) -> Option<PenGoal> {
         if self.knots.is_empty() {
             return None;

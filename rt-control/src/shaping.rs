@@ -231,8 +231,8 @@ impl PenShaper {
         self.pursuit_ticks
     }
 
-    /// Cycles in which Ruckig found no profile within the bounds from the state (it then brakes
-    /// with bounds widened to the state's own, or coasts).
+    /// Cycles in which Ruckig found no profile within the bounds from the state (it then tries
+    /// with bounds widened to the state's own, and failing that brakes at the acceleration bound).
     pub fn failures(&self) -> u64 {
         self.failures
     }
@@ -445,9 +445,12 @@ impl PenShaper {
             } else if ok {
                 (next.0[k], next.1[k], next.2[k]) = (p[k], pv[k], pa[k]);
             } else {
-                // Nothing usable: coast on at the current velocity (no jump in it).
-                next.0[k] = self.input.current_position[k] + self.input.current_velocity[k] * dt;
-                next.1[k] = self.input.current_velocity[k];
+                // Nothing usable: brake to rest at the acceleration bound (no jump in velocity).
+                let (v, a) = (self.input.current_velocity[k], self.input.max_acceleration[k]);
+                let v_next = v - v.signum() * v.abs().min(a * dt);
+                next.0[k] = self.input.current_position[k] + 0.5 * (v + v_next) * dt;
+                next.1[k] = v_next;
+                next.2[k] = (v_next - v) / dt;
             }
         }
         let finite = (0..6).all(|k| next.0[k].is_finite() && next.1[k].is_finite() && next.2[k].is_finite());

@@ -15,8 +15,8 @@
 #     memory at the start and at the end of the soak (first and last sample of that process in the
 #     first and last run), and the largest growth of each within one run, from its 5th sample (once
 #     the process is ready) to its last, kB.
-# Each run's folder is removed once its figures are read, keeping only the last one, so that a
-# 30-minute soak does not fill the disk. Exit status 1 if any run did not complete.
+# Each completed run's folder is removed once its figures are read (the last one is kept), so that
+# a 30-minute soak does not fill the disk; a run that did not complete keeps its folder. Exit status 1 if any run did not complete.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -56,7 +56,9 @@ try:
 except Exception as e:
     print(f"{n}\t{src}\tno-metrics\t0\t0\t{e}")
 EOF
-  [ "$n" -gt 0 ] && rm -rf "$out/run-$(( n - 1 ))"
+  # Keep the last run and every run that did not complete (its logs say why); drop the rest.
+  prev=$(( n - 1 ))
+  if [ "$n" -gt 0 ] && grep -q "^$prev	[^	]*	completed	" "$out/runs.tsv"; then rm -rf "$out/run-$prev"; fi
   n=$(( n + 1 ))
 done
 python3 - "$out" "$minutes" <<'EOF'

@@ -19,7 +19,10 @@ impl Default for JointImpedance {
     /// links are light, and with the example's damping joint 7 of the camera arm oscillated at
     /// about 100 Hz and tripped its velocity reflex whenever a wake-up spike of this machine's
     /// kernel delayed a few commands in a row (realtime `--camera au`, 3 runs of 3); with these,
-    /// 2 runs of 2 completed.
+    /// 3 runs of 4 completed. Not solved: in the fourth, joint 5 went into a ~55 Hz limit cycle
+    /// (no commands lost around it): for the light wrist `d / I` is far beyond what a 1 kHz loop
+    /// with a tick or two of delay can damp; the wrist's gains need tuning against its inertia,
+    /// or the damping a filtered velocity.
     fn default() -> Self {
         Self { k: [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0], d: [50.0, 50.0, 50.0, 50.0, 20.0, 15.0, 6.0] }
     }

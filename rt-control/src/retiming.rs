@@ -70,7 +70,7 @@ pub const PLAN_MARGIN: f64 = 0.85;
 pub const SETTLE_S: f64 = 0.02;
 
 /// The most the clock falls behind the newest target, s: the buffer holds this much of the path.
-pub const MAX_LAG_S: f64 = 4.0;
+pub const MAX_LAG_S: f64 = 8.0;
 
 /// The longest the clock holds for a pen to touch down or lift, ticks (the pen may have to travel
 /// across the sheet first).

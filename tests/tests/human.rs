@@ -71,7 +71,7 @@ fn zigzag_at_0_3_m_s_draws_without_a_reflex() {
 
 #[test]
 fn zigzag_at_0_5_m_s_draws_without_a_reflex() {
-    recording("zigzag_0_5", 0.9);
+    recording("zigzag_0_5", 0.95);
 }
 
 #[test]
@@ -81,7 +81,7 @@ fn sharp_reversals_at_a_constant_0_3_m_s_draw_without_a_reflex() {
 
 #[test]
 fn a_scribble_draws_without_a_reflex() {
-    recording("scribble", 0.75);
+    recording("scribble", 0.95);
 }
 
 #[test]
@@ -91,7 +91,7 @@ fn a_star_of_sharp_corners_draws_without_a_reflex() {
 
 #[test]
 fn quick_taps_draw_without_a_reflex() {
-    recording("quick_taps", 0.6);
+    recording("quick_taps", 0.95);
 }
 
 #[test]
@@ -103,7 +103,7 @@ fn long_holds_draw_without_a_reflex() {
 
 #[test]
 fn a_fast_signature_draws_without_a_reflex() {
-    recording("signature", 0.85);
+    recording("signature", 0.95);
 }
 
 #[test]

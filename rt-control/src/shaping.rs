@@ -464,10 +464,6 @@ impl PenShaper {
                 self.input.current_acceleration[k] = 0.0;
             }
         }
-        // The pursuit's own profile starts afresh from the state each tick (its target moves).
-        if pursue {
-            self.otg.reset();
-        }
         self.last_target = Some((x, xd, xdd));
         let s = &self.input;
         let p_paper = Vector3::new(s.current_position[0], s.current_position[1], s.current_position[2]);

@@ -221,9 +221,9 @@ pub struct TorqueLoop {
     hold_pose: Isometry3<f64>,
     /// The shaped goal presses (a stroke has touched down and not ended).
     pressing: bool,
-    /// The point of the stroke waiting to press (where its clock waits), and the tick the tip got
-    /// down to the touch height over the paper, if it has.
-    stroke_start: Option<(Vector3<f64>, Option<u64>)>,
+    /// The tick the tip of a stroke waiting to press got down to the touch height over the paper,
+    /// if it has.
+    touch_height_since: Option<u64>,
 }
 
 /// Ticks the shaper needs to bring the pen from `height_m` above the paper to
@@ -269,7 +269,7 @@ impl TorqueLoop {
             shaper_lag_m: 0.0,
             hold_pose: Isometry3::identity(),
             pressing: false,
-            stroke_start: None,
+            touch_height_since: None,
             camera: JointImpedance::default(),
             camera_follower: CameraFollower::new(
                 cfg.camera_q_hold,
@@ -376,18 +376,15 @@ impl TorqueLoop {
     }
 
     /// Whether a stroke that is waiting to press may now: the shaped tip is down at the touch height
-    /// and over the stroke's first point, or has waited [`TOUCH_WAIT_TICKS`] there.
+    /// and over the stroke's point `g` (where its clock waits), or has waited [`TOUCH_WAIT_TICKS`]
+    /// there.
     fn may_press(&mut self, tick: u64, g: &PenGoal, sh: &ShapedGoal) -> bool {
-        // The stroke's point is where its clock waits (it may have run a tick or two into the
-        // stroke before the wait began).
-        let (first, down_since) = self.stroke_start.get_or_insert((g.pose.translation.vector, None));
-        *first = g.pose.translation.vector;
         if sh.height_m > TOUCH_HEIGHT_M + 1e-4 {
             return false;
         }
-        let since = *down_since.get_or_insert(tick);
+        let since = *self.touch_height_since.get_or_insert(tick);
         let n = self.t_br_paper.rotation * Vector3::z();
-        let d = *first - sh.goal.pose.translation.vector;
+        let d = g.pose.translation.vector - sh.goal.pose.translation.vector;
         (d - n * n.dot(&d)).norm() <= TOUCH_LAG_M || tick - since >= TOUCH_WAIT_TICKS
     }
 
@@ -453,7 +450,7 @@ impl TorqueLoop {
                             // draw: lift rather than drag a line across it, and touch down again
                             // where the clock is (it waits for that).
                             self.pressing = false;
-                            self.stroke_start = None;
+                            self.touch_height_since = None;
                             self.stroke_touched = false;
                         }
                     }
@@ -463,7 +460,7 @@ impl TorqueLoop {
                     // lift within the shaper's bounds, hold.
                     self.phase = LoopPhase::PenUpHold;
                     self.pressing = false;
-                    self.stroke_start = None;
+                    self.touch_height_since = None;
                     self.waiting_to_press = false;
                     self.goal_down = false;
                     self.stroke_touched = false;
@@ -493,7 +490,7 @@ impl TorqueLoop {
                             self.pressing = g.pen_down && (press_now || self.may_press(tick, &g, &sh));
                             self.goal_down = g.pen_down;
                             if !g.pen_down {
-                                self.stroke_start = None;
+                                self.touch_height_since = None;
                                 self.stroke_touched = false;
                             }
                             self.goal = sh.goal;

@@ -7,8 +7,11 @@
 #   1. cyclictest -m -p 80 -i 1000 -a CORE -t 1 (SCHED_FIFO 80, 1 ms absolute-time loop, memory
 #      locked, /dev/cpu_dma_latency held at 0 as cyclictest does), histogram in us;
 #   2. the stack in realtime mode: rt-control (the torque loop) on CORE at its configured priority,
-#      the simulator on the other core; both wake on absolute clock_nanosleep deadlines at 1 kHz and
-#      record how late they woke (rt_control_summary.json, sim_summary.json);
+#      the simulator on the other core. The simulator wakes on absolute clock_nanosleep deadlines
+#      at 1 kHz and records how late it woke (sim_summary.json); rt-control, paced by the robot as
+#      libfranka's callback is, sleeps until each state arrives and records how long after the
+#      state was sent it woke (rt_control_summary.json): the wake-up on CORE that the loop's one
+#      period budget depends on;
 #   3. the simulator alone on the same core (no controller, the other core idle as it was for
 #      cyclictest).
 # Prints p50/p99/max of each and the ratios of the p99s to cyclictest's (issue 3's target: <= 1.3).

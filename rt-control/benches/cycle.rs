@@ -35,7 +35,12 @@ fn main() {
             let p = paper.transform_point(&Vector3::new(0.12 + along, 0.15, if down { 0.0 } else { 0.01 }).into());
             let r = paper.rotation * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
             let m = Isometry3::from_parts(Translation3::from(p.coords), r).to_homogeneous();
-            PenTargetIn { t_br_pen: std::array::from_fn(|i| m[(i / 4, i % 4)]), force_n: 3.0, pen_down: down }
+            PenTargetIn {
+                t_br_pen: std::array::from_fn(|i| m[(i / 4, i % 4)]),
+                force_n: 3.0,
+                pen_down: down,
+                sample_ns: tick * 1_000_000,
+            }
         });
         let input = LoopInput {
             tick,

@@ -32,6 +32,9 @@ pub struct PenTargetIn {
     pub force_n: f64,
     /// The pen should touch the paper.
     pub pen_down: bool,
+    /// When the person drew it (the tablet sample's time: simulated in lockstep, CLOCK_MONOTONIC
+    /// in realtime, the device's for a tablet), ns: where it sits in the person's timing.
+    pub sample_ns: u64,
 }
 
 /// Why a target was rejected.
@@ -220,7 +223,7 @@ mod tests {
     fn target(p: [f64; 3], down: bool, f: f64) -> PenTargetIn {
         // Pen pointing down (z along -z of the base): Rx(pi).
         let m = [1.0, 0.0, 0.0, p[0], 0.0, -1.0, 0.0, p[1], 0.0, 0.0, -1.0, p[2], 0.0, 0.0, 0.0, 1.0];
-        PenTargetIn { t_br_pen: m, force_n: f, pen_down: down }
+        PenTargetIn { t_br_pen: m, force_n: f, pen_down: down, sample_ns: 0 }
     }
 
     #[test]

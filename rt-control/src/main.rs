@@ -6,10 +6,11 @@
 //! Reads `robot/state` and `tablet/pen_target`; writes `robot/command`, `control/feedback` and
 //! `control/paper_calibration`. In lockstep it answers every tick and, on ticks that carry a pen
 //! target (every `1 / (tablet.rate_hz * period)`), first waits for that target, so the whole
-//! stack advances on the simulator's tick. In realtime it wakes on its own absolute 1 kHz clock,
-//! 0.3 ms after each robot tick boundary (the schedule taken from the first state's stamp),
-//! answers the newest state and waits for nobody. Ends on SIGTERM/SIGINT or when the robot side goes silent, and writes
-//! `rt_control_summary.json` (phases, rejections, cycle compute and wake-up latency) into `--out`.
+//! stack advances on the simulator's tick. In realtime the robot is the clock, as it is for
+//! libfranka's control callback: the loop sleeps until the next state arrives, answers the newest
+//! and waits for nobody else. Ends on SIGTERM/SIGINT or when the robot side goes silent, and
+//! writes `rt_control_summary.json` (phases, rejections, cycle compute, and wake-up latency: how
+//! long after the robot sent a state the loop woke) into `--out`.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -50,10 +51,6 @@ fn phase_of(p: LoopPhase) -> Phase {
         LoopPhase::PenUpHold => Phase::PenUpHold,
     }
 }
-
-/// Realtime: how long after the robot's tick boundary this loop wakes, ns. The simulator publishes
-/// the state within tens of microseconds of its boundary; the answer must be in before the next.
-const REALTIME_PHASE_NS: u64 = 300_000;
 
 /// How long the robot side may stay silent before the loop ends.
 const ROBOT_SILENT: Duration = Duration::from_secs(3);
@@ -114,9 +111,6 @@ fn run() -> Result<(), String> {
     let _ = std::io::stdout().flush();
 
     let mut expected_tick: Option<u64> = None;
-    let period_ns = cfg.run.period_us * 1000;
-    let mut clock: Option<u64> = None;
-    let mut silent_since: Option<std::time::Instant> = None;
     let mut last_wakeup_ns: u64 = 0;
     let mut ticks: u64 = 0;
     let mut ended = "shutdown requested";
@@ -129,43 +123,24 @@ fn run() -> Result<(), String> {
                 |s| expected_tick.is_none_or(|k| s.tick >= k),
                 shutdown::requested,
             ),
-            Mode::Realtime => match clock {
-                // The first state sets the schedule: the robot's tick k starts at
-                // `origin + k period`; this loop wakes `REALTIME_PHASE` later on its own absolute
-                // clock and answers the newest state.
-                None => {
-                    let s =
-                        states.wait_for_unless(ROBOT_SILENT, Duration::from_micros(50), |_| true, shutdown::requested);
-                    if let Some(s) = s {
-                        clock = Some(s.header.stamp_ns.saturating_sub(s.tick * period_ns));
-                    }
-                    s
-                }
-                Some(origin) => {
-                    let k = expected_tick.unwrap_or(0);
-                    let deadline = origin + k * period_ns + REALTIME_PHASE_NS;
-                    rt::sleep_until_ns(deadline);
-                    last_wakeup_ns = rt::now_ns().saturating_sub(deadline);
+            // Paced by the robot, as libfranka's control callback is: sleep until a state newer
+            // than the last answered arrives and answer the newest (the older ones' ticks are
+            // gone). The robot gives each state one period; the answer goes out within the
+            // cycle's compute time of the state's arrival.
+            Mode::Realtime => {
+                let s = states.wait_for_unless(
+                    ROBOT_SILENT,
+                    Duration::ZERO,
+                    |s| expected_tick.is_none_or(|k| s.tick >= k),
+                    shutdown::requested,
+                );
+                s.map(|first| {
+                    let newest = states.latest().filter(|n| n.tick > first.tick).unwrap_or(first);
+                    last_wakeup_ns = rt::now_ns().saturating_sub(newest.header.stamp_ns);
                     wakeup.record_ns(last_wakeup_ns);
-                    match states.latest() {
-                        Some(s) => {
-                            silent_since = None;
-                            Some(s)
-                        }
-                        None => {
-                            // Nothing new this period: wait for the next one (the robot re-uses
-                            // the last command and counts it), unless it stays silent.
-                            let since = *silent_since.get_or_insert_with(std::time::Instant::now);
-                            if since.elapsed() > ROBOT_SILENT {
-                                None
-                            } else {
-                                expected_tick = Some(k + 1);
-                                continue;
-                            }
-                        }
-                    }
-                }
-            },
+                    newest
+                })
+            }
         };
         let Some(state) = state else {
             if !shutdown::requested() {
@@ -199,7 +174,12 @@ fn run() -> Result<(), String> {
         }
         let target_in = match target {
             Some(t) => match t.validate() {
-                Ok(()) => Some(PenTargetIn { t_br_pen: t.t_br_pen, force_n: t.force_n, pen_down: t.pen_down == 1 }),
+                Ok(()) => Some(PenTargetIn {
+                    t_br_pen: t.t_br_pen,
+                    force_n: t.force_n,
+                    pen_down: t.pen_down == 1,
+                    sample_ns: t.sample.time_ns,
+                }),
                 Err(e) => {
                     invalid_messages += 1;
                     eprintln!("rt-control: pen target of tick {} rejected: {e}", t.tick);
@@ -301,7 +281,7 @@ fn run() -> Result<(), String> {
             force_d_n: if out.goal.pen_down { out.goal.force_n } else { 0.0 },
             tank_energy_j: out.tank_energy_j,
             cycle_compute_ns: compute_ns,
-            // Realtime: how far after its absolute deadline this cycle woke.
+            // Realtime: how long after the robot sent the state this cycle woke.
             wakeup_latency_ns: last_wakeup_ns,
             rejected_inputs: out.rejected_total + invalid_messages,
             followed_tick: if out.phase == rt_control::torque_loop::LoopPhase::Teleoperation {
@@ -325,6 +305,22 @@ fn run() -> Result<(), String> {
         }
         expected_tick = Some(k + 1);
         ticks += 1;
+    }
+    if ended == "shutdown requested" {
+        // End the control session as libfranka does when a motion finishes: answer the next state
+        // with both arms disabled, so that the robot brakes and goes idle instead of counting the
+        // commands that stop coming as lost (and, after 20, stopping the arms with a
+        // communication_constraints_violation the run did not have).
+        let next = states.wait_for_unless(
+            Duration::from_millis(100),
+            Duration::ZERO,
+            |s| expected_tick.is_none_or(|k| s.tick >= k),
+            || false,
+        );
+        if let Some(first) = next {
+            let s = states.latest().filter(|n| n.tick > first.tick).unwrap_or(first);
+            let _ = commands.send(TorqueCommand { tick: s.tick, enabled: [0, 0], ..Default::default() });
+        }
     }
     // The last word on the feedback topic: stopped.
     let _ = feedback.send(ControllerFeedback {

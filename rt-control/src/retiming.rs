@@ -2,8 +2,13 @@
 //! point, at the speed the arm's limits allow there, instead of following the person's timing and
 //! cutting the corners it cannot turn in time.
 //!
-//! The accepted targets are knots of a path in the operator's time `tau` (their arrival ticks). A
-//! virtual clock runs through them at a rate `r = dtau/dt` in `[0, MAX_RATE]`:
+//! The accepted targets are knots of a path in the operator's time `tau`, in ticks: each target's
+//! sample time (when the person drew it) on the loop's clock, through an offset that is the least
+//! delay seen from drawing to arrival ([`Retimer::push`]), so that a target delivered late (a
+//! writer woken late, a transport hiccup) keeps its place in the person's timing instead of
+//! compressing the segment before it, which would read as a jerk the arm cannot follow. In
+//! lockstep the two are the same tick. A virtual clock runs through them at a rate `r = dtau/dt`
+//! in `[0, MAX_RATE]`:
 //! - `r = 1` is the operator's own speed, `lookahead` ticks behind the newest target (the time the
 //!   pen needs to come down for a stroke, see `torque_loop`);
 //! - where the path is too fast or too sharply curved for the bounds, `r < 1`: the pen slows
@@ -76,6 +81,11 @@ pub const MAX_LAG_S: f64 = 8.0;
 /// across the sheet first).
 pub const MAX_HOLD_TICKS: u64 = 1000;
 
+/// How fast the offset from sample time to arrival may grow, ticks per tick: a sample clock that
+/// runs faster than the loop's (a tablet's own clock) is followed at up to this drift, whereas a
+/// single late delivery moves it by at most this share of the time since the last target.
+pub const CLOCK_DRIFT: f64 = 1e-3;
+
 /// Bounds of the planned path, per paper axis (x, y alike), as the shaper applies them now.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanBounds {
@@ -124,6 +134,16 @@ pub struct Retimer {
     held: u64,
     skipped: u64,
     holds_expired: u64,
+    /// Sample time to knot tick since the last reset (see [`Retimer::push`]).
+    clock: Option<SampleClock>,
+}
+
+/// The knot tick of sample time `t` is `offset + (t - base_ns) / dt`.
+#[derive(Debug, Clone, Copy)]
+struct SampleClock {
+    base_ns: u64,
+    offset: f64,
+    last_arrival: f64,
 }
 
 impl core::fmt::Debug for Retimer {
@@ -170,6 +190,7 @@ impl Retimer {
             held: 0,
             skipped: 0,
             holds_expired: 0,
+            clock: None,
         }
     }
 
@@ -180,6 +201,7 @@ impl Retimer {
         self.rate_dot = 0.0;
         self.rd_state = 0.0;
         self.held = 0;
+        self.clock = None;
     }
 
     /// Starts at `goal` at rest at `tick`, on the paper `t_br_paper`.
@@ -225,10 +247,19 @@ impl Retimer {
         self.knots.iter().skip(1).take_while(|k| k.tick <= self.tau + ticks).any(|k| k.goal.pen_down)
     }
 
-    /// A target arrived at `tick`. Allocates nothing: when the buffer is full the oldest knot is
-    /// dropped and the clock skips past it.
-    pub fn push(&mut self, tick: u64, goal: PenGoal) {
-        let t = tick as f64;
+    /// A target drawn at `sample_ns` (the sample's time, on any clock that runs at the loop's
+    /// rate) arrived at `tick`. Its knot is at `offset + (sample_ns - base) / dt`, the offset being
+    /// the least `arrival - sample` seen since the last reset (growing by at most
+    /// [`CLOCK_DRIFT`]): never after the arrival, and late deliveries do not move it. Allocates
+    /// nothing: when the buffer is full the oldest knot is dropped and the clock skips past it.
+    pub fn push(&mut self, tick: u64, sample_ns: u64, goal: PenGoal) {
+        let arrival = tick as f64;
+        let dt = self.dt;
+        let c = self.clock.get_or_insert(SampleClock { base_ns: sample_ns, offset: arrival, last_arrival: arrival });
+        let sample = (sample_ns as i128 - c.base_ns as i128) as f64 * 1e-9 / dt;
+        c.offset = (c.offset + CLOCK_DRIFT * (arrival - c.last_arrival).max(0.0)).min(arrival - sample);
+        c.last_arrival = arrival;
+        let t = c.offset + sample;
         if self.knots.back().is_some_and(|k| t <= k.tick) {
             // Two targets for one tick: the newer replaces the older.
             self.knots.pop_back();
@@ -475,11 +506,66 @@ mod tests {
         for k in 1..n + 6000 {
             if k % 5 == 0 && k <= n {
                 let (x, y) = path(k as f64 * dt);
-                rt.push(k, at(x, y, true));
+                rt.push(k, k * 1_000_000, at(x, y, true));
             }
             out.push(rt.step(k, false).unwrap());
         }
         (out, rt)
+    }
+
+    /// [`run`] with each target drawn at tick `k` delivered `delay(k)` ticks later (in order).
+    fn run_delivered(
+        path: impl Fn(f64) -> (f64, f64),
+        seconds: f64,
+        bounds: PlanBounds,
+        delay: impl Fn(u64) -> u64,
+    ) -> (Vec<(u64, PenGoal)>, Retimer) {
+        let dt = 1e-3;
+        let mut rt = Retimer::new(dt, 200, 5);
+        rt.set_bounds(bounds);
+        let (x0, y0) = path(0.0);
+        rt.start_at(0, at(x0, y0, true), &Isometry3::identity());
+        let n = (seconds / dt) as u64;
+        let mut pending = std::collections::VecDeque::new();
+        let mut last_arrival = 0;
+        let mut out = Vec::new();
+        for k in 1..n + 6000 {
+            if k % 5 == 0 && k <= n {
+                last_arrival = (k + delay(k)).max(last_arrival);
+                pending.push_back((last_arrival, k));
+            }
+            while pending.front().is_some_and(|&(a, _)| a <= k) {
+                let (_, drawn) = pending.pop_front().unwrap();
+                let (x, y) = path(drawn as f64 * dt);
+                rt.push(k, drawn * 1_000_000, at(x, y, true));
+            }
+            out.push((rt.followed_tick(), rt.step(k, false).unwrap()));
+        }
+        (out, rt)
+    }
+
+    /// Targets delivered late by up to 4 ticks at random (a writer woken late: the realtime
+    /// stack's tablet-io beside the torque loop) keep their place in the person's timing: the arm
+    /// follows the path as if they had come on time. Placed at their arrival instead, a segment
+    /// of 5 ms drawn in 1 ms read as a jerk five times the real one and the clock slowed to a
+    /// third of the person's speed on a slow line (6 s behind after 12 s).
+    #[test]
+    fn late_deliveries_keep_the_persons_timing() {
+        let line = |t: f64| (0.03 * t, 0.005 * t);
+        let bounds = PlanBounds { v: 0.7, a: 2.0, j: 200.0 };
+        let on_time = run_delivered(line, 6.0, bounds, |_| 0).0;
+        let late = run_delivered(line, 6.0, bounds, |k| (k * 7919 + k / 3) % 5).0;
+        // At the end of the stream (tick 6000): as far along, within a delivery's lateness.
+        let (a, b) = (on_time[5999].0 as i64, late[5999].0 as i64);
+        assert!((a - b).abs() <= 5, "followed tick {a} on time, {b} delivered late");
+        let a_max =
+            |g: &[(u64, PenGoal)]| g.iter().map(|(_, g)| g.accel[0].abs().max(g.accel[1].abs())).fold(0.0, f64::max);
+        assert!(
+            a_max(&late) < 2.0 * a_max(&on_time) + 0.05,
+            "acceleration {} against {}",
+            a_max(&late),
+            a_max(&on_time)
+        );
     }
 
     fn dist_to_polyline(p: &Vector2<f64>, pts: &[Vector2<f64>]) -> f64 {
@@ -534,7 +620,7 @@ mod tests {
         for k in 1..4000u64 {
             if k % 5 == 0 {
                 let (x, y) = line(k as f64 * dt);
-                rt.push(k, at(x, y, true));
+                rt.push(k, k * 1_000_000, at(x, y, true));
             }
             let g = rt.step(k, false).unwrap();
             if k > 2500 {
@@ -556,7 +642,7 @@ mod tests {
         for k in 1..1000u64 {
             if k % 5 == 0 {
                 // On paper until the hold ends, then in the air (where the clock catches up).
-                rt.push(k, at(0.0, 0.0, k < 450));
+                rt.push(k, k * 1_000_000, at(0.0, 0.0, k < 450));
             }
             let hold = (300..400).contains(&k);
             rt.step(k, hold);
@@ -580,7 +666,7 @@ mod tests {
         let cap = rt.knots.capacity();
         for k in 1..20_000u64 {
             if k % 5 == 0 {
-                rt.push(k, at(0.2 * (k as f64 * dt).sin(), 0.0, true));
+                rt.push(k, k * 1_000_000, at(0.2 * (k as f64 * dt).sin(), 0.0, true));
             }
             rt.step(k, false);
         }
@@ -610,7 +696,7 @@ mod tests {
         for k in 1..8000u64 {
             if k % 5 == 0 && k <= 2000 {
                 let (x, y) = zigzag(k as f64 * dt);
-                rt.push(k, at(x, y, true));
+                rt.push(k, k * 1_000_000, at(x, y, true));
             }
             let g = rt.step(k, false).unwrap();
             let out = sh.step(&g, &j);

@@ -444,7 +444,8 @@ impl TorqueLoop {
                     } else {
                         self.phase = LoopPhase::Teleoperation;
                         let skipped = self.retimer.skipped();
-                        self.retimer.push(tick, a.goal);
+                        let drawn = input.target.map_or(0, |t| t.sample_ns);
+                        self.retimer.push(tick, drawn, a.goal);
                         if self.retimer.skipped() > skipped && self.pressing {
                             // The clock fell MAX_LAG_S behind and jumped over path it could not
                             // draw: lift rather than drag a line across it, and touch down again

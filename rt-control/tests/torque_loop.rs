@@ -43,6 +43,7 @@ fn calibrate_handshake_draw_a_line_and_lift_when_the_stream_stops() {
                 t_br_pen: to_row_major(&Isometry3::from_parts(Translation3::from(p.coords), r)),
                 force_n: 3.0,
                 pen_down: down,
+                sample_ns: tick * 1_000_000,
             }
         });
         let out = tl.step(&LoopInput {
@@ -140,7 +141,10 @@ impl Rig {
     fn step(&mut self, target: Option<PenTargetIn>) -> rt_control::LoopOutput {
         let s = self.sim.robot_state();
         let (d, c) = (s.arms[DRAWING_ARM], s.arms[CAMERA_ARM]);
-        let target = target.filter(|_| self.tick.is_multiple_of(self.every));
+        // Drawn when it is given (the sample's time on the loop's clock, as in lockstep).
+        let target = target
+            .filter(|_| self.tick.is_multiple_of(self.every))
+            .map(|t| PenTargetIn { sample_ns: self.tick * 1_000_000, ..t });
         let out = self.tl.step(&LoopInput {
             tick: self.tick,
             drawing: rt_control::ArmMeasurement { q: d.q, dq: d.dq, f_ext_hat: d.o_f_ext_hat_k },
@@ -177,6 +181,7 @@ fn hover_target(paper: &Isometry3<f64>, x: f64, y: f64, h: f64, down: bool) -> P
         t_br_pen: to_row_major(&Isometry3::from_parts(Translation3::from(p.coords), r)),
         force_n: 3.0,
         pen_down: down,
+        sample_ns: 0,
     }
 }
 

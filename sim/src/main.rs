@@ -20,7 +20,7 @@ use avatar_core::histogram::Histogram;
 use avatar_core::{rt, shutdown};
 use shm_types::ipc::Ipc;
 use shm_types::services::{ROBOT_STATE, RUN_ID_ENV, SIM_TRUTH, TORQUE_COMMAND};
-use shm_types::{RobotState, StopReason, TorqueCommand, WireBytes};
+use shm_types::{RobotMode, RobotState, StopReason, TorqueCommand, WireBytes};
 use sim::Simulator;
 
 struct Options {
@@ -143,6 +143,7 @@ fn run() -> Result<(), String> {
     let mut waiting_for_first = opts.external_controller && mode == Mode::Lockstep;
     let silent_limit = if mode == Mode::Lockstep { timeout + CONTROLLER_SILENT } else { CONTROLLER_SILENT };
     let mut last_command: Option<std::time::Instant> = None;
+    let mut caught_up_ticks: u64 = 0;
     let t0 = rt::now_ns();
     while !shutdown::requested() && ticks.is_none_or(|t| sim.tick() < t) {
         let k = sim.tick();
@@ -169,7 +170,9 @@ fn run() -> Result<(), String> {
                     }
                     waiting_for_first = false;
                 }
-                if c.is_none() && !starved && !shutdown::requested() {
+                // Braked arms (a session ended) re-use and count nothing: nothing to report.
+                let in_session = sim.arms().iter().any(|a| a.mode() == RobotMode::Move);
+                if c.is_none() && !starved && !shutdown::requested() && in_session {
                     eprintln!(
                         "sim: tick {k}: no command within {} ms; the arms re-use the last one and count it lost until the controller answers",
                         wait.as_millis()
@@ -181,16 +184,35 @@ fn run() -> Result<(), String> {
             Mode::Lockstep => None,
             Mode::Realtime => {
                 let deadline = t0 + (k + 1) * period_ns;
-                rt::sleep_until_ns(deadline);
-                wakeup.record_ns(rt::now_ns().saturating_sub(deadline));
-                // The answer to state k had to arrive before this tick boundary.
-                let mut c = None;
-                while let Some(m) = commands.try_next() {
-                    if m.tick == k && usable(&m, &mut rejected) {
-                        c = Some(m);
+                let now = rt::now_ns();
+                if now < deadline || !opts.external_controller {
+                    rt::sleep_until_ns(deadline);
+                    wakeup.record_ns(rt::now_ns().saturating_sub(deadline));
+                    // The answer to state k had to arrive before this tick boundary.
+                    let mut c = None;
+                    while let Some(m) = commands.try_next() {
+                        if m.tick == k && usable(&m, &mut rejected) {
+                            c = Some(m);
+                        }
                     }
+                    c
+                } else {
+                    // Behind schedule: this process was held up past the boundary (this VM's
+                    // hypervisor takes the CPU for milliseconds; a real robot never stalls). The
+                    // missed ticks are caught up back to back so that simulated time stays on
+                    // the wall clock, but each state still gives the controller up to a period
+                    // to answer, as a robot on its own 1 kHz would: otherwise every caught-up
+                    // tick would count lost and a 20 ms stall of the simulator would stop the
+                    // arm for a fault that is not the controller's.
+                    wakeup.record_ns(now - deadline);
+                    caught_up_ticks += 1;
+                    commands.wait_for_unless(
+                        period,
+                        Duration::ZERO,
+                        |c| c.tick == k && usable(c, &mut rejected),
+                        shutdown::requested,
+                    )
                 }
-                c
             }
         };
         if shutdown::requested() {
@@ -215,7 +237,7 @@ fn run() -> Result<(), String> {
         compute.record_ns(rt::now_ns() - start);
     }
     let wall_s = wall0.elapsed().as_secs_f64();
-    write_outputs(&opts, &sim, &log, mode, wall_s, &compute, &wakeup, rejected)
+    write_outputs(&opts, &sim, &log, mode, wall_s, &compute, &wakeup, rejected, caught_up_ticks)
         .map_err(|e| format!("writing results to {}: {e}", opts.out.display()))?;
     println!("sim done: {} ticks in {wall_s:.2} s wall, {} pixels inked", sim.tick(), sim.canvas().inked_pixels());
     Ok(())
@@ -236,6 +258,7 @@ fn write_outputs(
     compute: &Histogram,
     wakeup: &Histogram,
     rejected: u64,
+    caught_up_ticks: u64,
 ) -> std::io::Result<()> {
     sim.canvas().write_png(&opts.out.join("ink.png"))?;
     let mut f = std::io::BufWriter::new(std::fs::File::create(opts.out.join("states.bin"))?);
@@ -260,7 +283,7 @@ fn write_outputs(
         .collect();
     let (w, h) = sim.canvas().size();
     let json = format!(
-        "{{\n  \"mode\": \"{}\",\n  \"ticks\": {},\n  \"wall_time_s\": {wall_s:.4},\n  \"arms\": [{}],\n  \"inked_pixels\": {},\n  \"canvas\": {{\"file\": \"ink.png\", \"width\": {w}, \"height\": {h}, \"pixel_m\": {}}},\n  \"rejected_commands\": {rejected},\n  \"state_log\": {{\"file\": \"states.bin\", \"record\": \"RobotState\", \"record_bytes\": {}, \"records\": {}, \"dropped\": {}}},\n  \"tick_compute_us\": {},\n  \"wakeup_latency_us\": {}\n}}\n",
+        "{{\n  \"mode\": \"{}\",\n  \"ticks\": {},\n  \"wall_time_s\": {wall_s:.4},\n  \"arms\": [{}],\n  \"inked_pixels\": {},\n  \"canvas\": {{\"file\": \"ink.png\", \"width\": {w}, \"height\": {h}, \"pixel_m\": {}}},\n  \"rejected_commands\": {rejected},\n  \"state_log\": {{\"file\": \"states.bin\", \"record\": \"RobotState\", \"record_bytes\": {}, \"records\": {}, \"dropped\": {}}},\n  \"tick_compute_us\": {},\n  \"wakeup_latency_us\": {},\n  \"caught_up_ticks\": {caught_up_ticks}\n}}\n",
         if mode == Mode::Lockstep { "lockstep" } else { "realtime" },
         sim.tick(),
         arms.join(", "),

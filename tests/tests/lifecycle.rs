@@ -414,3 +414,33 @@ fn tablet_io_ends_by_itself_when_the_robot_side_is_gone() {
         assert!(lines.iter().any(|l| l.starts_with("tablet-io done")), "{lines:?}");
     }
 }
+
+/// A controller told to stop (SIGTERM: the supervisor ending a run) ends its control session as
+/// libfranka does when a motion finishes: it answers one more state with both arms disabled, and
+/// the robot brakes and goes idle. Without that the simulator counted the commands that stopped
+/// coming and, after 20, stopped both arms with communication_constraints_violation: every
+/// completed realtime run read as a stop in `sim_summary.json`.
+#[test]
+fn a_controller_that_is_stopped_ends_its_session_and_the_arms_brake_idle() {
+    let dir = scratch("lifecycle-end-session");
+    let cfg = config(&dir, &[]);
+    for mode in ["lockstep", "realtime"] {
+        let id = run_id("lifecycle-end-session");
+        let out = dir.join(mode);
+        let args = ["--config", cfg.to_str().unwrap(), "--mode", mode, "--out", out.to_str().unwrap()];
+        let mut sim = Proc::start(&bin("sim"), &[&args[..], &["--duration-s", "600"]].concat(), &id, "sim ready");
+        let mut rtc = Proc::start(&bin("rt-control"), &args, &id, "rt-control ready");
+        std::thread::sleep(Duration::from_millis(1500));
+        rtc.signal(libc::SIGTERM);
+        assert!(rtc.wait(Duration::from_secs(10)).success(), "{mode}: rt-control did not end in order");
+        // The simulator ends by itself once its controller is gone.
+        assert!(sim.wait(Duration::from_secs(30)).success(), "{mode}: the simulator did not end in order");
+        let s = tests::summary(&out);
+        for arm in 0..2 {
+            assert_eq!(s["arms"][arm]["mode"], "idle", "{mode}: {s}");
+            assert_eq!(s["arms"][arm]["stop_reason"], "none", "{mode}: {s}");
+        }
+        // (In lockstep without tablet-io each pen target is waited for until it times out.)
+        assert!(s["ticks"].as_u64().unwrap() > 100, "{mode}: {s}");
+    }
+}

@@ -80,6 +80,37 @@ fn realtime_mode_reuses_the_last_command_counts_losses_and_stops_after_twenty_in
     assert_eq!(s["arms"][1]["stop_reason"], "communication_constraints_violation");
 }
 
+/// The simulator's own stall (its CPU taken for 60 ms, here by SIGSTOP; on this machine the
+/// hypervisor does it) is not the controller's fault: the missed ticks are caught up back to back,
+/// but each still gives the controller time to answer, so a controller that answers every state
+/// in 0.3 ms loses no command to it and the arm is not stopped. Without that, every caught-up tick
+/// counted lost and the stall stopped the arm (communication_constraints_violation).
+#[test]
+fn a_stall_of_the_simulator_itself_costs_the_controller_no_command() {
+    let mut run = SimRun::start("a_stall_of_the_simulator", &[], "1.0", &["--mode", "realtime"]);
+    let pid = run.sim.child.id() as libc::pid_t;
+    let stall = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(400));
+        // SAFETY: kill(2) on the test's own child.
+        unsafe { libc::kill(pid, libc::SIGSTOP) };
+        std::thread::sleep(Duration::from_millis(60));
+        unsafe { libc::kill(pid, libc::SIGCONT) };
+    });
+    // A controller that takes 0.3 ms to answer, as a real one may (wake-up, compute): it keeps up
+    // with a 1 ms tick, not with ticks that leave it no time.
+    let mut law = hold_law(q_start());
+    run.ctl.serve(Duration::from_secs(5), |s| {
+        std::thread::sleep(Duration::from_micros(300));
+        law(s)
+    });
+    stall.join().unwrap();
+    let s = run.finish();
+    assert_eq!(s["arms"][0]["stop_reason"], "none", "{s}");
+    assert!(s["caught_up_ticks"].as_u64().unwrap() >= 50, "{s}");
+    // What was lost was lost to this machine's ordinary wake-up noise, never 20 in a row.
+    assert!(s["arms"][0]["lost_commands"].as_u64().unwrap() < 20, "{s}");
+}
+
 #[test]
 fn a_nan_command_stops_the_arm_with_its_reason_and_the_run_completes() {
     let mut run = SimRun::start("a_nan_command_stops_the_", &[], "0.5", &[]);

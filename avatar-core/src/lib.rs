@@ -1,11 +1,11 @@
 //! What every avatar process shares besides messages and the robot model: the typed
 //! configuration ([`config`]), real-time set-up and absolute-time waits ([`rt`]), orderly shutdown
-//! on SIGINT/SIGTERM ([`shutdown`]), a preallocated latency histogram ([`histogram`]) and a tiny
-//! command-line reader ([`args`]).
+//! on SIGINT/SIGTERM ([`shutdown`]), a preallocated latency histogram ([`histogram`]) and the
+//! command-line options the processes share ([`cli`]).
 
 pub mod alloc_count;
-pub mod args;
 pub mod bench;
+pub mod cli;
 pub mod config;
 pub mod histogram;
 pub mod lifecycle;

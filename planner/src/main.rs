@@ -29,15 +29,16 @@ use std::process::ExitCode;
 use std::sync::mpsc;
 use std::time::Duration;
 
-use avatar_core::args::Args;
+use avatar_core::cli::ProcessArgs;
 use avatar_core::config::{Config, Mode};
 use avatar_core::histogram::Histogram;
 use avatar_core::row_major::{from_row_major, to_row_major};
 use avatar_core::{rt, shutdown};
+use clap::Parser;
 use planner::teleop::KeyScript;
 use planner::{CameraPlanner, FrameInput};
 use shm_types::ipc::Ipc;
-use shm_types::services::{CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, ROBOT_STATE, RUN_ID_ENV, VIEWPOINT};
+use shm_types::services::{CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, ROBOT_STATE, VIEWPOINT};
 use shm_types::{CAMERA_ARM, CameraCondition, CameraTarget, DRAWING_ARM, RobotMode, Validate, ViewpointReport};
 
 fn main() -> ExitCode {
@@ -136,22 +137,32 @@ fn restore_canvas(cp: &mut CameraPlanner, path: &Path) -> Result<usize, String> 
     Ok(count)
 }
 
+/// The camera planner: where the camera arm should look from, every camera frame.
+#[derive(Debug, clap::Parser)]
+#[command(version)]
+struct Options {
+    #[command(flatten)]
+    common: ProcessArgs,
+    /// Where planner_summary.json and planner_canvas.json go.
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    out: PathBuf,
+    /// The camera condition: au (automatic viewpoint), st (stationary), te (teleoperated by keys).
+    #[arg(long, value_name = "COND", default_value = "au", value_parser = avatar_core::cli::camera())]
+    camera: CameraCondition,
+    /// A key script for --camera te instead of the terminal (see planner::teleop).
+    #[arg(long, value_name = "FILE")]
+    keys: Option<PathBuf>,
+}
+
 fn run() -> Result<(), String> {
-    let mut a = Args::new(std::env::args().skip(1));
-    let config = a.config_path()?;
-    let run_id = a.run_id(RUN_ID_ENV)?.ok_or("--run-id ID (or AVATAR_RUN_ID) is required")?;
-    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
-    let mode_arg = a.parsed::<Mode>("mode")?;
-    let camera = a.value("camera")?.unwrap_or_else(|| "au".into());
-    let keys_path = a.value("keys")?.map(PathBuf::from);
-    a.finish()?;
-    let condition =
-        CameraCondition::parse(&camera).ok_or_else(|| format!("--camera {camera}: expected st, te or au"))?;
+    let Options { common, out, camera: condition, keys: keys_path } = Options::parse();
+    let run_id = common.run_id.ok_or("--run-id ID (or AVATAR_RUN_ID) is required")?;
+    let camera = condition.as_str();
     if keys_path.is_some() && condition != CameraCondition::Teleoperated {
         return Err(format!("--keys only applies to --camera te, not {camera}"));
     }
-    let cfg = Config::load(&config).map_err(|e| e.to_string())?;
-    let mode = mode_arg.unwrap_or(cfg.run.mode);
+    let cfg = Config::load(&common.config).map_err(|e| e.to_string())?;
+    let mode = common.mode.unwrap_or(cfg.run.mode);
     std::fs::create_dir_all(&out).map_err(|e| format!("cannot create --out {}: {e}", out.display()))?;
     let mut cp = CameraPlanner::new(&cfg, condition)?;
     let canvas_path = out.join("planner_canvas.json");

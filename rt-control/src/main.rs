@@ -17,16 +17,17 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use avatar_core::args::Args;
+use avatar_core::cli::ProcessArgs;
 use avatar_core::config::{Config, Mode};
 use avatar_core::histogram::Histogram;
 use avatar_core::row_major::to_row_major;
 use avatar_core::{rt, shutdown};
+use clap::Parser;
 use robot_model::Model;
 use rt_control::{ArmMeasurement, LoopConfig, LoopInput, LoopPhase, PenTargetIn, TorqueLoop};
 use shm_types::ipc::Ipc;
 use shm_types::services::{
-    CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, RUN_ID_ENV, TORQUE_COMMAND,
+    CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, TORQUE_COMMAND,
 };
 use shm_types::{
     CAMERA_ARM, ControllerFeedback, DRAWING_ARM, PaperCalibration, PenTarget, Phase, RobotMode, TorqueCommand, Validate,
@@ -55,15 +56,22 @@ fn phase_of(p: LoopPhase) -> Phase {
 /// How long the robot side may stay silent before the loop ends.
 const ROBOT_SILENT: Duration = Duration::from_secs(3);
 
+/// The 1 kHz torque loop of both arms.
+#[derive(Debug, clap::Parser)]
+#[command(version)]
+struct Options {
+    #[command(flatten)]
+    common: ProcessArgs,
+    /// Where rt_control_summary.json goes.
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    out: PathBuf,
+}
+
 fn run() -> Result<(), String> {
-    let mut a = Args::new(std::env::args().skip(1));
-    let config = a.config_path()?;
-    let run_id = a.run_id(RUN_ID_ENV)?.ok_or("--run-id ID (or AVATAR_RUN_ID) is required")?;
-    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
-    let mode_arg = a.parsed::<Mode>("mode")?;
-    a.finish()?;
-    let cfg = Config::load(&config).map_err(|e| e.to_string())?;
-    let mode = mode_arg.unwrap_or(cfg.run.mode);
+    let Options { common, out } = Options::parse();
+    let run_id = common.run_id.ok_or("--run-id ID (or AVATAR_RUN_ID) is required")?;
+    let cfg = Config::load(&common.config).map_err(|e| e.to_string())?;
+    let mode = common.mode.unwrap_or(cfg.run.mode);
     std::fs::create_dir_all(&out).map_err(|e| format!("cannot create --out {}: {e}", out.display()))?;
     let model = Model::from_urdf(&cfg.robot.urdf).map_err(|e| e.to_string())?;
     let flange = model

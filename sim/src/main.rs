@@ -14,38 +14,39 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use avatar_core::args::Args;
+use avatar_core::cli::{ProcessArgs, seconds};
 use avatar_core::config::{Config, Mode};
 use avatar_core::histogram::Histogram;
 use avatar_core::{rt, shutdown};
+use clap::Parser;
 use shm_types::ipc::Ipc;
-use shm_types::services::{ROBOT_STATE, RUN_ID_ENV, SIM_TRUTH, TORQUE_COMMAND};
+use shm_types::services::{ROBOT_STATE, SIM_TRUTH, TORQUE_COMMAND};
 use shm_types::{RobotMode, RobotState, StopReason, TorqueCommand, WireBytes};
 use sim::Simulator;
 
+/// The simulator of both arms and the paper (DESIGN.md "Timing contract").
+#[derive(Debug, clap::Parser)]
+#[command(version)]
 struct Options {
-    config: PathBuf,
-    run_id: String,
+    #[command(flatten)]
+    common: ProcessArgs,
+    /// Where ink.png, states.bin and sim_summary.json go.
+    #[arg(long, value_name = "DIR", default_value = ".")]
     out: PathBuf,
-    mode: Option<Mode>,
+    /// Stop after this much simulated time, s (default: run until SIGINT/SIGTERM).
+    #[arg(long, value_name = "S", value_parser = seconds, allow_hyphen_values = true)]
     duration_s: Option<f64>,
-    external_controller: bool,
+    /// `none`: no controller, the arms stay braked (the idle robot).
+    #[arg(long, value_enum, default_value_t = Controller::External)]
+    controller: Controller,
 }
 
-fn parse_args() -> Result<Options, String> {
-    let mut a = Args::new(std::env::args().skip(1));
-    let config = a.config_path()?;
-    let run_id = a.run_id(RUN_ID_ENV)?.unwrap_or_else(|| format!("sim-{}", std::process::id()));
-    let out = a.value("out")?.map(PathBuf::from).unwrap_or_else(|| PathBuf::from("."));
-    let mode = a.parsed::<Mode>("mode")?;
-    let duration_s = a.seconds("duration-s")?;
-    let external_controller = match a.value("controller")?.as_deref() {
-        None | Some("external") => true,
-        Some("none") => false,
-        Some(other) => return Err(format!("--controller {other}: expected 'external' or 'none'")),
-    };
-    a.finish()?;
-    Ok(Options { config, run_id, out, mode, duration_s, external_controller })
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Controller {
+    /// A controller process answers every state (rt-control, or a test's).
+    External,
+    /// Nobody commands the arms.
+    None,
 }
 
 fn main() -> ExitCode {
@@ -87,9 +88,11 @@ const MAX_LOGGED_TICKS: usize = 600_000;
 const CONTROLLER_SILENT: Duration = Duration::from_secs(3);
 
 fn run() -> Result<(), String> {
-    let opts = parse_args()?;
-    let cfg = Config::load(&opts.config).map_err(|e| e.to_string())?;
-    let mode = opts.mode.unwrap_or(cfg.run.mode);
+    let opts = Options::parse();
+    let run_id = opts.common.run_id.clone().unwrap_or_else(|| format!("sim-{}", std::process::id()));
+    let external_controller = opts.controller == Controller::External;
+    let cfg = Config::load(&opts.common.config).map_err(|e| e.to_string())?;
+    let mode = opts.common.mode.unwrap_or(cfg.run.mode);
     let mut sim = Simulator::from_config(&cfg).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&opts.out).map_err(|e| format!("cannot create --out {}: {e}", opts.out.display()))?;
     let period_ns = cfg.run.period_us * 1000;
@@ -97,7 +100,7 @@ fn run() -> Result<(), String> {
     let log_capacity = ticks.map_or(MAX_LOGGED_TICKS, |t| (t as usize + 1).min(MAX_LOGGED_TICKS));
     let mut log = StateLog { records: Vec::with_capacity(log_capacity), dropped: 0 };
 
-    let ipc = Ipc::new(&opts.run_id, "sim").map_err(|e| e.to_string())?;
+    let ipc = Ipc::new(&run_id, "sim").map_err(|e| e.to_string())?;
     let mut state_out = ipc.writer(&ROBOT_STATE).map_err(|e| e.to_string())?;
     let mut truth_out = ipc.writer(&SIM_TRUTH).map_err(|e| e.to_string())?;
     let mut commands = ipc.reader(&TORQUE_COMMAND).map_err(|e| e.to_string())?;
@@ -109,7 +112,7 @@ fn run() -> Result<(), String> {
 
     println!(
         "sim ready: run {} mode {:?}, {}; services under {}",
-        opts.run_id,
+        run_id,
         mode,
         rt_report.describe(),
         ipc.service_name(&ROBOT_STATE).trim_end_matches(ROBOT_STATE.name)
@@ -140,7 +143,7 @@ fn run() -> Result<(), String> {
     let timeout = Duration::from_millis(cfg.run.lockstep_timeout_ms);
     let period = Duration::from_nanos(period_ns);
     let mut starved = false;
-    let mut waiting_for_first = opts.external_controller && mode == Mode::Lockstep;
+    let mut waiting_for_first = external_controller && mode == Mode::Lockstep;
     let silent_limit = if mode == Mode::Lockstep { timeout + CONTROLLER_SILENT } else { CONTROLLER_SILENT };
     let mut last_command: Option<std::time::Instant> = None;
     let mut caught_up_ticks: u64 = 0;
@@ -148,7 +151,7 @@ fn run() -> Result<(), String> {
     while !shutdown::requested() && ticks.is_none_or(|t| sim.tick() < t) {
         let k = sim.tick();
         let cmd = match mode {
-            Mode::Lockstep if opts.external_controller => {
+            Mode::Lockstep if external_controller => {
                 let wait = if waiting_for_first {
                     Duration::from_millis(50)
                 } else if starved {
@@ -185,7 +188,7 @@ fn run() -> Result<(), String> {
             Mode::Realtime => {
                 let deadline = t0 + (k + 1) * period_ns;
                 let now = rt::now_ns();
-                if now < deadline || !opts.external_controller {
+                if now < deadline || !external_controller {
                     rt::sleep_until_ns(deadline);
                     wakeup.record_ns(rt::now_ns().saturating_sub(deadline));
                     // The answer to state k had to arrive before this tick boundary.
@@ -221,7 +224,7 @@ fn run() -> Result<(), String> {
         }
         if cmd.is_some() {
             last_command = Some(std::time::Instant::now());
-        } else if opts.external_controller
+        } else if external_controller
             && let Some(silent) = last_command.map(|t| t.elapsed())
             && avatar_core::lifecycle::peer_gone(silent, silent_limit, commands.publisher_count())
         {

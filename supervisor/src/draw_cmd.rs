@@ -14,7 +14,6 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use avatar_core::args::Args;
 use avatar_core::config::{Config, Mode};
 use avatar_core::shutdown;
 use nalgebra::{Isometry3, Vector3};
@@ -354,20 +353,35 @@ fn check_source(config: &Path, source: &str) -> Result<f64, String> {
     })
 }
 
-pub fn run(mut a: Args) -> Result<(), String> {
-    let what = a.positional().ok_or("draw: what to draw? line, square, triangle, circle, or a recording file")?;
-    let config = a.value("config")?;
-    let mode = a.parsed::<Mode>("mode")?;
-    let out_arg = a.value("out")?.map(PathBuf::from);
-    let force = a.flag("force");
-    let camera = a.value("camera")?.unwrap_or_else(|| "au".into());
-    let keys = a.value("keys")?;
-    a.finish()?;
-    if force && out_arg.is_none() {
-        return Err("draw: --force replaces the run in --out DIR; without --out every run gets a new folder".into());
-    }
-    let condition = CameraCondition::parse(&camera)
-        .ok_or_else(|| format!("draw: --camera {camera}: expected st (stationary), te (keys) or au (planner)"))?;
+/// `avatar draw`: the stack draws a shape or a recording in simulation.
+#[derive(Debug, clap::Args)]
+pub struct DrawArgs {
+    /// line, square, triangle, circle, or a tablet recording file.
+    #[arg(value_name = "SHAPE|RECORDING")]
+    what: String,
+    /// The stack's configuration (default: config/avatar.toml of this checkout).
+    #[arg(long, value_name = "FILE")]
+    config: Option<String>,
+    /// How the robot side keeps time (default: run.mode of the config).
+    #[arg(long, value_enum)]
+    mode: Option<Mode>,
+    /// The run's folder: an empty or new one (default: a new runs/<time>/).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Replace an earlier run in --out DIR.
+    #[arg(long, requires = "out")]
+    force: bool,
+    /// The camera condition.
+    #[arg(long, value_name = "COND", default_value = "au", value_parser = avatar_core::cli::camera())]
+    camera: CameraCondition,
+    /// A key script for --camera te instead of the terminal.
+    #[arg(long, value_name = "KEYFILE")]
+    keys: Option<String>,
+}
+
+pub fn run(a: DrawArgs) -> Result<(), String> {
+    let DrawArgs { what, config, mode, out: out_arg, force, camera: condition, keys } = a;
+    let camera = condition.as_str();
     if keys.is_some() && condition != CameraCondition::Teleoperated {
         return Err(format!("draw: --keys is for --camera te, not {camera}"));
     }
@@ -421,7 +435,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
     };
     spawn(&mut stack, "sim", &["--duration-s", &max_s.to_string()], false).map_err(stopped)?;
     // The planner before rt-control: in lockstep rt-control waits for its first camera frame.
-    let mut planner_args = vec!["--camera", camera.as_str()];
+    let mut planner_args = vec!["--camera", camera];
     if let Some(k) = &keys {
         planner_args.extend(["--keys", k.as_str()]);
     }
@@ -537,7 +551,7 @@ pub fn run(mut a: Args) -> Result<(), String> {
         Some(f) => json!({"status": "stopped", "cause": f}),
     };
     let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
-    let mut metrics = crate::metrics::metrics(&cfg, mode_s, &camera, planner_restarts, &track, &shape, &out)?;
+    let mut metrics = crate::metrics::metrics(&cfg, mode_s, camera, planner_restarts, &track, &shape, &out)?;
     metrics["outcome"] = outcome;
     crate::run_dir::write_metrics(&out, &metrics)?;
     if let Some(f) = failure {

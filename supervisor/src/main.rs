@@ -2,9 +2,11 @@
 //!
 //! ```text
 //! avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR [--force]] [--mode M]
+//!              [--camera au|st|te] [--keys KEYFILE]
 //! avatar run   [--config FILE] [--out DIR [--force]] [--duration-s S] [--mode lockstep|realtime]
 //! avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
 //! ```
+//! Options go in any order; `avatar --help`, `avatar draw --help` and so on list them.
 
 // metrics.json is one json! literal of some fifty keys.
 #![recursion_limit = "256"]
@@ -19,27 +21,33 @@ mod run_dir;
 
 use std::process::ExitCode;
 
-const USAGE: &str = "usage:
-  avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR [--force]] [--mode lockstep|realtime]
-               [--camera au|st|te] [--keys KEYFILE]
-      the stack draws it in simulation: calibration, handshake, drawing; writes runs/<time>/
-      (--out DIR: an empty or new folder; --force replaces an earlier run there)
-  avatar run   [--config FILE] [--out DIR [--force]] [--duration-s S] [--mode lockstep|realtime]
-      start the simulator (both arms holding still under their brakes), wait for it, report
-  avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
-      pose, Jacobian, mass matrix, gravity and Coriolis torques of a frame, as one JSON object";
+use clap::Parser;
+
+/// The robot avatar: a person draws on a tablet, one arm draws it on paper, the other carries
+/// the camera. In simulation by default.
+#[derive(Debug, Parser)]
+#[command(name = "avatar", version, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum Command {
+    /// The stack draws a shape or a recording: calibration, handshake, drawing; writes a run
+    /// folder (runs/<time>/, or --out DIR).
+    Draw(draw_cmd::DrawArgs),
+    /// The simulator alone, both arms holding still under their brakes; waits for it, reports.
+    Run(run_cmd::RunArgs),
+    /// Pose, Jacobian, mass matrix, gravity and Coriolis torques of a frame, as one JSON object.
+    Model(model_cmd::ModelArgs),
+}
 
 fn main() -> ExitCode {
-    let mut args = avatar_core::args::Args::new(std::env::args().skip(1));
-    let result = match args.positional().as_deref() {
-        Some("model") => model_cmd::run(args),
-        Some("run") => run_cmd::run(args),
-        Some("draw") => draw_cmd::run(args),
-        Some("help") | None => {
-            println!("{USAGE}");
-            Ok(())
-        }
-        Some(other) => Err(format!("unknown command '{other}'\n{USAGE}")),
+    let result = match Cli::parse().command {
+        Command::Model(a) => model_cmd::run(a),
+        Command::Run(a) => run_cmd::run(a),
+        Command::Draw(a) => draw_cmd::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

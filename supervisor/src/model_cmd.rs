@@ -2,20 +2,34 @@
 
 use std::path::PathBuf;
 
-use avatar_core::args::{Args, float_list};
+use avatar_core::cli::finite;
 use robot_model::{Data, Model, PackagePaths, coriolis, crba, fk, gravity, jacobian};
 use serde_json::json;
 
-pub fn run(mut a: Args) -> Result<(), String> {
-    let urdf = a.value("urdf")?.map(PathBuf::from).ok_or("model: --urdf PATH is required")?;
-    let packages = PackagePaths(a.values("package-path")?.into_iter().map(PathBuf::from).collect());
-    let frame = a.value("frame")?.ok_or("model: --frame NAME is required")?;
-    let q = float_list("q", &a.value("q")?.ok_or("model: --q q1,..,qn is required")?)?;
-    let dq = match a.value("dq")? {
-        Some(t) => Some(float_list("dq", &t)?),
-        None => None,
-    };
-    a.finish()?;
+/// `avatar model`: pose, Jacobian, mass matrix, gravity and Coriolis torques of a frame, as one
+/// JSON object.
+#[derive(Debug, clap::Args)]
+pub struct ModelArgs {
+    /// The robot's URDF.
+    #[arg(long, value_name = "PATH")]
+    urdf: PathBuf,
+    /// Where `package://NAME/...` mesh paths resolve (repeatable).
+    #[arg(long, value_name = "DIR")]
+    package_path: Vec<PathBuf>,
+    /// The frame (a link of the URDF).
+    #[arg(long, value_name = "NAME")]
+    frame: String,
+    /// Joint positions, rad.
+    #[arg(long, value_name = "q1,..,qn", required = true, value_delimiter = ',', value_parser = finite, allow_hyphen_values = true)]
+    q: Vec<f64>,
+    /// Joint velocities, rad/s (for the Coriolis torques; default zero).
+    #[arg(long, value_name = "dq1,..,dqn", value_delimiter = ',', value_parser = finite, allow_hyphen_values = true)]
+    dq: Option<Vec<f64>>,
+}
+
+pub fn run(a: ModelArgs) -> Result<(), String> {
+    let ModelArgs { urdf, package_path, frame, q, dq } = a;
+    let packages = PackagePaths(package_path);
 
     let model = Model::from_urdf(&urdf).map_err(|e| e.to_string())?;
     // Resolve the collision meshes too, so that a user pointing at franka_description learns about

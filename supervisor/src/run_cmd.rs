@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use avatar_core::args::Args;
 use avatar_core::config::{Config, Mode};
 use avatar_core::shutdown;
 use serde_json::Value;
@@ -31,16 +30,28 @@ pub fn run_stamp() -> String {
     )
 }
 
-pub fn run(mut a: Args) -> Result<(), String> {
-    let config = a.value("config")?;
-    let duration = a.seconds("duration-s")?.unwrap_or(10.0);
-    let mode = a.parsed::<Mode>("mode")?;
-    let out_arg = a.value("out")?.map(PathBuf::from);
-    let force = a.flag("force");
-    a.finish()?;
-    if force && out_arg.is_none() {
-        return Err("run: --force replaces the run in --out DIR; without --out every run gets a new folder".into());
-    }
+/// `avatar run`: the simulator alone, both arms holding still under their brakes.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The stack's configuration (default: config/avatar.toml of this checkout).
+    #[arg(long, value_name = "FILE")]
+    config: Option<String>,
+    /// Simulated time to run, s.
+    #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = avatar_core::cli::seconds, allow_hyphen_values = true)]
+    duration_s: f64,
+    /// How the robot side keeps time (default: run.mode of the config).
+    #[arg(long, value_enum)]
+    mode: Option<Mode>,
+    /// The run's folder: an empty or new one (default: a new runs/<time>/).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Replace an earlier run in --out DIR.
+    #[arg(long, requires = "out")]
+    force: bool,
+}
+
+pub fn run(a: RunArgs) -> Result<(), String> {
+    let RunArgs { config, duration_s: duration, mode, out: out_arg, force } = a;
     // Check the configuration before anything starts: a bad key stops us here, by name.
     let config = crate::run_dir::config_path(config)?;
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;

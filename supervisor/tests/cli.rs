@@ -68,7 +68,7 @@ fn model_errors_name_what_is_wrong_and_exit_non_zero() {
         (&["model", "--urdf", "/no/such.urdf", "--frame", "a", "--q", "0"], "/no/such.urdf"),
         (&["model", "--urdf", &urdf(), "--frame", "panda_hand", "--q", "0,0,0,-1,0,1,0"], "panda_hand"),
         (&["model", "--urdf", &urdf(), "--frame", "panda_link8", "--q", "0,0,0,-1,0,1"], "--q has 6 values"),
-        (&["model", "--urdf", &urdf(), "--frame", "panda_link8", "--q", "0,0,0,-1,0,1,NaN"], "element 6 is not finite"),
+        (&["model", "--urdf", &urdf(), "--frame", "panda_link8", "--q", "0,0,0,-1,0,1,NaN"], "'NaN' for '--q"),
         (
             &["model", "--urdf", &urdf(), "--frame", "panda_link8", "--q", "0,0,0,-1,0,1,0", "--dq", "1,2"],
             "--dq has 2 values",
@@ -80,6 +80,50 @@ fn model_errors_name_what_is_wrong_and_exit_non_zero() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+/// Every command behaves as CLIs do (clap): `--help` and `--version` on `avatar`, its
+/// subcommands and every process; options in any order (issue 9: `avatar draw --out DIR circle`
+/// took DIR for the shape); an unknown or misspelt option exits 2, naming it and the nearest one.
+#[test]
+fn every_command_has_help_and_version_takes_options_in_any_order_and_names_a_typo() {
+    let bin = |name: &str| root().join("target/debug").join(name);
+    let mut commands: Vec<(Command, &str)> = vec![(avatar(), "avatar")];
+    for sub in ["draw", "run", "model"] {
+        let mut c = avatar();
+        c.arg(sub);
+        commands.push((c, sub));
+    }
+    for p in ["sim", "rt-control", "planner", "tablet-io"] {
+        commands.push((Command::new(bin(p)), p));
+    }
+    for (mut c, name) in commands {
+        let out = c.arg("--help").output().unwrap();
+        assert!(out.status.success(), "{name} --help");
+        let help = String::from_utf8_lossy(&out.stdout);
+        assert!(help.contains("Usage:") && help.contains("--version"), "{name} --help: {help}");
+    }
+    let v = avatar().args(["draw", "--version"]).output().unwrap();
+    assert!(v.status.success() && String::from_utf8_lossy(&v.stdout).contains(env!("CARGO_PKG_VERSION")));
+    // Options before the shape: the run goes as far as the shape check (a bad one, named).
+    let out = avatar().args(["draw", "--out", "/nonexistent/dir", "--camera", "st", "hexagon"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("'hexagon'"), "{}", String::from_utf8_lossy(&out.stderr));
+    for (args, needles) in [
+        (&["draw", "circle", "--camra", "st"][..], &["'--camra'", "--camera"][..]),
+        (&["draw", "circle", "--camera", "xx"], &["'xx'", "au", "st", "te"]),
+        (&["draw", "circle", "--mode", "fast"], &["'fast'", "lockstep", "realtime"]),
+        (&["draw", "circle", "--force"], &["--out"]),
+        (&["run", "--duration-s", "-1"], &["--duration-s", "positive"]),
+        (&["paint"], &["'paint'"]),
+    ] {
+        let out = avatar().args(args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        for n in needles {
+            assert!(err.contains(n), "{args:?}: {err}");
+        }
     }
 }
 

@@ -23,38 +23,37 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use avatar_core::args::Args;
+use avatar_core::cli::{ProcessArgs, seconds};
 use avatar_core::config::{Config, Mode};
 use avatar_core::{rt, shutdown};
+use clap::Parser;
 use nalgebra::Isometry3;
 use shm_types::ipc::{Ipc, Reader, Writer};
-use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, RUN_ID_ENV};
+use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE};
 use shm_types::{PaperCalibration, PenTarget, Phase};
 use tablet_io::transform::nominal_t_br_paper;
 use tablet_io::{SourceSpec, TabletIo, calibrated_t_br_paper, ticks_per_sample};
 
+/// The tablet: the person's pen samples, as the drawing arm's pen targets.
+#[derive(Debug, clap::Parser)]
+#[command(version)]
 struct Options {
-    config: PathBuf,
+    #[command(flatten)]
+    common: ProcessArgs,
+    /// Load and validate the source as a run would, print `source ok: <N> samples, <D> s` and exit
+    /// (no shared memory).
+    #[arg(long, conflicts_with_all = ["mode", "duration_s", "out"])]
     check: bool,
-    run_id: String,
-    mode: Option<Mode>,
+    /// line, square, triangle, circle, replay:FILE (a recording), device:/dev/input/eventN (a
+    /// tablet), events:FILE (a captured event stream, decoded as the device's are).
+    #[arg(long, value_name = "SRC", default_value = "line")]
     source: SourceSpec,
+    /// Stop after this much (simulated or wall) time, s.
+    #[arg(long, value_name = "S", value_parser = seconds, allow_hyphen_values = true)]
     duration_s: Option<f64>,
+    /// Where tablet_io_summary.json goes (none without it).
+    #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-}
-
-fn parse_args() -> Result<Options, String> {
-    let mut a = Args::new(std::env::args().skip(1));
-    let config = a.config_path()?;
-    let check = a.flag("check");
-    let run_id = a.run_id(RUN_ID_ENV)?.unwrap_or_else(|| format!("tablet-io-{}", std::process::id()));
-    let mode = a.parsed::<Mode>("mode")?;
-    let source =
-        a.parsed::<SourceSpec>("source")?.unwrap_or(SourceSpec::Shape(tablet_io::shapes::ReferenceShape::Line));
-    let duration_s = a.seconds("duration-s")?;
-    let out = a.value("out")?.map(PathBuf::from);
-    a.finish()?;
-    Ok(Options { config, check, run_id, mode, source, duration_s, out })
 }
 
 fn main() -> ExitCode {
@@ -119,12 +118,10 @@ impl Paper {
 const ROBOT_SILENT: Duration = Duration::from_secs(5);
 
 fn run() -> Result<(), String> {
-    let opts = parse_args()?;
-    let cfg = Config::load(&opts.config).map_err(|e| e.to_string())?;
+    let opts = Options::parse();
+    let run_id = opts.common.run_id.clone().unwrap_or_else(|| format!("tablet-io-{}", std::process::id()));
+    let cfg = Config::load(&opts.common.config).map_err(|e| e.to_string())?;
     if opts.check {
-        if opts.mode.is_some() || opts.duration_s.is_some() || opts.out.is_some() {
-            return Err("--check takes only --config and --source".into());
-        }
         let c = opts.source.check(&cfg).map_err(|e| e.to_string())?;
         for n in c.notes.iter().chain(&c.rejected) {
             eprintln!("tablet-io: {n}");
@@ -132,7 +129,7 @@ fn run() -> Result<(), String> {
         println!("{}", c.line());
         return Ok(());
     }
-    let mode = opts.mode.unwrap_or(cfg.run.mode);
+    let mode = opts.common.mode.unwrap_or(cfg.run.mode);
     let every = ticks_per_sample(&cfg).map_err(|e| e.to_string())?;
     let period_ns = cfg.run.period_us * 1000;
     let opened = opts.source.open(&cfg).map_err(|e| e.to_string())?;
@@ -155,7 +152,7 @@ fn run() -> Result<(), String> {
     }
     let mut io = TabletIo::new(&cfg, opened.source);
 
-    let ipc = Ipc::new(&opts.run_id, "tablet-io").map_err(|e| e.to_string())?;
+    let ipc = Ipc::new(&run_id, "tablet-io").map_err(|e| e.to_string())?;
     let mut states = ipc.reader(&ROBOT_STATE).map_err(|e| e.to_string())?;
     let mut calibrations = ipc.reader(&PAPER_CALIBRATION).map_err(|e| e.to_string())?;
     let mut feedback = ipc.reader(&CONTROLLER_FEEDBACK).map_err(|e| e.to_string())?;
@@ -166,7 +163,7 @@ fn run() -> Result<(), String> {
 
     println!(
         "tablet-io ready: run {} mode {mode:?}, source {}, a target every {every} ticks ({} Hz); {}",
-        opts.run_id,
+        run_id,
         opened.description,
         cfg.tablet.rate_hz,
         rt_report.describe()

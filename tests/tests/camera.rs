@@ -144,7 +144,7 @@ fn bad_camera_arguments_are_refused_by_name_before_anything_starts() {
     let bad_script = dir.join("bad.txt");
     std::fs::write(&bad_script, "0.5 w\n0.2 s\n").unwrap();
     let cases: [(&[&str], &str); 3] = [
-        (&["--camera", "xy"], "--camera xy"),
+        (&["--camera", "xy"], "'xy' for '--camera"),
         (&["--camera", "au", "--keys", "k.txt"], "--keys is for --camera te"),
         (&["--camera", "te", "--keys", "/nonexistent/keys.txt"], "no such file"),
     ];

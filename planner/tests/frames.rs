@@ -297,3 +297,36 @@ fn stationary_backs_off_from_a_drawing_arm_that_intrudes_and_returns_once_clear(
     assert!(!cp.away_from_stationary());
     assert_eq!(*cp.q_target(), qs);
 }
+
+/// `te`: a key that would bring the camera arm within the clearance of the drawing arm is refused
+/// naming the distance (the drawing arm swung towards the camera arm, the camera stepped down
+/// towards it).
+#[test]
+fn a_key_that_breaks_the_clearance_to_the_drawing_arm_is_refused_by_name() {
+    let s = common::scene();
+    let q0 = s.config.scene.camera_arm.q_start;
+    let mut found = None;
+    'search: for swing in [0.6, 0.8, 1.0, 1.2] {
+        let mut drawing_q = s.config.scene.drawing_arm.q_start;
+        drawing_q[0] += swing;
+        let mut cp = CameraPlanner::new(&s.config, CameraCondition::Teleoperated).unwrap();
+        cp.start_from(q0, [0.0; 7]);
+        let frame = FrameInput { now_s: 1.0, drawing_q, drawing_fresh: true, camera_q: q0 };
+        cp.frame(&frame);
+        for key in [b'f', b'd', b's', b'w', b'a'] {
+            for _ in 0..60 {
+                match cp.press(key) {
+                    Ok(_) => {}
+                    Err(e @ KeyRefused::TooClose(_)) => {
+                        found = Some((swing, key as char, e.to_string()));
+                        break 'search;
+                    }
+                    Err(_) => break,
+                }
+            }
+        }
+    }
+    let (swing, key, why) = found.expect("stepping towards the swung drawing arm is refused for clearance");
+    println!("drawing arm swung {swing} rad, key '{key}': {why}");
+    assert!(why.contains("would come within") && why.contains("mm of the drawing arm"), "{why}");
+}

@@ -95,9 +95,10 @@ impl CameraFollower {
         true
     }
 
-    /// The joint goal and its velocity for `tick`, one call per tick of `dt` s. When the targets
-    /// went stale the path stops where the reference is, and the reference comes to rest there.
-    pub fn goal(&mut self, tick: u64, dt: f64) -> (Vec7, Vec7) {
+    /// The joint goal, its velocity and its acceleration for `tick`, one call per tick of `dt` s.
+    /// When the targets went stale the path stops where the reference is, and the reference
+    /// comes to rest there.
+    pub fn goal(&mut self, tick: u64, dt: f64) -> (Vec7, Vec7, Vec7) {
         let stale = self.last_target_tick.is_some_and(|t| tick.saturating_sub(t) > self.stale_ticks);
         if stale {
             self.from = self.q_ref;
@@ -114,7 +115,7 @@ impl CameraFollower {
         let a = (path - self.q_ref) * (w * w) - self.v_ref * (2.0 * w);
         self.v_ref += a * dt;
         self.q_ref += self.v_ref * dt;
-        (self.q_ref, self.v_ref)
+        (self.q_ref, self.v_ref, a)
     }
 }
 
@@ -135,7 +136,7 @@ mod tests {
                 q[0] = 0.033 * (k / 33) as f64;
                 assert!(f.push(k, &q));
             }
-            let (g, v) = f.goal(k, dt);
+            let (g, v, _) = f.goal(k, dt);
             v_max = v_max.max(v[0]);
             dv_max = dv_max.max((v[0] - v_prev).abs());
             v_prev = v[0];
@@ -168,7 +169,7 @@ mod tests {
         let mut g = Vec7::zeros();
         let mut v = Vec7::zeros();
         for k in 702..1800 {
-            (g, v) = f.goal(k, dt);
+            (g, v, _) = f.goal(k, dt);
         }
         assert!((g[0] - 0.33).abs() < 3e-3 && v.amax() < 1e-6, "{g:?} {v:?}");
     }

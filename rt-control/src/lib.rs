@@ -7,7 +7,7 @@
 //! | module | what |
 //! |---|---|
 //! | [`camera`] | the camera arm's 30 Hz joint targets, interpolated per tick, held when stale |
-//! | [`joint_impedance`] | `tau = k (q_d - q) + d (dq_d - dq)` (camera arm, holding) |
+//! | [`joint_inverse_dynamics`] | `tau = M (ddq_d + w^2 e + 2 w e') + C dq` (camera arm) |
 //! | [`impedance`] | Cartesian impedance at the pen tip, normal/tangential split, null space |
 //! | [`force`] | force PI along the paper normal with anti-windup |
 //! | [`tank`] | the energy tank that keeps the force branch passive (REFERENCE.md section 6) |
@@ -33,7 +33,7 @@ pub mod drawing;
 pub mod force;
 pub mod guard;
 pub mod impedance;
-pub mod joint_impedance;
+pub mod joint_inverse_dynamics;
 pub mod limits;
 pub mod retiming;
 pub mod shaping;
@@ -47,7 +47,7 @@ pub use drawing::{ArmMeasurement, DrawingConfig, DrawingController, DrawingOutpu
 pub use force::{ForceGains, ForcePi};
 pub use guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetStatus};
 pub use impedance::{CartesianImpedance, ImpedanceGains};
-pub use joint_impedance::JointImpedance;
+pub use joint_inverse_dynamics::JointInverseDynamics;
 pub use limits::{LimitReport, TorqueLimiter};
 pub use retiming::{PlanBounds, Retimer};
 pub use shaping::{PenShaper, ShapedGoal, ShapingLimits};

@@ -1,5 +1,5 @@
 //! The torque loop's sequence: calibration, handshake, teleoperation and pen-up hold for the
-//! drawing arm, joint impedance holding the camera arm, one call per 1 ms tick.
+//! drawing arm, inertia-scaled joint control of the camera arm, one call per 1 ms tick.
 //!
 //! During teleoperation the operator's targets pass, in this order, through the guard
 //! ([`TargetGuard`]), the retimer ([`Retimer`]: the operator's path, followed point for point at
@@ -18,13 +18,13 @@
 //! points are preallocated; the plane fit runs once, between two ticks of the calibration phase).
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use robot_model::{FrameId, Model};
+use robot_model::{FrameId, Friction, Model};
 
 use crate::calibration::{PlaneFit, fit_plane, paper_frame, surface_point_from_touch};
 use crate::camera::CameraFollower;
 use crate::drawing::{ArmMeasurement, CONTACT_FORCE_N, DrawingConfig, DrawingController, DrawingError, PenGoal};
 use crate::guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetStatus};
-use crate::joint_impedance::JointImpedance;
+use crate::joint_inverse_dynamics::JointInverseDynamics;
 use crate::limits::TorqueLimiter;
 use crate::retiming::{MAX_RATE, Retimer};
 use crate::shaping::{PANDA_DDQ_MAX, PenShaper, ShapedGoal, ShapingLimits};
@@ -187,7 +187,8 @@ enum CalStage {
 pub struct TorqueLoop {
     cfg: LoopConfig,
     ctl: DrawingController,
-    camera: JointImpedance,
+    camera: JointInverseDynamics,
+    camera_friction: Friction,
     camera_follower: CameraFollower,
     camera_limiter: TorqueLimiter,
     guard: TargetGuard,
@@ -258,6 +259,8 @@ impl TorqueLoop {
         }
         // The joint-limit factor rarely drops below one half over the sheet: size for that.
         let lookahead = lookahead_ticks(&cfg.shaping, cfg.dt, cfg.pen_up_height_m, cfg.target_period_ticks, 0.5);
+        // Both arms are the same Panda: the camera arm's law uses the same model.
+        let camera = JointInverseDynamics::new(model.clone());
         let ctl = DrawingController::new(model, flange, cfg.drawing)?;
         Ok(Self {
             shaper: PenShaper::new(cfg.shaping, cfg.dt, dq_max, PANDA_DDQ_MAX),
@@ -270,7 +273,12 @@ impl TorqueLoop {
             hold_pose: Isometry3::identity(),
             pressing: false,
             touch_height_since: None,
-            camera: JointImpedance::default(),
+            camera,
+            camera_friction: if cfg.drawing.joint_friction_feedforward {
+                Friction::panda()
+            } else {
+                Friction::none(DOF)
+            },
             camera_follower: CameraFollower::new(
                 cfg.camera_q_hold,
                 cfg.camera_frame_ticks,
@@ -520,8 +528,11 @@ impl TorqueLoop {
         if let Some(q_d) = &input.camera_target {
             self.camera_follower.push(tick, q_d);
         }
-        let (q_cam_d, dq_cam_d) = self.camera_follower.goal(tick, self.cfg.dt);
-        let tau_cam = self.camera.torque(&q_cam_d, &dq_cam_d, &q, &dq);
+        let (q_cam_d, dq_cam_d, ddq_cam_d) = self.camera_follower.goal(tick, self.cfg.dt);
+        // The camera arm's joint friction, fed forward at the reference's velocity (not the
+        // measured one: that would be positive velocity feedback, undoing the light damping).
+        let tau_cam = self.camera.torque(&q_cam_d, &dq_cam_d, &ddq_cam_d, &q, &dq)
+            + Vec7::from_fn(|i, _| self.camera_friction.torque(i, dq_cam_d[i]));
         let (tau_cam, _) = self.camera_limiter.apply(&tau_cam);
         LoopOutput {
             tau_drawing: out.tau,

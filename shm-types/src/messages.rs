@@ -276,11 +276,27 @@ pub struct TabletSample {
     pub altitude_rad: f64,
     /// Pen azimuth in the tablet plane, rad in [0, 2 pi).
     pub azimuth_rad: f64,
-    /// Bit 0: tip touching; bit 1: pen in range; bit 2: stylus button 1; bit 3: button 2;
-    /// bit 4: eraser end.
+    /// Bits [`buttons::TOUCH`], [`buttons::IN_RANGE`], [`buttons::STYLUS`],
+    /// [`buttons::STYLUS2`], [`buttons::ERASER`]; no others.
     pub buttons: u32,
     /// Explicit padding, always 0.
     pub _pad: u32,
+}
+
+/// The bits of [`TabletSample::buttons`], defined once for every reader and writer of samples.
+pub mod buttons {
+    /// Bit 0: the tip touches the surface (evdev `BTN_TOUCH`).
+    pub const TOUCH: u32 = 1 << 0;
+    /// Bit 1: a tool is in range of the tablet (evdev `BTN_TOOL_PEN` or `BTN_TOOL_RUBBER`).
+    pub const IN_RANGE: u32 = 1 << 1;
+    /// Bit 2: the stylus's first side button (evdev `BTN_STYLUS`).
+    pub const STYLUS: u32 = 1 << 2;
+    /// Bit 3: the stylus's second side button (evdev `BTN_STYLUS2`).
+    pub const STYLUS2: u32 = 1 << 3;
+    /// Bit 4: the eraser end is the tool in range (evdev `BTN_TOOL_RUBBER`).
+    pub const ERASER: u32 = 1 << 4;
+    /// Every bit that has a meaning.
+    pub const KNOWN: u32 = TOUCH | IN_RANGE | STYLUS | STYLUS2 | ERASER;
 }
 
 /// What the drawing arm should do with its pen, from tablet-io (200 Hz).

@@ -182,7 +182,7 @@ impl Validate for TabletSample {
         within("sample.pressure", &[self.pressure], 0.0, 1.0)?;
         within("sample.altitude_rad", &[self.altitude_rad], 0.0, core::f64::consts::FRAC_PI_2)?;
         within("sample.azimuth_rad", &[self.azimuth_rad], 0.0, core::f64::consts::TAU)?;
-        flag("sample.buttons", self.buttons, 0b1_1111)
+        flag("sample.buttons", self.buttons, crate::buttons::KNOWN)
     }
 }
 

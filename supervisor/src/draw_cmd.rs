@@ -10,7 +10,7 @@
 //! during the run it is started again (the drawing goes on, the camera holds meanwhile); any other
 //! child's death stops the run.
 
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -28,11 +28,9 @@ use shm_types::{
 };
 
 use crate::children::{Stack, clean_dead_nodes, describe, sibling};
-use crate::mcap::McapWriter;
 use crate::metrics::{arm_name, reason_name, stopped_arms};
 
-/// Bit of `TabletSample::buttons`: the pen is within the tablet's range.
-const IN_RANGE: u32 = 1 << 1;
+use shm_types::buttons::IN_RANGE;
 /// The drawing is over once the pen has been up this long after drawing, s.
 const PEN_UP_DONE_S: f64 = 2.0;
 /// ... or out of the tablet's range this long, s.
@@ -125,8 +123,17 @@ impl Track {
     }
 }
 
+/// An MCAP error as a person reads it: an I/O error is the OS's own message ("No space left on
+/// device"), not the crate's wrapper.
+fn mcap_error(e: mcap::McapError) -> String {
+    match e {
+        mcap::McapError::Io(io) => io.to_string(),
+        other => other.to_string(),
+    }
+}
+
 struct Recorder {
-    mcap: McapWriter<BufWriter<std::fs::File>>,
+    mcap: mcap::Writer<BufWriter<std::fs::File>>,
     /// `log.mcap`'s path, for the messages.
     path: PathBuf,
     /// The first write error: from then on messages are drained and tracked but not written.
@@ -146,8 +153,17 @@ struct Recorder {
 impl Recorder {
     fn new(ipc: &Ipc, path: &Path, period_ns: u64) -> Result<Self, String> {
         let file = std::fs::File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-        let named = |e: std::io::Error| format!("writing {}: {e}", path.display());
-        let mut mcap = McapWriter::new(BufWriter::new(file), "x-avatar", "avatar supervisor").map_err(named)?;
+        let named = |e: mcap::McapError| format!("writing {}: {}", path.display(), mcap_error(e));
+        // Chunked (1 MiB) and zstd-compressed, with message and chunk indexes and statistics, so
+        // that Foxglove and the mcap CLI seek by time. Compression runs on this thread: the
+        // supervisor must not take a second core from the simulator and the torque loop.
+        let mut mcap = mcap::WriteOptions::new()
+            .profile("x-avatar")
+            .library(concat!("avatar supervisor ", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0)
+            .create(BufWriter::new(file))
+            .map_err(named)?;
         let mut ch = [0u16; 7];
         let topics: [(&str, &str, usize); 7] = [
             (ROBOT_STATE.name, "shm_types::RobotState", size_of::<RobotState>()),
@@ -161,11 +177,14 @@ impl Recorder {
         for (i, (topic, ty, size)) in topics.iter().enumerate() {
             let schema = mcap.add_schema(ty, "", b"").map_err(named)?;
             let size = size.to_string();
-            let meta = [
+            let meta: std::collections::BTreeMap<String, String> = [
                 ("rust_type", *ty),
                 ("record_size", size.as_str()),
                 ("layout", "repr(C), little-endian, see shm-types/tests/layout.rs"),
-            ];
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
             ch[i] = mcap.add_channel(schema, topic, "x-avatar-repr-c", &meta).map_err(named)?;
         }
         Ok(Self {
@@ -193,10 +212,24 @@ impl Recorder {
         }
         self.seq[i] += 1;
         // Log time is the robot's (simulated) time, so lockstep logs are reproducible.
-        self.mcap.write_message(self.ch[i], self.seq[i], tick * self.period_ns, stamp_ns, bytes).map_err(|e| {
+        let header = mcap::records::MessageHeader {
+            channel_id: self.ch[i],
+            sequence: self.seq[i],
+            log_time: tick * self.period_ns,
+            publish_time: stamp_ns,
+        };
+        self.mcap.write_to_known_channel(&header, bytes).map_err(|e| {
             self.failed = true;
-            format!("writing {}: {e}", self.path.display())
+            format!("writing {}: {}", self.path.display(), mcap_error(e))
         })
+    }
+
+    /// Writes the summary (indexes, statistics) and flushes the file: the log is closed.
+    fn finish(self) -> Result<(), String> {
+        let named = |e: String| format!("{}: {e}", self.path.display());
+        let mut mcap = self.mcap;
+        mcap.finish().map_err(|e| named(mcap_error(e)))?;
+        mcap.into_inner().flush().map_err(|e| named(e.to_string()))
     }
 
     /// Drains every topic; returns how many messages were recorded.
@@ -527,7 +560,7 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
         unsafe { libc::tcsetattr(0, libc::TCSANOW, t) };
     }
     let _ = rec.poll(&mut track);
-    let log_error = rec.mcap.finish().err().map(|e| format!("{}: {e}", out.join("log.mcap").display()));
+    let log_error = rec.finish().err();
     clean_dead_nodes("after the run");
     // Whatever ended the run, the root cause first: an arm the robot stopped explains a child
     // that exited after it.

@@ -13,7 +13,6 @@
 
 mod children;
 mod draw_cmd;
-mod mcap;
 mod metrics;
 mod model_cmd;
 mod run_cmd;

@@ -4,18 +4,9 @@ use core::f64::consts::{FRAC_PI_2, TAU};
 
 use shm_types::TabletSample;
 
-/// `buttons` bit 0: the tip touches the surface (evdev `BTN_TOUCH`).
-pub const TOUCH: u32 = 1 << 0;
-/// `buttons` bit 1: a tool is in range of the tablet (evdev `BTN_TOOL_PEN` or `BTN_TOOL_RUBBER`).
-pub const IN_RANGE: u32 = 1 << 1;
-/// `buttons` bit 2: the stylus's first side button (evdev `BTN_STYLUS`).
-pub const STYLUS: u32 = 1 << 2;
-/// `buttons` bit 3: the stylus's second side button (evdev `BTN_STYLUS2`).
-pub const STYLUS2: u32 = 1 << 3;
-/// `buttons` bit 4: the eraser end is the tool in range (evdev `BTN_TOOL_RUBBER`).
-pub const ERASER: u32 = 1 << 4;
 /// Every bit that has a meaning.
-pub const KNOWN_BUTTONS: u32 = TOUCH | IN_RANGE | STYLUS | STYLUS2 | ERASER;
+pub use shm_types::buttons::KNOWN as KNOWN_BUTTONS;
+pub use shm_types::buttons::{ERASER, IN_RANGE, STYLUS, STYLUS2, TOUCH};
 
 /// How far `x`, `y` and `pressure` may lie outside `[0, 1]` (and the altitude outside
 /// `[0, pi/2]`, in rad) and still be accepted; such values are clamped. A tablet reports a few

@@ -13,6 +13,12 @@ fn draw(tag: &str, what: &str) -> (std::process::Output, Value) {
 }
 
 fn draw_with(tag: &str, what: &str, extra: &[&str]) -> (std::process::Output, Value) {
+    let (o, m, _) = draw_in(tag, what, extra);
+    (o, m)
+}
+
+/// [`draw_with`], also returning the run folder.
+fn draw_in(tag: &str, what: &str, extra: &[&str]) -> (std::process::Output, Value, std::path::PathBuf) {
     let dir = scratch(tag);
     let cfg = config(&dir, &[]);
     let out = dir.join("run");
@@ -24,7 +30,7 @@ fn draw_with(tag: &str, what: &str, extra: &[&str]) -> (std::process::Output, Va
     let metrics = std::fs::read_to_string(out.join("metrics.json"))
         .map(|t| serde_json::from_str(&t).unwrap())
         .unwrap_or(Value::Null);
-    (o, metrics)
+    (o, metrics, out)
 }
 
 /// Draws `shape` with the stationary camera and with the planner: both drawings within the
@@ -234,4 +240,48 @@ fn ctrl_c_stops_a_drawing_in_order_and_keeps_the_log() {
     let log = std::fs::read(out.join("log.mcap")).unwrap();
     let magic = [0x89, b'M', b'C', b'A', b'P', b'0', b'\r', b'\n'];
     assert!(log.len() > 1000 && log[..8] == magic && log[log.len() - 8..] == magic, "log.mcap is not closed");
+}
+
+/// The run log (issue 9): written through the `mcap` crate, chunked and zstd-compressed, with
+/// chunk and message indexes and statistics (what Foxglove and the mcap CLI seek with); read back
+/// with the crate's reader, it holds every 1 kHz `RobotState` the simulator published, in order and
+/// byte for byte (`states.bin` is the simulator's own record of them).
+#[test]
+fn the_log_holds_every_robot_state_compressed_and_indexed() {
+    let (o, m, out) = draw_in("mcap-log", "line", &["--camera", "st"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = std::fs::read(out.join("log.mcap")).unwrap();
+    let summary = mcap::Summary::read(&log).unwrap().expect("a summary section");
+    assert!(!summary.chunk_indexes.is_empty(), "chunked");
+    assert!(summary.chunk_indexes.iter().all(|c| c.compression == "zstd"), "zstd-compressed");
+    assert!(summary.chunk_indexes.iter().all(|c| !c.message_index_offsets.is_empty()), "message indexes");
+    let stats = summary.stats.as_ref().expect("statistics");
+    let state_channel = summary.channels.values().find(|c| c.topic == "robot/state").expect("robot/state").id;
+    let published = std::fs::read(out.join("states.bin")).unwrap();
+    let n = size_of::<shm_types::RobotState>();
+    let mut logged = Vec::with_capacity(published.len());
+    let mut count = 0u64;
+    for msg in mcap::MessageStream::new(&log).unwrap() {
+        let msg = msg.unwrap();
+        if msg.channel.id == state_channel {
+            assert_eq!(msg.data.len(), n);
+            logged.extend_from_slice(&msg.data);
+            count += 1;
+        }
+    }
+    // The header (sequence number, send time) is stamped by the transport as it sends, after the
+    // simulator kept its record: compare what follows it.
+    let header = size_of::<shm_types::Header>();
+    let body = |b: &[u8]| b.chunks(n).map(|r| r[header..].to_vec()).collect::<Vec<_>>();
+    let (logged, published) = (body(&logged), body(&published));
+    assert_eq!(stats.channel_message_counts[&state_channel], count);
+    assert_eq!(count as usize, published.len(), "every state the simulator published is in the log");
+    assert!(logged == published, "and byte for byte the same");
+    eprintln!(
+        "log.mcap: {:.1} MB for {count} states ({:.1} MB raw), {} chunks; metrics {}",
+        log.len() as f64 / 1e6,
+        (published.len() * n) as f64 / 1e6,
+        summary.chunk_indexes.len(),
+        m["completion_time_s"]
+    );
 }

@@ -599,6 +599,17 @@ impl Config {
             "at most half of sim.collision_force_n and 30 N",
         )?;
         within("tablet.rate_hz", t.rate_hz, 10.0, 1000.0, "a tablet reports at 100-200 Hz, at most once a tick")?;
+        let k = 1e6 / (t.rate_hz * self.run.period_us as f64);
+        if (k - k.round()).abs() > 1e-9 * k.round() {
+            return Err(ConfigError::Invalid {
+                file: self.source.clone(),
+                key: "tablet.rate_hz".into(),
+                reason: format!(
+                    "{} with run.period_us = {}: a sample must span a whole number of robot ticks",
+                    t.rate_hz, self.run.period_us
+                ),
+            });
+        }
         within("tablet.pen_up_height_m", t.pen_up_height_m, 1e-3, 0.1, "the hover above the paper")?;
         within("tablet.shape_speed_m_s", t.shape_speed_m_s, 1e-3, CART_V, "the Panda's 1.7 m/s")?;
         within("control.hover_height_m", c.hover_height_m, 1e-3, 0.1, "the hover above the paper")?;
@@ -675,6 +686,19 @@ impl Config {
         Ok(())
     }
 
+    /// The nominal paper in the drawing arm's base frame, `T_bR_paper = T_w_bR^-1 T_w_paper`,
+    /// from `scene.drawing_arm.base` and `scene.paper.nominal`: where rt-control starts its
+    /// calibration and what tablet-io maps samples onto until the calibration arrives.
+    pub fn nominal_t_br_paper(&self) -> Isometry3<f64> {
+        self.scene.drawing_arm.base.to_isometry().inverse() * self.scene.paper.nominal.to_isometry()
+    }
+
+    /// Robot ticks per tablet sample (a pen target): `1 / (tablet.rate_hz * run.period)`, 5 for
+    /// 200 Hz at 1 ms; a whole number of at least 1 in any loaded config.
+    pub fn ticks_per_pen_target(&self) -> u64 {
+        ((1e6 / self.tablet.rate_hz) / self.run.period_us as f64).round().max(1.0) as u64
+    }
+
     /// The default file of this repository (`config/avatar.toml`).
     pub fn default_path() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/avatar.toml")
@@ -691,6 +715,16 @@ mod tests {
 
     fn parse(text: &str) -> Result<Config, ConfigError> {
         Config::parse(text, &Config::default_path())
+    }
+
+    #[test]
+    fn a_tablet_rate_that_splits_a_tick_is_refused() {
+        let c = parse(&default_text()).unwrap();
+        assert_eq!(c.ticks_per_pen_target(), 5);
+        let t = default_text().replace("rate_hz = 200.0", "rate_hz = 300.0");
+        assert_ne!(t, default_text());
+        let e = parse(&t).unwrap_err().to_string();
+        assert!(e.contains("tablet.rate_hz") && e.contains("whole number"), "{e}");
     }
 
     #[test]

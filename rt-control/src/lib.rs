@@ -52,7 +52,7 @@ pub use limits::{LimitReport, TorqueLimiter};
 pub use retiming::{PlanBounds, Retimer};
 pub use shaping::{PenShaper, ShapedGoal, ShapingLimits};
 pub use tank::{EnergyTank, TankConfig};
-pub use torque_loop::{Calibrated, LoopConfig, LoopInput, LoopOutput, LoopPhase, TorqueLoop};
+pub use torque_loop::{Calibrated, LoopConfig, LoopInput, LoopOutput, Phase, TorqueLoop};
 pub use trajectory::MinJerk;
 
 /// Joints of a Panda.

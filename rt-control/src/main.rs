@@ -24,7 +24,7 @@ use avatar_core::row_major::to_row_major;
 use avatar_core::{rt, shutdown};
 use clap::Parser;
 use robot_model::Model;
-use rt_control::{ArmMeasurement, LoopConfig, LoopInput, LoopPhase, PenTargetIn, TorqueLoop};
+use rt_control::{ArmMeasurement, LoopConfig, LoopInput, PenTargetIn, TorqueLoop};
 use shm_types::ipc::Ipc;
 use shm_types::services::{
     CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, TORQUE_COMMAND,
@@ -41,15 +41,6 @@ fn main() -> ExitCode {
             eprintln!("rt-control: {e}");
             ExitCode::from(2)
         }
-    }
-}
-
-fn phase_of(p: LoopPhase) -> Phase {
-    match p {
-        LoopPhase::Calibration => Phase::Calibration,
-        LoopPhase::Handshake => Phase::Handshake,
-        LoopPhase::Teleoperation => Phase::Teleoperation,
-        LoopPhase::PenUpHold => Phase::PenUpHold,
     }
 }
 
@@ -272,7 +263,7 @@ fn run() -> Result<(), String> {
                 cal.fit.rms_residual_m * 1e3
             );
         }
-        let phase = phase_of(out.phase);
+        let phase = out.phase;
         if last_phase != Some(phase) {
             eprintln!("rt-control: tick {k}: phase {}", phase.as_str());
             last_phase = Some(phase);
@@ -292,11 +283,7 @@ fn run() -> Result<(), String> {
             // Realtime: how long after the robot sent the state this cycle woke.
             wakeup_latency_ns: last_wakeup_ns,
             rejected_inputs: out.rejected_total + invalid_messages,
-            followed_tick: if out.phase == rt_control::torque_loop::LoopPhase::Teleoperation {
-                tl.retimer().followed_tick()
-            } else {
-                0
-            },
+            followed_tick: if out.phase == Phase::Teleoperation { tl.retimer().followed_tick() } else { 0 },
             ..Default::default()
         };
         // Feedback first: it must be in every reader's buffer before the next state exists.
@@ -305,7 +292,7 @@ fn run() -> Result<(), String> {
             TorqueCommand { tick: k, tau_d: [out.tau_drawing, out.tau_camera], enabled: [1, 1], ..Default::default() };
         let _ = commands.send(cmd);
         compute.record_ns(compute_ns);
-        if out.phase == rt_control::torque_loop::LoopPhase::Teleoperation {
+        if out.phase == Phase::Teleoperation {
             lag.record_ns((tl.retimer().lag_ticks(k) * dt * 1e6) as u64);
             if out.goal.pen_down {
                 shaper_lag.record_ns((tl.shaper_lag_m() * 1e9) as u64);

@@ -19,6 +19,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use robot_model::{FrameId, Friction, Model};
+pub use shm_types::Phase;
 
 use crate::calibration::{PlaneFit, fit_plane, paper_frame, surface_point_from_touch};
 use crate::camera::CameraFollower;
@@ -47,19 +48,6 @@ pub const TOUCH_WAIT_TICKS: u64 = 800;
 
 /// Below this estimated force a lifting pen has left the paper, N.
 pub const LIFTED_FORCE_N: f64 = 0.1;
-
-/// Where the sequence is (mirrors `shm_types::Phase`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LoopPhase {
-    /// Touching the paper to find its plane.
-    Calibration,
-    /// Moving smoothly to the first target before streaming.
-    Handshake,
-    /// Following the tablet.
-    Teleoperation,
-    /// Pen lifted and held (stale or missing target).
-    PenUpHold,
-}
 
 /// What the sequence needs besides the laws' gains.
 #[derive(Debug, Clone)]
@@ -150,7 +138,7 @@ pub struct LoopOutput {
     /// Camera arm torque without gravity, Nm.
     pub tau_camera: [f64; DOF],
     /// The phase after this tick.
-    pub phase: LoopPhase,
+    pub phase: Phase,
     /// Set on the one tick the calibration finished.
     pub calibrated: Option<Calibrated>,
     /// The goal the drawing arm followed this tick.
@@ -192,7 +180,7 @@ pub struct TorqueLoop {
     camera_follower: CameraFollower,
     camera_limiter: TorqueLimiter,
     guard: TargetGuard,
-    phase: LoopPhase,
+    phase: Phase,
     t_br_paper: Isometry3<f64>,
     r_br_pen: UnitQuaternion<f64>,
     motion: Option<Move>,
@@ -286,7 +274,7 @@ impl TorqueLoop {
             ),
             camera_limiter: TorqueLimiter::new(cfg.drawing.tau_max, cfg.drawing.rate_max_nm),
             guard: TargetGuard::new(cfg.guard),
-            phase: LoopPhase::Calibration,
+            phase: Phase::Calibration,
             t_br_paper: cfg.t_br_paper_nominal,
             r_br_pen: UnitQuaternion::identity(),
             motion: None,
@@ -309,7 +297,7 @@ impl TorqueLoop {
     }
 
     /// The phase.
-    pub fn phase(&self) -> LoopPhase {
+    pub fn phase(&self) -> Phase {
         self.phase
     }
 
@@ -423,8 +411,10 @@ impl TorqueLoop {
         }
         let mut calibrated = None;
         match self.phase {
-            LoopPhase::Calibration => calibrated = self.calibration_tick(tick, &pen_now, &input.drawing),
-            LoopPhase::Handshake => {
+            // The loop is never idle or stopped: that is the robot's state, not the sequence's.
+            Phase::Idle | Phase::Stopped => {}
+            Phase::Calibration => calibrated = self.calibration_tick(tick, &pen_now, &input.drawing),
+            Phase::Handshake => {
                 if self.motion.is_none() {
                     // Wait for a fresh target, then move to it with the pen up.
                     if let (TargetStatus::Fresh, Some(last)) = (self.guard.status(tick), self.guard.last_good()) {
@@ -439,18 +429,18 @@ impl TorqueLoop {
                     let start = PenGoal { pen_down: false, force_n: 0.0, ..last };
                     self.retimer.start_at(tick, start, &self.t_br_paper);
                     self.shaper.reset(&self.t_br_paper, &self.r_br_pen, &self.goal.pose, &self.goal.twist);
-                    self.phase = LoopPhase::Teleoperation;
+                    self.phase = Phase::Teleoperation;
                     self.teleoperation_since.get_or_insert(tick);
                 }
             }
-            LoopPhase::Teleoperation | LoopPhase::PenUpHold => {
+            Phase::Teleoperation | Phase::PenUpHold => {
                 if let Some(a) = accepted {
                     if a.restart {
                         // Targets came back after a pause: reach them again smoothly.
-                        self.phase = LoopPhase::Handshake;
+                        self.phase = Phase::Handshake;
                         self.retimer.reset();
                     } else {
-                        self.phase = LoopPhase::Teleoperation;
+                        self.phase = Phase::Teleoperation;
                         let skipped = self.retimer.skipped();
                         let drawn = input.target.map_or(0, |t| t.sample_ns);
                         self.retimer.push(tick, drawn, a.goal);
@@ -464,10 +454,10 @@ impl TorqueLoop {
                         }
                     }
                 }
-                if self.phase == LoopPhase::Teleoperation && self.guard.status(tick) == TargetStatus::Stale {
+                if self.phase == Phase::Teleoperation && self.guard.status(tick) == TargetStatus::Stale {
                     // The stream has been silent for the stale time: drop what waits, brake and
                     // lift within the shaper's bounds, hold.
-                    self.phase = LoopPhase::PenUpHold;
+                    self.phase = Phase::PenUpHold;
                     self.pressing = false;
                     self.touch_height_since = None;
                     self.waiting_to_press = false;
@@ -477,7 +467,7 @@ impl TorqueLoop {
                     self.hold_pose = self.lifted(&self.goal.pose);
                 }
                 match self.phase {
-                    LoopPhase::Teleoperation => {
+                    Phase::Teleoperation => {
                         // Plan with the bounds the shaper applies now; look for a coming stroke as
                         // far ahead as the clock may run in the lookahead.
                         self.retimer.set_bounds(self.shaper.plan_bounds());
@@ -505,7 +495,7 @@ impl TorqueLoop {
                             self.goal = sh.goal;
                         }
                     }
-                    LoopPhase::PenUpHold => {
+                    Phase::PenUpHold => {
                         let sh = self.shaper.step(&PenGoal::at_rest(self.hold_pose, false, 0.0), &j_pen);
                         self.goal = sh.goal;
                     }
@@ -515,7 +505,7 @@ impl TorqueLoop {
         }
         let n = self.normal();
         let out = self.ctl.torque(&input.drawing, &self.goal, &n);
-        if self.phase == LoopPhase::Teleoperation {
+        if self.phase == Phase::Teleoperation {
             // A stroke goes on once its pen has touched the paper: until then its clock waits
             // (so a stroke is inked from its first point, a tap for as long as it was pressed).
             self.stroke_touched |= self.pressing && out.force_n > CONTACT_FORCE_N;
@@ -599,7 +589,7 @@ impl TorqueLoop {
 
     fn finish_calibration(&mut self) -> Option<Calibrated> {
         let towards = self.cfg.t_br_paper_nominal.rotation * Vector3::z();
-        self.phase = LoopPhase::Handshake;
+        self.phase = Phase::Handshake;
         match fit_plane(&self.cal_points, &towards) {
             Ok(fit) => {
                 self.t_br_paper = paper_frame(&self.cfg.t_br_paper_nominal, &fit);
@@ -620,7 +610,6 @@ impl LoopConfig {
     /// From the configuration file, for a drawing arm whose base is `T_w_bR` there.
     pub fn from_config(cfg: &avatar_core::config::Config) -> Self {
         let dt = cfg.run.period_us as f64 * 1e-6;
-        let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
         let drawing = DrawingConfig {
             pen_length_m: cfg.scene.pen.length_m,
             k_env_normal: cfg.sim.pen_spring.stiffness_n_per_m,
@@ -637,8 +626,8 @@ impl LoopConfig {
         let c = &cfg.control;
         Self {
             dt,
-            target_period_ticks: ((1e6 / cfg.tablet.rate_hz) / cfg.run.period_us as f64).round().max(1.0) as u32,
-            t_br_paper_nominal: t_w_br.inverse() * cfg.scene.paper.nominal.to_isometry(),
+            target_period_ticks: cfg.ticks_per_pen_target() as u32,
+            t_br_paper_nominal: cfg.nominal_t_br_paper(),
             paper_size_m: cfg.scene.paper.size_m,
             calibration_points: Self::spread_points(cfg.scene.paper.size_m, c.calibration_points),
             calibration_force_n: c.calibration_force_n,

@@ -41,7 +41,7 @@ fn torque_allocates_nothing_over_5000_calls() {
 fn the_torque_loop_allocates_nothing_per_tick() {
     use avatar_core::config::Config;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-    use rt_control::{ArmMeasurement, LoopConfig, LoopInput, LoopPhase, PenTargetIn, TorqueLoop};
+    use rt_control::{ArmMeasurement, LoopConfig, LoopInput, PenTargetIn, Phase, TorqueLoop};
     use shm_types::{CAMERA_ARM, DRAWING_ARM};
 
     let cfg = Config::load(&Config::default_path()).unwrap();
@@ -79,7 +79,7 @@ fn the_torque_loop_allocates_nothing_per_tick() {
         };
         let phase = tl.phase();
         let (out, a) = count(|| tl.step(&input));
-        if phase != LoopPhase::Calibration && tl.phase() != LoopPhase::Calibration {
+        if phase != Phase::Calibration && tl.phase() != Phase::Calibration {
             allocations += a;
             counted += 1;
         }

@@ -6,7 +6,7 @@ use avatar_core::config::Config;
 use avatar_core::row_major::to_row_major;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use robot_model::Model;
-use rt_control::{LoopConfig, LoopInput, LoopPhase, PenTargetIn, TorqueLoop};
+use rt_control::{LoopConfig, LoopInput, PenTargetIn, Phase, TorqueLoop};
 use shm_types::{CAMERA_ARM, DRAWING_ARM, RobotMode, TorqueCommand};
 use sim::Simulator;
 
@@ -73,7 +73,7 @@ fn calibrate_handshake_draw_a_line_and_lift_when_the_stream_stops() {
             sim.arms()[DRAWING_ARM].stop_reason()
         );
         let truth = sim.truth();
-        if truth.inking == 1 && out.phase == LoopPhase::Teleoperation {
+        if truth.inking == 1 && out.phase == Phase::Teleoperation {
             // Distance of the (true) tip from the commanded line, in the calibrated paper's plane.
             let paper = calibrated.unwrap().t_br_paper;
             let tip =
@@ -83,12 +83,12 @@ fn calibrate_handshake_draw_a_line_and_lift_when_the_stream_stops() {
             n_err += 1;
             worst = worst.max(e);
         }
-        if truth.in_contact == 1 && out.phase == LoopPhase::Teleoperation && out.goal.pen_down {
+        if truth.in_contact == 1 && out.phase == Phase::Teleoperation && out.goal.pen_down {
             force_err2.0 += (truth.normal_force_n - out.goal.force_n).powi(2);
             force_err2.1 += 1;
         }
         if tick == 44_999 {
-            assert_eq!(out.phase, LoopPhase::PenUpHold, "a stale stream lifts the pen");
+            assert_eq!(out.phase, Phase::PenUpHold, "a stale stream lifts the pen");
             assert_eq!(truth.in_contact, 0);
         }
     }
@@ -189,7 +189,7 @@ fn hover_target(paper: &Isometry3<f64>, x: f64, y: f64, h: f64, down: bool) -> P
 fn handshake_from_a_far_start_keeps_the_torque_rate_and_does_not_overshoot() {
     let mut rig = Rig::new();
     // Calibrate without targets.
-    while rig.tl.phase() == LoopPhase::Calibration {
+    while rig.tl.phase() == Phase::Calibration {
         rig.step(None);
     }
     let paper = *rig.tl.t_br_paper();
@@ -204,11 +204,11 @@ fn handshake_from_a_far_start_keeps_the_torque_rate_and_does_not_overshoot() {
     for _ in 0..6000 {
         let out = rig.step(Some(far));
         overshoot = overshoot.max((rig.tip_br() - goal).dot(&dir));
-        if out.phase == LoopPhase::Teleoperation && rig.tick > 0 {
+        if out.phase == Phase::Teleoperation && rig.tick > 0 {
             continue;
         }
     }
-    assert_eq!(rig.tl.phase(), LoopPhase::Teleoperation);
+    assert_eq!(rig.tl.phase(), Phase::Teleoperation);
     let settled = (rig.tip_br() - goal).norm();
     eprintln!(
         "handshake over {:.0} mm: overshoot {:.3} mm, final error {:.3} mm, largest torque step {:.3} Nm/tick",
@@ -226,12 +226,12 @@ fn handshake_from_a_far_start_keeps_the_torque_rate_and_does_not_overshoot() {
 #[test]
 fn a_stream_that_stops_mid_stroke_lifts_the_pen_within_150_ms_and_holds() {
     let mut rig = Rig::new();
-    while rig.tl.phase() == LoopPhase::Calibration {
+    while rig.tl.phase() == Phase::Calibration {
         rig.step(None);
     }
     let paper = *rig.tl.t_br_paper();
     // Hand shake onto a hover, then press and draw a little, then the stream stops mid-stroke.
-    while rig.tl.phase() != LoopPhase::Teleoperation {
+    while rig.tl.phase() != Phase::Teleoperation {
         rig.step(Some(hover_target(&paper, 0.2, 0.15, 0.01, false)));
     }
     let t0 = rig.tick;
@@ -259,7 +259,7 @@ fn a_stream_that_stops_mid_stroke_lifts_the_pen_within_150_ms_and_holds() {
     }
     let drift = (rig.tip_br() - held_from).norm();
     eprintln!("stream stopped: pen off the paper after {lift_ms} ms; drift while holding {:.4} mm", drift * 1e3);
-    assert_eq!(rig.tl.phase(), LoopPhase::PenUpHold);
+    assert_eq!(rig.tl.phase(), Phase::PenUpHold);
     assert!(lift_ms <= 150.0, "the pen lifted after {lift_ms} ms");
     assert!(drift < 0.5e-3, "the arm drifted {drift} m while holding");
 }

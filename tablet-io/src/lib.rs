@@ -205,8 +205,6 @@ impl SourceCheck {
 /// Why `tablet-io --check` refused a source.
 #[derive(Debug)]
 pub enum CheckError {
-    /// The configuration does not give a whole number of ticks per sample.
-    Rate(RateError),
     /// The source does not open.
     Open(OpenSourceError),
     /// A live tablet has no samples to check before the run.
@@ -216,7 +214,6 @@ pub enum CheckError {
 impl core::fmt::Display for CheckError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            Self::Rate(e) => write!(f, "{e}"),
             Self::Open(e) => write!(f, "{e}"),
             Self::Device(p) => {
                 write!(
@@ -232,10 +229,10 @@ impl core::fmt::Display for CheckError {
 impl std::error::Error for CheckError {}
 
 impl SourceSpec {
-    /// Loads and validates the source as a run would (the same [`Self::open`] and
-    /// [`ticks_per_sample`]), without shared memory: `tablet-io --check`.
+    /// Loads and validates the source as a run would (the same [`Self::open`]), without shared
+    /// memory: `tablet-io --check`. (The config, loaded, already gives a whole number of ticks
+    /// per sample.)
     pub fn check(&self, cfg: &Config) -> Result<SourceCheck, CheckError> {
-        ticks_per_sample(cfg).map_err(CheckError::Rate)?;
         if let Self::Device(p) = self {
             return Err(CheckError::Device(p.clone()));
         }
@@ -335,38 +332,6 @@ fn gap_note(r: &RecordingSource) -> Option<String> {
         recording::MAX_INTERPOLATION_GAP_S,
         r.duration_s()
     ))
-}
-
-/// `tablet.rate_hz` and `run.period_us` do not give a whole number of robot ticks per sample.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RateError {
-    /// `tablet.rate_hz`.
-    pub rate_hz: f64,
-    /// `run.period_us`.
-    pub period_us: u64,
-}
-
-impl core::fmt::Display for RateError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(
-            f,
-            "tablet.rate_hz = {} with run.period_us = {}: a sample must span a whole number (>= 1) of robot ticks",
-            self.rate_hz, self.period_us
-        )
-    }
-}
-
-impl std::error::Error for RateError {}
-
-/// Robot ticks per pen target: `1 / (rate_hz * period)`, 5 for 200 Hz at 1 ms.
-pub fn ticks_per_sample(cfg: &Config) -> Result<u64, RateError> {
-    let err = RateError { rate_hz: cfg.tablet.rate_hz, period_us: cfg.run.period_us };
-    let k = 1e6 / (cfg.tablet.rate_hz * cfg.run.period_us as f64);
-    let n = k.round();
-    if !(k.is_finite() && n >= 1.0 && (k - n).abs() < 1e-9 * n) {
-        return Err(err);
-    }
-    Ok(n as u64)
 }
 
 /// Why a [`PaperCalibration`] was not used.
@@ -571,16 +536,6 @@ mod tests {
         assert_eq!("events:x.ev".parse::<SourceSpec>().unwrap(), SourceSpec::Events("x.ev".into()));
         assert!("replay:".parse::<SourceSpec>().is_err());
         assert!("blob".parse::<SourceSpec>().unwrap_err().to_string().contains("'blob'"));
-    }
-
-    #[test]
-    fn the_shipped_rates_give_five_ticks_per_sample_and_odd_ones_are_refused() {
-        let mut c = cfg();
-        assert_eq!(ticks_per_sample(&c), Ok(5));
-        c.tablet.rate_hz = 300.0;
-        assert!(ticks_per_sample(&c).unwrap_err().to_string().contains("tablet.rate_hz"));
-        c.tablet.rate_hz = 2000.0;
-        assert!(ticks_per_sample(&c).is_err());
     }
 
     #[test]

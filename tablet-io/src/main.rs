@@ -1,5 +1,5 @@
 //! `tablet-io`: the tablet process. Publishes the drawing arm's pen target at `tablet.rate_hz`
-//! (DESIGN.md "Time"): in lockstep for every `ticks_per_sample`-th robot tick, at the simulated
+//! (DESIGN.md "Time"): in lockstep for every `Config::ticks_per_pen_target`-th robot tick, at the simulated
 //! time `tick * period`; in realtime on an absolute CLOCK_MONOTONIC period.
 //!
 //! ```text
@@ -31,8 +31,7 @@ use nalgebra::Isometry3;
 use shm_types::ipc::{Ipc, Reader, Writer};
 use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE};
 use shm_types::{PaperCalibration, PenTarget, Phase};
-use tablet_io::transform::nominal_t_br_paper;
-use tablet_io::{SourceSpec, TabletIo, calibrated_t_br_paper, ticks_per_sample};
+use tablet_io::{SourceSpec, TabletIo, calibrated_t_br_paper};
 
 /// The tablet: the person's pen samples, as the drawing arm's pen targets.
 #[derive(Debug, clap::Parser)]
@@ -130,7 +129,7 @@ fn run() -> Result<(), String> {
         return Ok(());
     }
     let mode = opts.common.mode.unwrap_or(cfg.run.mode);
-    let every = ticks_per_sample(&cfg).map_err(|e| e.to_string())?;
+    let every = cfg.ticks_per_pen_target();
     let period_ns = cfg.run.period_us * 1000;
     let opened = opts.source.open(&cfg).map_err(|e| e.to_string())?;
     for n in &opened.notes {
@@ -159,7 +158,7 @@ fn run() -> Result<(), String> {
     let mut targets = ipc.writer(&PEN_TARGET).map_err(|e| e.to_string())?;
     shutdown::install();
     let rt_report = rt::apply(&cfg.tablet.process.rt_request(mode));
-    let mut paper = Paper { t_br_paper: nominal_t_br_paper(&cfg), calibrated: false };
+    let mut paper = Paper { t_br_paper: cfg.nominal_t_br_paper(), calibrated: false };
 
     println!(
         "tablet-io ready: run {} mode {mode:?}, source {}, a target every {every} ticks ({} Hz); {}",

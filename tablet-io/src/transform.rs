@@ -105,13 +105,6 @@ pub fn is_pen_down(s: &TabletSample) -> bool {
     s.buttons & TOUCH != 0 && s.buttons & IN_RANGE != 0
 }
 
-/// The nominal paper in the drawing arm's base frame, `T_bR_paper = T_w_bR^-1 * T_w_paper`,
-/// from `scene.drawing_arm.base` and `scene.paper.nominal`: what tablet-io uses until rt-control
-/// publishes a calibrated one.
-pub fn nominal_t_br_paper(cfg: &Config) -> Isometry3<f64> {
-    cfg.scene.drawing_arm.base.to_isometry().inverse() * cfg.scene.paper.nominal.to_isometry()
-}
-
 /// The wire format of every pose (moved to avatar-core, where every process finds it).
 pub use avatar_core::row_major::{PoseError, from_row_major, to_row_major};
 
@@ -211,7 +204,7 @@ mod tests {
     #[test]
     fn nominal_paper_of_the_shipped_config() {
         let cfg = Config::load(&Config::default_path()).unwrap();
-        let t = nominal_t_br_paper(&cfg);
+        let t = cfg.nominal_t_br_paper();
         // Independently, with general 4x4 matrices: T_w_bR^-1 (LU inverse) * T_w_paper.
         let w_br = cfg.scene.drawing_arm.base.to_isometry().to_homogeneous();
         let w_paper = cfg.scene.paper.nominal.to_isometry().to_homogeneous();

@@ -11,7 +11,6 @@ use tablet_io::evdev::{ABS_TILT_X, ABS_X, AbsRanges, BTN_TOOL_PEN, BTN_TOUCH, De
 use tablet_io::recording::{RecordedSample, Recording, RecordingSource};
 use tablet_io::sample::{IN_RANGE, TOUCH};
 use tablet_io::shapes::{ReferenceShape, ShapeSource};
-use tablet_io::transform::nominal_t_br_paper;
 use tablet_io::{Source, TabletIo};
 
 #[global_allocator]
@@ -20,7 +19,7 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 #[test]
 fn step_does_not_allocate() {
     let cfg = Config::load(&Config::default_path()).unwrap();
-    let paper = nominal_t_br_paper(&cfg);
+    let paper = cfg.nominal_t_br_paper();
     let shape = ShapeSource::from_config(ReferenceShape::Circle, &cfg).unwrap();
     let samples = (0..2000)
         .map(|i| RecordedSample {

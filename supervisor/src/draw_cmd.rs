@@ -392,18 +392,8 @@ pub struct DrawArgs {
     /// line, square, triangle, circle, or a tablet recording file.
     #[arg(value_name = "SHAPE|RECORDING")]
     what: String,
-    /// The stack's configuration (default: config/avatar.toml of this checkout).
-    #[arg(long, value_name = "FILE")]
-    config: Option<String>,
-    /// How the robot side keeps time (default: run.mode of the config).
-    #[arg(long, value_enum)]
-    mode: Option<Mode>,
-    /// The run's folder: an empty or new one (default: a new runs/<time>/).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Replace an earlier run in --out DIR.
-    #[arg(long, requires = "out")]
-    force: bool,
+    #[command(flatten)]
+    run: crate::run_dir::RunOptions,
     /// The camera condition.
     #[arg(long, value_name = "COND", default_value = "au", value_parser = avatar_core::cli::camera())]
     camera: CameraCondition,
@@ -413,7 +403,8 @@ pub struct DrawArgs {
 }
 
 pub fn run(a: DrawArgs) -> Result<(), String> {
-    let DrawArgs { what, config, mode, out: out_arg, force, camera: condition, keys } = a;
+    let DrawArgs { what, run, camera: condition, keys } = a;
+    let crate::run_dir::RunOptions { config, mode, out: out_arg, force } = run;
     let camera = condition.as_str();
     if keys.is_some() && condition != CameraCondition::Teleoperated {
         return Err(format!("draw: --keys is for --camera te, not {camera}"));

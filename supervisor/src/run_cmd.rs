@@ -1,7 +1,7 @@
 //! `avatar run`: the simulator with both arms holding still under their brakes, for a given
 //! time; writes the run's folder and prints a summary.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
 use avatar_core::config::{Config, Mode};
@@ -33,25 +33,16 @@ pub fn run_stamp() -> String {
 /// `avatar run`: the simulator alone, both arms holding still under their brakes.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// The stack's configuration (default: config/avatar.toml of this checkout).
-    #[arg(long, value_name = "FILE")]
-    config: Option<String>,
+    #[command(flatten)]
+    run: crate::run_dir::RunOptions,
     /// Simulated time to run, s.
     #[arg(long, value_name = "S", default_value_t = 10.0, value_parser = avatar_core::cli::seconds, allow_hyphen_values = true)]
     duration_s: f64,
-    /// How the robot side keeps time (default: run.mode of the config).
-    #[arg(long, value_enum)]
-    mode: Option<Mode>,
-    /// The run's folder: an empty or new one (default: a new runs/<time>/).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Replace an earlier run in --out DIR.
-    #[arg(long, requires = "out")]
-    force: bool,
 }
 
 pub fn run(a: RunArgs) -> Result<(), String> {
-    let RunArgs { config, duration_s: duration, mode, out: out_arg, force } = a;
+    let RunArgs { run, duration_s: duration } = a;
+    let crate::run_dir::RunOptions { config, mode, out: out_arg, force } = run;
     // Check the configuration before anything starts: a bad key stops us here, by name.
     let config = crate::run_dir::config_path(config)?;
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;

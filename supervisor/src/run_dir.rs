@@ -239,3 +239,20 @@ mod tests {
         );
     }
 }
+
+/// The options `avatar draw` and `avatar run` share: the config, the mode, the run's folder.
+#[derive(Debug, clap::Args)]
+pub struct RunOptions {
+    /// The stack's configuration (default: config/avatar.toml of this checkout).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<String>,
+    /// How the robot side keeps time (default: run.mode of the config).
+    #[arg(long, value_enum)]
+    pub mode: Option<avatar_core::config::Mode>,
+    /// The run's folder: an empty or new one (default: a new runs/<time>/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<std::path::PathBuf>,
+    /// Replace an earlier run in --out DIR.
+    #[arg(long, requires = "out")]
+    pub force: bool,
+}

@@ -250,16 +250,27 @@ impl Retimer {
     /// A target drawn at `sample_ns` (the sample's time, on any clock that runs at the loop's
     /// rate) arrived at `tick`. Its knot is at `offset + (sample_ns - base) / dt`, the offset being
     /// the least `arrival - sample` seen since the last reset (growing by at most
-    /// [`CLOCK_DRIFT`]): never after the arrival, and late deliveries do not move it. Allocates
-    /// nothing: when the buffer is full the oldest knot is dropped and the clock skips past it.
+    /// [`CLOCK_DRIFT`]): never after the arrival, and late deliveries do not move it. A sample
+    /// time that goes back re-anchors the offset, the knot as far after the newest as it arrived
+    /// after the last one. Allocates nothing: when the buffer is full the oldest knot is dropped
+    /// and the clock skips past it.
     pub fn push(&mut self, tick: u64, sample_ns: u64, goal: PenGoal) {
         let arrival = tick as f64;
         let dt = self.dt;
         let c = self.clock.get_or_insert(SampleClock { base_ns: sample_ns, offset: arrival, last_arrival: arrival });
         let sample = (sample_ns as i128 - c.base_ns as i128) as f64 * 1e-9 / dt;
+        let since_last = (arrival - c.last_arrival).max(1.0);
         c.offset = (c.offset + CLOCK_DRIFT * (arrival - c.last_arrival).max(0.0)).min(arrival - sample);
         c.last_arrival = arrival;
-        let t = c.offset + sample;
+        let mut t = c.offset + sample;
+        if let Some(back) = self.knots.back()
+            && t < back.tick
+        {
+            // The sample clock stepped back (a device's clock was set): re-anchor it, this knot
+            // as far after the newest as it arrived after the last one (never after its arrival).
+            t = (back.tick + since_last).min(arrival);
+            c.offset = t - sample;
+        }
         if self.knots.back().is_some_and(|k| t <= k.tick) {
             // Two targets for one tick: the newer replaces the older.
             self.knots.pop_back();
@@ -566,6 +577,31 @@ mod tests {
             a_max(&late),
             a_max(&on_time)
         );
+    }
+
+    /// A sample time that goes back (a tablet's clock stepped) neither sends the clock back nor
+    /// stalls it: the knots' ticks never decrease, and the goal stays finite. (Placed at their own
+    /// time, such knots went behind the newest and the clock stopped at the step.)
+    #[test]
+    fn a_sample_time_that_goes_back_does_not_move_the_clock_back() {
+        let mut rt = Retimer::new(1e-3, 20, 5);
+        rt.set_bounds(PlanBounds { v: 0.7, a: 2.0, j: 200.0 });
+        rt.start_at(0, at(0.0, 0.0, true), &Isometry3::identity());
+        let mut last = 0;
+        for k in 1..400u64 {
+            if k % 5 == 0 {
+                // From tick 100 on, the samples' clock is 80 ms behind where it was.
+                let drawn_ms = if k < 100 { k } else { k - 80 };
+                rt.push(k, drawn_ms * 1_000_000, at(1e-4 * k as f64, 0.0, true));
+            }
+            let g = rt.step(k, false).unwrap();
+            assert!(g.pose.translation.vector.iter().all(|v| v.is_finite()), "tick {k}");
+            assert!(rt.knots.iter().zip(rt.knots.iter().skip(1)).all(|(a, b)| a.tick <= b.tick), "tick {k}");
+            assert!(rt.followed_tick() >= last, "tick {k}: the clock went back to {}", rt.followed_tick());
+            last = rt.followed_tick();
+        }
+        // Once the samples' clock has caught up with where it was, the clock goes on with them.
+        assert!(last > 250, "the clock is stuck at {last}");
     }
 
     fn dist_to_polyline(p: &Vector2<f64>, pts: &[Vector2<f64>]) -> f64 {

@@ -262,6 +262,7 @@ impl TorqueLoop {
             pressing: false,
             touch_height_since: None,
             camera,
+            // The same identified friction as the drawing arm's feedforward (both are Pandas).
             camera_friction: if cfg.drawing.joint_friction_feedforward {
                 Friction::panda()
             } else {

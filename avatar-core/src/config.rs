@@ -28,7 +28,7 @@ pub enum ConfigError {
     Invalid {
         /// The file.
         file: PathBuf,
-        /// Dotted key, e.g. `sim.pen_spring.stiffness_n_per_m`.
+        /// Dotted key, e.g. `scene.pen.spring.stiffness_n_per_m`.
         key: String,
         /// What is wrong.
         reason: String,
@@ -144,6 +144,8 @@ pub struct PenConfig {
     pub length_m: f64,
     /// Width of the inked line, m.
     pub width_m: f64,
+    /// The pen's spring and its contact with the paper.
+    pub spring: PenSpringConfig,
 }
 
 /// The camera on the camera arm's flange.
@@ -226,8 +228,6 @@ pub struct SimConfig {
     pub process: ProcessConfig,
     /// How the real paper differs from `scene.paper.nominal`: `T_w_paper = nominal * error`.
     pub paper_error: Pose,
-    /// The pen spring and contact.
-    pub pen_spring: PenSpringConfig,
     /// Canvas resolution, m per pixel.
     pub canvas_pixel_m: f64,
     /// Cut-off of the torque command's first-order low-pass filter, Hz (libfranka: 100).
@@ -464,17 +464,20 @@ impl Config {
         }
         finite("sim.paper_error.xyz", &s.paper_error.xyz)?;
         finite("sim.paper_error.rpy", &s.paper_error.rpy)?;
-        let p = &s.pen_spring;
-        positive("sim.pen_spring.stiffness_n_per_m", p.stiffness_n_per_m)?;
-        positive("sim.pen_spring.travel_m", p.travel_m)?;
-        positive("sim.pen_spring.hard_stop_stiffness_n_per_m", p.hard_stop_stiffness_n_per_m)?;
-        positive("sim.pen_spring.friction_velocity_m_s", p.friction_velocity_m_s)?;
-        positive("sim.pen_spring.ink_threshold_n", p.ink_threshold_n)?;
+        let p = &self.scene.pen.spring;
+        positive("scene.pen.spring.stiffness_n_per_m", p.stiffness_n_per_m)?;
+        positive("scene.pen.spring.travel_m", p.travel_m)?;
+        positive("scene.pen.spring.hard_stop_stiffness_n_per_m", p.hard_stop_stiffness_n_per_m)?;
+        positive("scene.pen.spring.friction_velocity_m_s", p.friction_velocity_m_s)?;
+        positive("scene.pen.spring.ink_threshold_n", p.ink_threshold_n)?;
         if !(p.damping_n_s_per_m.is_finite() && p.damping_n_s_per_m >= 0.0) {
-            return bad("sim.pen_spring.damping_n_s_per_m", "must be >= 0".into());
+            return bad("scene.pen.spring.damping_n_s_per_m", "must be >= 0".into());
         }
         if !(p.friction_coefficient.is_finite() && (0.0..=2.0).contains(&p.friction_coefficient)) {
-            return bad("sim.pen_spring.friction_coefficient", format!("{} is outside [0, 2]", p.friction_coefficient));
+            return bad(
+                "scene.pen.spring.friction_coefficient",
+                format!("{} is outside [0, 2]", p.friction_coefficient),
+            );
         }
         positive("sim.canvas_pixel_m", s.canvas_pixel_m)?;
         if self.scene.paper.size_m.iter().any(|l| l / s.canvas_pixel_m > 20_000.0) {
@@ -575,10 +578,16 @@ impl Config {
         };
         let (s, t, c, p) = (&self.sim, &self.tablet, &self.control, &self.planner);
         let pen = "a spring-loaded pen";
-        within("sim.pen_spring.stiffness_n_per_m", s.pen_spring.stiffness_n_per_m, 100.0, 1e5, pen)?;
-        within("sim.pen_spring.travel_m", s.pen_spring.travel_m, 1e-3, 0.05, pen)?;
-        within("sim.pen_spring.hard_stop_stiffness_n_per_m", s.pen_spring.hard_stop_stiffness_n_per_m, 1e3, 1e6, pen)?;
-        within("sim.pen_spring.damping_n_s_per_m", s.pen_spring.damping_n_s_per_m, 0.0, 1000.0, pen)?;
+        within("scene.pen.spring.stiffness_n_per_m", self.scene.pen.spring.stiffness_n_per_m, 100.0, 1e5, pen)?;
+        within("scene.pen.spring.travel_m", self.scene.pen.spring.travel_m, 1e-3, 0.05, pen)?;
+        within(
+            "scene.pen.spring.hard_stop_stiffness_n_per_m",
+            self.scene.pen.spring.hard_stop_stiffness_n_per_m,
+            1e3,
+            1e6,
+            pen,
+        )?;
+        within("scene.pen.spring.damping_n_s_per_m", self.scene.pen.spring.damping_n_s_per_m, 0.0, 1000.0, pen)?;
         within("sim.collision_force_n", s.collision_force_n, 5.0, 150.0, "the Panda's collision thresholds")?;
         within(
             "sim.torque_filter_cutoff_hz",
@@ -753,7 +762,7 @@ mod tests {
     fn a_bad_value_is_named_with_its_full_key() {
         let text = default_text().replace("travel_m = 0.008", "travel_m = -0.008");
         let e = parse(&text).unwrap_err().to_string();
-        assert!(e.contains("sim.pen_spring.travel_m"), "{e}");
+        assert!(e.contains("scene.pen.spring.travel_m"), "{e}");
         let text = default_text().replace("mode = \"lockstep\"", "mode = \"fast\"");
         let e = parse(&text).unwrap_err().to_string();
         assert!(e.contains("fast"), "{e}");
@@ -762,7 +771,7 @@ mod tests {
     #[test]
     fn values_no_pen_or_panda_could_have_are_refused_naming_the_key_and_the_bound() {
         for (from, to, key) in [
-            ("stiffness_n_per_m = 2000.0", "stiffness_n_per_m = 1e12", "sim.pen_spring.stiffness_n_per_m"),
+            ("stiffness_n_per_m = 2000.0", "stiffness_n_per_m = 1e12", "scene.pen.spring.stiffness_n_per_m"),
             ("force_max_n = 5.0", "force_max_n = 10000.0", "tablet.force_max_n"),
             ("tangential_speed_m_s = 1.0", "tangential_speed_m_s = 5.0", "control.shaping.tangential_speed_m_s"),
             ("stale_target_ms = 100", "stale_target_ms = 600000", "control.stale_target_ms"),

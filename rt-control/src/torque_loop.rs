@@ -613,7 +613,7 @@ impl LoopConfig {
         let dt = cfg.run.period_us as f64 * 1e-6;
         let drawing = DrawingConfig {
             pen_length_m: cfg.scene.pen.length_m,
-            k_env_normal: cfg.sim.pen_spring.stiffness_n_per_m,
+            k_env_normal: cfg.scene.pen.spring.stiffness_n_per_m,
             q_null: cfg.scene.drawing_arm.q_start,
             dt,
             ..DrawingConfig::default()
@@ -635,7 +635,7 @@ impl LoopConfig {
             calibration_press_ticks: (c.calibration_press_s / dt).round() as u64,
             hover_height_m: c.hover_height_m,
             move_speed_m_s: c.move_speed_m_s,
-            pen_spring_n_per_m: cfg.sim.pen_spring.stiffness_n_per_m,
+            pen_spring_n_per_m: cfg.scene.pen.spring.stiffness_n_per_m,
             camera_q_hold: cfg.scene.camera_arm.q_start,
             camera_frame_ticks: cfg.planner.frame_ticks,
             drawing,

@@ -10,7 +10,7 @@ use rt_control::{PenGoal, fit_plane, paper_frame, surface_point_from_touch};
 #[test]
 fn nine_touches_find_the_true_paper_plane() {
     let mut cell = Cell::new(false);
-    let k_spring = cell.cfg.sim.pen_spring.stiffness_n_per_m;
+    let k_spring = cell.cfg.scene.pen.spring.stiffness_n_per_m;
     let mut points = Vec::new();
     for i in 0..3 {
         for j in 0..3 {

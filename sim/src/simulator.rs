@@ -93,7 +93,7 @@ impl Simulator {
         let period_ns = cfg.run.period_us * 1000;
         Ok(Self {
             arms: [drawing, camera],
-            pen: PenContact { spring: cfg.sim.pen_spring, t_w_paper, size_m: scene.paper.size_m },
+            pen: PenContact { spring: cfg.scene.pen.spring, t_w_paper, size_m: scene.paper.size_m },
             canvas: Canvas::new(scene.paper.size_m, cfg.sim.canvas_pixel_m),
             ink_radius_m: scene.pen.width_m / 2.0,
             contact: Contact::default(),

@@ -165,7 +165,7 @@ fn a_bad_config_stops_the_start_naming_the_key() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("sim.pen_spring.stiffness_n_per_m"), "{err}");
+    assert!(err.contains("scene.pen.spring.stiffness_n_per_m"), "{err}");
     let out = std::process::Command::new(bin("sim"))
         .args(["--config", cfg.to_str().unwrap(), "--duration-s", "-3"])
         .output()

@@ -32,7 +32,7 @@ pub struct Cell {
 pub fn drawing_config(cfg: &Config) -> DrawingConfig {
     DrawingConfig {
         pen_length_m: cfg.scene.pen.length_m,
-        k_env_normal: cfg.sim.pen_spring.stiffness_n_per_m,
+        k_env_normal: cfg.scene.pen.spring.stiffness_n_per_m,
         q_null: cfg.scene.drawing_arm.q_start,
         ..DrawingConfig::default()
     }

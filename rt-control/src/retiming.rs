@@ -259,8 +259,8 @@ impl Retimer {
         let dt = self.dt;
         let c = self.clock.get_or_insert(SampleClock { base_ns: sample_ns, offset: arrival, last_arrival: arrival });
         let sample = (sample_ns as i128 - c.base_ns as i128) as f64 * 1e-9 / dt;
-        let since_last = (arrival - c.last_arrival).max(1.0);
-        c.offset = (c.offset + CLOCK_DRIFT * (arrival - c.last_arrival).max(0.0)).min(arrival - sample);
+        let since_last = arrival - c.last_arrival;
+        c.offset = (c.offset + CLOCK_DRIFT * since_last.max(0.0)).min(arrival - sample);
         c.last_arrival = arrival;
         let mut t = c.offset + sample;
         if let Some(back) = self.knots.back()
@@ -268,7 +268,7 @@ impl Retimer {
         {
             // The sample clock stepped back (a device's clock was set): re-anchor it, this knot
             // as far after the newest as it arrived after the last one (never after its arrival).
-            t = (back.tick + since_last).min(arrival);
+            t = (back.tick + since_last.max(1.0)).min(arrival);
             c.offset = t - sample;
         }
         if self.knots.back().is_some_and(|k| t <= k.tick) {

@@ -18,6 +18,7 @@ use avatar_core::config::{Config, Mode};
 use avatar_core::shutdown;
 use nalgebra::{Isometry3, Vector3};
 use serde_json::json;
+use shm_types::buttons::IN_RANGE;
 use shm_types::ipc::{Ipc, Reader};
 use shm_types::services::{
     CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIEWPOINT,
@@ -30,7 +31,6 @@ use shm_types::{
 use crate::children::{Stack, clean_dead_nodes, describe, sibling};
 use crate::metrics::{arm_name, reason_name, stopped_arms};
 
-use shm_types::buttons::IN_RANGE;
 /// The drawing is over once the pen has been up this long after drawing, s.
 const PEN_UP_DONE_S: f64 = 2.0;
 /// ... or out of the tablet's range this long, s.

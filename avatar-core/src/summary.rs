@@ -199,6 +199,12 @@ pub struct PlannerSummary {
     pub invalid_messages: u64,
     pub drawn_points: u64,
     pub drawn_marks: u64,
+    /// Heap allocations in the loop's cycles after the first hundred (`cycles_counted` of them),
+    /// from the wait for the state to the report sent, outside the transport's sends.
+    pub cycle_allocations: u64,
+    /// Those inside the sends (iceoryx2 0.10: one per sample, `avatar_core::alloc_count`).
+    pub transport_allocations: u64,
+    pub cycles_counted: u64,
 }
 
 impl Summary for PlannerSummary {
@@ -223,6 +229,12 @@ pub struct TabletIoSummary {
     pub send_failures: u64,
     /// Gaps in a recording longer than a sample period allows.
     pub long_gaps: u64,
+    /// Heap allocations in the loop's cycles after the first hundred (`cycles_counted` of them),
+    /// outside the transport's sends.
+    pub cycle_allocations: u64,
+    /// Those inside the sends (iceoryx2 0.10: one per sample, `avatar_core::alloc_count`).
+    pub transport_allocations: u64,
+    pub cycles_counted: u64,
 }
 
 impl Summary for TabletIoSummary {
@@ -247,6 +259,9 @@ mod tests {
             last_tick: Some(1500),
             send_failures: 0,
             long_gaps: 0,
+            cycle_allocations: 0,
+            transport_allocations: 300,
+            cycles_counted: 1400,
         };
         let path = s.write(&dir).unwrap();
         assert_eq!(path, dir.join("tablet_io_summary.json"));

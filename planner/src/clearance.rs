@@ -17,6 +17,8 @@
 //!
 //! Allocation-free after [`Clearance::new`].
 
+use std::sync::Arc;
+
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d::math::{Pose, Rot3, Vec3};
 use parry3d::query::ClosestPoints;
@@ -81,8 +83,9 @@ pub enum Violation {
 
 /// One convex body on a frame of an arm.
 struct Body {
-    /// What it is, for messages: the link's name, `pen` or `camera`.
-    name: String,
+    /// What it is, for messages: the link's name, `pen` or `camera` (shared, so a message can
+    /// carry it out of the planning step without allocating).
+    name: Arc<str>,
     frame: FrameId,
     /// The body's own frame on `frame` (the shape, vertices and sphere are in it).
     t_frame_body: Isometry3<f64>,
@@ -192,7 +195,7 @@ impl Clearance {
             f64,
             bool,
         )| Body {
-            name: model.bodies[*frame].name.clone(),
+            name: model.bodies[*frame].name.as_str().into(),
             frame: *frame,
             t_frame_body: Isometry3::identity(),
             shape: Box::new(hull.clone()),
@@ -206,7 +209,7 @@ impl Clearance {
         let mut camera: Vec<Body> = links.iter().map(body).collect();
         let l = config.pen_length_m;
         drawing.push(Body {
-            name: "pen".into(),
+            name: Arc::from("pen"),
             frame: flange,
             t_frame_body: Isometry3::identity(),
             shape: Box::new(Capsule::new(Vec3::ZERO, Vec3::new(0.0, 0.0, l as f32), config.pen_radius_m as f32)),
@@ -219,7 +222,7 @@ impl Clearance {
         let c = t_flange_cam.translation.vector;
         let r = config.camera_radius_m;
         camera.push(Body {
-            name: "camera".into(),
+            name: Arc::from("camera"),
             frame: flange,
             t_frame_body: Isometry3::from_parts(c.into(), Default::default()),
             shape: Box::new(Ball::new(r as f32)),
@@ -302,7 +305,7 @@ impl Clearance {
     /// The (camera arm, drawing arm) bodies closest to each other in the last query (a link's
     /// name, `pen` or `camera`). Exact for [`Clearance::distances`] and [`Clearance::margin`];
     /// after an early exit of [`Clearance::check`], the pair that broke the clearance.
-    pub fn closest_pair(&self) -> (&str, &str) {
+    pub fn closest_pair(&self) -> (Arc<str>, Arc<str>) {
         self.pair_names(self.closest)
     }
 
@@ -312,8 +315,8 @@ impl Clearance {
     }
 
     /// The names of a (camera body, drawing body) index pair from [`Clearance::closest_index`].
-    pub fn pair_names(&self, pair: (usize, usize)) -> (&str, &str) {
-        (&self.camera[pair.0].name, &self.drawing[pair.1].name)
+    pub fn pair_names(&self, pair: (usize, usize)) -> (Arc<str>, Arc<str>) {
+        (self.camera[pair.0].name.clone(), self.drawing[pair.1].name.clone())
     }
 
     /// Whether the camera arm may go to `q_cam` from a pose whose [`Clearance::margin`] is

@@ -31,6 +31,8 @@
 //! Drawn points come from the pen's contact history ([`CameraPlanner::note_contact`]); the canvas
 //! lies on the calibrated paper once rt-control has published it ([`CameraPlanner::set_paper`]).
 
+use std::sync::Arc;
+
 use avatar_core::config::Config;
 use nalgebra::{Isometry3, Point3, Vector3};
 use robot_model::ik::PandaIk;
@@ -368,12 +370,9 @@ impl CameraPlanner {
     }
 
     /// The closest (camera arm, drawing arm) bodies at the last frame's measured pose: a link's
-    /// name, `pen` or `camera`.
-    pub fn measured_pair(&self) -> (&str, &str) {
-        match self.planner.clearance() {
-            Some(cl) => cl.pair_names(self.measured_pair),
-            None => ("", ""),
-        }
+    /// name, `pen` or `camera`; `None` without a clearance model.
+    pub fn measured_pair(&self) -> Option<(Arc<str>, Arc<str>)> {
+        self.planner.clearance().map(|cl| cl.pair_names(self.measured_pair))
     }
 
     /// `st` is away from its stationary pose (backing off from the drawing arm or returning).

@@ -11,6 +11,7 @@
 //! | reachability by analytical IK and the argmax | [`plan`] |
 //! | keyboard teleoperation and key scripts (condition `te`) | [`teleop`] |
 //! | one camera frame of the process, in every condition | [`frame`] |
+//! | the `planner` process: ports, clock, keys, canvas memory, summary | [`process`] |
 //!
 //! Frames (DESIGN.md): `w` world, `bR` drawing arm base, `bL` camera arm base, `flange`, `cam`
 //! (optical frame, z forward, x right, y down), `paper` (corner origin, x along the long edge,
@@ -25,6 +26,7 @@ pub mod clearance;
 pub mod frame;
 pub mod occlusion;
 pub mod plan;
+pub mod process;
 pub mod score;
 pub mod teleop;
 

@@ -127,6 +127,11 @@ impl CanvasGrid {
         self.points_w.len()
     }
 
+    /// Number of points drawn on.
+    pub fn drawn_count(&self) -> usize {
+        self.drawn.iter().filter(|d| **d).count()
+    }
+
     /// `true` if there are no points (never: the constructor requires one).
     pub fn is_empty(&self) -> bool {
         self.points_w.is_empty()

@@ -33,7 +33,8 @@ use nalgebra::Isometry3;
 use shm_types::ipc::{Ipc, Reader, Writer};
 use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE};
 use shm_types::{ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState};
-use tablet_io::{SourceSpec, TabletIo, calibrated_t_br_paper};
+use tablet_io::sample::SampleError;
+use tablet_io::{CalibrationError, SourceSpec, TabletIo, calibrated_t_br_paper};
 
 /// The tablet: the person's pen samples, as the drawing arm's pen targets.
 #[derive(Debug, clap::Parser)]
@@ -57,8 +58,40 @@ struct Options {
     out: Option<PathBuf>,
 }
 
+/// Counts the loop's allocations (only while the loop thread counts): the summary reports them.
+#[global_allocator]
+static GLOBAL: avatar_core::alloc_count::CountingAllocator = avatar_core::alloc_count::CountingAllocator;
+
 fn main() -> ExitCode {
     runtime::main("tablet-io", run)
+}
+
+/// What a cycle has to say (formatted by the runtime's log thread, not in the cycle).
+#[derive(Debug)]
+enum Note {
+    SampleRejected { error: SampleError, so_far: u64 },
+    CalibratedPaper { rms_residual_m: f64 },
+    CalibrationIgnored(CalibrationError),
+    NominalPaper,
+    RobotGone { silent_s: f64 },
+    SourceEnded,
+}
+
+impl std::fmt::Display for Note {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::SampleRejected { error, so_far } => {
+                write!(f, "sample rejected: {error} ({so_far} rejected while streaming so far)")
+            }
+            Self::CalibratedPaper { rms_residual_m } => {
+                write!(f, "using the calibrated paper (rms residual {rms_residual_m:.2e} m)")
+            }
+            Self::CalibrationIgnored(e) => write!(f, "paper calibration ignored: {e}"),
+            Self::NominalPaper => write!(f, "no paper calibration yet: using the nominal paper from the config"),
+            Self::RobotGone { silent_s } => write!(f, "the robot side is gone (silent for {silent_s:.1} s); ending"),
+            Self::SourceEnded => write!(f, "the source ended; holding the pen up at its last position"),
+        }
+    }
 }
 
 /// Says why samples were rejected, at most once a second, with the running count.
@@ -68,7 +101,7 @@ struct RejectionLog {
 }
 
 impl RejectionLog {
-    fn report(&mut self, io: &TabletIo, cycle: &mut Cycle<'_, String>) {
+    fn report(&mut self, io: &TabletIo, cycle: &mut Cycle<'_, Note>) {
         if io.rejected() == self.printed_count {
             return;
         }
@@ -76,7 +109,7 @@ impl RejectionLog {
             return;
         }
         if let Some(e) = io.last_rejection() {
-            cycle.note(format!("sample rejected: {e} ({} rejected while streaming so far)", io.rejected()));
+            cycle.note(Note::SampleRejected { error: e, so_far: io.rejected() });
         }
         self.printed_count = io.rejected();
         self.last_print = Some(Instant::now());
@@ -90,17 +123,17 @@ struct Paper {
 }
 
 impl Paper {
-    fn update(&mut self, reader: &mut Reader<PaperCalibration>, cycle: &mut Cycle<'_, String>) {
+    fn update(&mut self, reader: &mut Reader<PaperCalibration>, cycle: &mut Cycle<'_, Note>) {
         let Some(c) = reader.latest() else { return };
         match calibrated_t_br_paper(&c) {
             Ok(t) => {
                 if !self.calibrated {
-                    cycle.note(format!("using the calibrated paper (rms residual {:.2e} m)", c.rms_residual_m));
+                    cycle.note(Note::CalibratedPaper { rms_residual_m: c.rms_residual_m });
                 }
                 self.t_br_paper = t;
                 self.calibrated = true;
             }
-            Err(e) => cycle.note(format!("paper calibration ignored: {e}")),
+            Err(error) => cycle.note(Note::CalibrationIgnored(error)),
         }
     }
 }
@@ -223,7 +256,7 @@ impl Tablet {
         })
     }
 
-    fn publish(&mut self, target: PenTarget, cycle: &mut Cycle<'_, String>) {
+    fn publish(&mut self, target: PenTarget, cycle: &mut Cycle<'_, Note>) {
         let targets = &mut self.targets;
         if cycle.send(|| targets.send(target)).is_err() {
             self.send_failures += 1;
@@ -233,11 +266,11 @@ impl Tablet {
     }
 
     /// Whether the robot side is gone (silent long enough, its publisher gone).
-    fn robot_gone(&self, cycle: &mut Cycle<'_, String>) -> bool {
+    fn robot_gone(&self, cycle: &mut Cycle<'_, Note>) -> bool {
         let Some(quiet) = self.last_state.map(|t| t.elapsed()) else { return false };
         let gone = avatar_core::lifecycle::peer_gone(quiet, self.silent, self.states.publisher_count());
         if gone {
-            cycle.note(format!("the robot side is gone (silent for {:.1} s); ending", quiet.as_secs_f64()));
+            cycle.note(Note::RobotGone { silent_s: quiet.as_secs_f64() });
         }
         gone
     }
@@ -256,10 +289,10 @@ impl Tablet {
         }
     }
 
-    fn note_the_end(&mut self, time_ns: u64, cycle: &mut Cycle<'_, String>) {
+    fn note_the_end(&mut self, time_ns: u64, cycle: &mut Cycle<'_, Note>) {
         self.rejections.report(&self.io, cycle);
         if !self.ended_reported && self.io.finished(time_ns) {
-            cycle.note("the source ended; holding the pen up at its last position".to_string());
+            cycle.note(Note::SourceEnded);
             self.ended_reported = true;
         }
     }
@@ -267,24 +300,24 @@ impl Tablet {
 
 impl Task for Tablet {
     const NAME: &'static str = "tablet-io";
-    type Note = String;
+    type Note = Note;
     type Summary = TabletIoSummary;
 
     fn ready_line(&self) -> String {
         format!("source {}, a target every {} ticks ({} Hz)", self.description, self.every, self.rate_hz)
     }
 
-    fn start(&mut self, cycle: &mut Cycle<'_, String>) {
+    fn start(&mut self, cycle: &mut Cycle<'_, Note>) {
         self.paper.update(&mut self.calibrations, cycle);
         if !self.paper.calibrated {
-            cycle.note("no paper calibration yet: using the nominal paper from the config".to_string());
+            cycle.note(Note::NominalPaper);
         }
         self.t0 = rt::now_ns();
     }
 
     /// Lockstep: the pen target of the next tick that carries one, answered when its state
     /// arrives. Realtime: the next sample on an absolute CLOCK_MONOTONIC period.
-    fn step(&mut self, cycle: &mut Cycle<'_, String>) -> Flow {
+    fn step(&mut self, cycle: &mut Cycle<'_, Note>) -> Flow {
         match self.mode {
             Mode::Lockstep => {
                 self.paper.update(&mut self.calibrations, cycle);
@@ -340,7 +373,7 @@ impl Task for Tablet {
         }
     }
 
-    fn stop(self, _ended: Ended, _allocations: &CycleAllocations) -> Result<TabletIoSummary, String> {
+    fn stop(self, _ended: Ended, allocations: &CycleAllocations) -> Result<TabletIoSummary, String> {
         Ok(TabletIoSummary {
             samples: self.source_samples,
             duration_s: self.io.source().duration_s(),
@@ -351,6 +384,9 @@ impl Task for Tablet {
             last_tick: self.last_tick,
             send_failures: self.send_failures,
             long_gaps: self.long_gaps,
+            cycle_allocations: allocations.allocations,
+            transport_allocations: allocations.transport,
+            cycles_counted: allocations.cycles,
         })
     }
 

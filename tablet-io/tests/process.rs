@@ -223,18 +223,10 @@ fn a_nan_in_a_replay_is_rejected_and_counted_and_the_stream_continues() {
     let done = p.finish();
     assert!(done.contains(" 1 samples rejected (1 when the source was read"), "{done}");
     // The counts reach the run folder, for the supervisor's metrics.
-    let summary = std::fs::read_to_string(dir.join("tablet_io_summary.json")).unwrap();
-    for kv in [
-        "\"samples\": 100,",
-        "\"duration_s\": 0.5,",
-        "\"rejected_at_read\": 1,",
-        "\"rejected_while_streaming\": 0,",
-        "\"rejected\": 1,",
-        "\"targets_published\": 121,",
-        "\"long_gaps\": 0\n",
-    ] {
-        assert!(summary.contains(kv), "{kv} not in {summary}");
-    }
+    let s = <avatar_core::summary::TabletIoSummary as avatar_core::summary::Summary>::read(&dir).unwrap();
+    assert_eq!((s.samples, s.duration_s, s.long_gaps), (Some(100), Some(0.5), 0), "{s:?}");
+    assert_eq!((s.rejected_at_read, s.rejected_while_streaming, s.rejected), (1, 0, 1), "{s:?}");
+    assert_eq!(s.targets_published, 121, "{s:?}");
     let err = p.stderr.lock().unwrap().join("\n");
     assert!(err.contains(&format!("line {nan_line} rejected: x is not finite")), "{err}");
     assert_eq!(targets.len(), 121);

@@ -323,25 +323,33 @@ fn the_shipped_foxglove_layout_names_only_what_the_log_has(path: &std::path::Pat
     }
 }
 
-/// The whole cycle of both real-time processes, counted while they ran (their own counting
-/// allocator, from the wait for the input to the output sent): nothing allocated outside
-/// iceoryx2's sends, and the sends' own allocations (one per sample in iceoryx2 0.10) are all
-/// there is.
+/// The whole cycle of every process, counted while they ran (their own counting allocator, from
+/// the wait for the input to the output sent): nothing allocated outside iceoryx2's sends, and the
+/// sends' own allocations (one per sample in iceoryx2 0.10) are all there is.
 fn the_real_time_loops_allocated_nothing(out: &std::path::Path) {
-    use avatar_core::summary::{RtControlSummary, SimSummary, Summary};
+    use avatar_core::summary::{PlannerSummary, RtControlSummary, SimSummary, Summary, TabletIoSummary};
     let (sim, rt) = (SimSummary::read(out).unwrap(), RtControlSummary::read(out).unwrap());
+    let (planner, tablet) = (PlannerSummary::read(out).unwrap(), TabletIoSummary::read(out).unwrap());
     assert!(sim.ticks_counted > 20_000, "{sim:?}");
     assert_eq!(sim.tick_allocations, 0, "the simulator's tick allocated: {sim:?}");
     assert!(rt.cycles_counted > 20_000, "{rt:?}");
     assert_eq!(rt.cycle_allocations, 0, "rt-control's cycle allocated: {rt:?}");
-    // Two sends a cycle each (state and truth; feedback and command), one allocation per send,
-    // and a few hundred more when a peer connects.
-    for (cycles, allocs) in
-        [(sim.ticks_counted, sim.transport_allocations), (rt.cycles_counted, rt.transport_allocations)]
-    {
-        let sends = 2 * cycles;
+    assert!(planner.cycles_counted > 500, "{planner:?}");
+    assert_eq!(planner.cycle_allocations, 0, "the planner's cycle allocated: {planner:?}");
+    // tablet-io steps on every state in lockstep and publishes on every fifth.
+    assert!(tablet.cycles_counted > 20_000, "{tablet:?}");
+    assert_eq!(tablet.cycle_allocations, 0, "tablet-io's cycle allocated: {tablet:?}");
+    // Sends a cycle: two each for the simulator (state and truth), rt-control (feedback and
+    // command) and the planner (target and report), one in five for tablet-io; one allocation per
+    // send, and a few hundred more when a peer connects.
+    for (name, cycles, sends, allocs) in [
+        ("sim", sim.ticks_counted, 2 * sim.ticks_counted, sim.transport_allocations),
+        ("rt-control", rt.cycles_counted, 2 * rt.cycles_counted, rt.transport_allocations),
+        ("planner", planner.cycles_counted, 2 * planner.cycles_counted, planner.transport_allocations),
+        ("tablet-io", tablet.cycles_counted, tablet.cycles_counted / 5, tablet.transport_allocations),
+    ] {
         // (The cycle that ends the run may stop before its sends.)
-        assert!(allocs + 2 >= sends && allocs < sends + 1000, "{cycles} cycles, {allocs} allocations in sends");
+        assert!(allocs + 2 >= sends && allocs < sends + 1000, "{name}: {cycles} cycles, {allocs} allocations in sends");
     }
 }
 

@@ -1,7 +1,7 @@
 //! The control laws and the pure logic of the drawing robot's 1 kHz torque loop.
 //!
-//! Every law is a plain struct with its own unit tests (STYLE.md rule 5); the iceoryx2 wiring, the
-//! clock and the process life cycle live in the process layer, not here. Nothing in a per-cycle
+//! Every law is a plain struct with its own unit tests (STYLE.md rule 5); the iceoryx2 wiring and
+//! the waits live in [`process`] alone, the clock and the life cycle in `avatar_core::runtime`. Nothing in a per-cycle
 //! call allocates (`tests/no_alloc.rs` proves it for [`DrawingController::torque`]).
 //!
 //! | module | what |
@@ -20,6 +20,7 @@
 //! | [`calibration`] | the paper plane from touched points |
 //! | [`drawing`] | the drawing arm's unified force/impedance controller |
 //! | [`torque_loop`] | the sequence: calibration, handshake, teleoperation, pen-up hold; the camera arm |
+//! | [`process`] | the `rt-control` process: its ports and waits, as a task of the runtime |
 //!
 //! Conventions: SI units; the drawing arm's base frame `bR` unless a name says otherwise;
 //! 6-vectors are (linear, angular) = (force, torque) or (v, w); `T_a_b` is frame b in frame a.
@@ -35,6 +36,7 @@ pub mod guard;
 pub mod impedance;
 pub mod joint_inverse_dynamics;
 pub mod limits;
+pub mod process;
 pub mod retiming;
 pub mod shaping;
 pub mod tank;

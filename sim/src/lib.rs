@@ -1,13 +1,15 @@
 //! The simulator: two Panda arms and a sheet of paper, under the same contract as the robot's
 //! interface (REFERENCE.md section 4, DESIGN.md "Timing contract").
 //!
-//! [`Simulator`] is a plain struct: `step(command)` advances one tick. The `sim` binary wraps it
-//! with iceoryx2 (state out each tick, the tick's command in), in lockstep or realtime mode.
+//! [`Simulator`] is a plain struct: `step(command)` advances one tick. [`process`] wraps it with
+//! iceoryx2 (state out each tick, the tick's command in), in lockstep or realtime mode, as the
+//! `sim` process.
 
 mod arm;
 mod canvas;
 mod contract;
 mod pen;
+pub mod process;
 mod simulator;
 
 pub use arm::{ArmOptions, ArmSim};

@@ -5,10 +5,11 @@
 //! recording ([`recording`], or a raw evdev capture decoded by [`evdev`]), or a live tablet
 //! ([`evdev::DeviceSource`]). [`TabletIo`] checks each sample ([`sample::validate`]), maps it onto
 //! the paper and to a force ([`transform`]) and returns the [`PenTarget`]. It is a plain struct:
-//! `new` parses and allocates, `step` allocates nothing; the `tablet-io` binary wraps it with
-//! iceoryx2 and the clock (lockstep or realtime).
+//! `new` parses and allocates, `step` allocates nothing; [`process`] wraps it with iceoryx2 and
+//! the clock (lockstep or realtime), as the `tablet-io` process.
 
 pub mod evdev;
+pub mod process;
 pub mod recording;
 pub mod sample;
 pub mod shapes;

@@ -1,0 +1,299 @@
+//! The `sim` process as a task of `avatar_core::runtime`: the simulated cell with its ports, its
+//! clock (lockstep: advance when the tick's command arrives; realtime: an absolute CLOCK_MONOTONIC
+//! period, catching up after a stall of its own) and what it counts.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use avatar_core::alloc_count::CycleAllocations;
+use avatar_core::config::{Config, Mode};
+use avatar_core::histogram::Histogram;
+use avatar_core::record_batch::Digest;
+use avatar_core::runtime::{Cycle, Ended, Flow, Task};
+use avatar_core::summary::{ArmSummary, CanvasFile, Published, SimSummary};
+use avatar_core::{rt, shutdown};
+use shm_types::ipc::{Ipc, Reader, Writer};
+use shm_types::services::{ROBOT_STATE, SIM_TRUTH, TORQUE_COMMAND};
+use shm_types::{RobotMode, RobotState, SimTruth, StopReason, TorqueCommand};
+
+use crate::Simulator;
+
+/// With an external controller: once it has answered, a controller silent this long (wall
+/// time; in lockstep this long after the lockstep timeout) whose command publisher is gone has
+/// ended, and so does the run, in order; so has one silent for `lifecycle::PEER_DEAD`, even if its
+/// publisher is still registered (`avatar_core::lifecycle::peer_gone`).
+const CONTROLLER_SILENT: Duration = Duration::from_secs(3);
+
+/// What the simulator says while it runs (written by the event log's thread).
+#[derive(Debug, Clone, Copy)]
+pub enum Note {
+    /// Lockstep: no command for tick `tick` within `waited_ms`.
+    NoCommand { tick: u64, waited_ms: u64 },
+    /// The controller fell silent for good.
+    ControllerGone { tick: u64, silent_s: f64 },
+}
+
+impl std::fmt::Display for Note {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Self::NoCommand { tick, waited_ms } => write!(
+                f,
+                "tick {tick}: no command within {waited_ms} ms; the arms re-use the last one and count it lost until the controller answers"
+            ),
+            Self::ControllerGone { tick, silent_s } => {
+                write!(f, "tick {tick}: the controller is gone (silent for {silent_s:.1} s); ending the run")
+            }
+        }
+    }
+}
+
+/// The simulator as a task of the runtime: the cell, its ports, its clock and what it counts.
+pub struct Sim {
+    sim: Simulator,
+    mode: Mode,
+    external_controller: bool,
+    out: PathBuf,
+    /// Stop after this many ticks (`--duration-s`).
+    max_ticks: Option<u64>,
+    period_ns: u64,
+    timeout: Duration,
+    silent_limit: Duration,
+    ipc: Ipc,
+    state_out: Writer<RobotState>,
+    truth_out: Writer<SimTruth>,
+    commands: Reader<TorqueCommand>,
+    log: Digest,
+    compute: Histogram,
+    wakeup: Histogram,
+    rejected: u64,
+    starved: bool,
+    waiting_for_first: bool,
+    last_command: Option<Instant>,
+    caught_up_ticks: u64,
+    /// The realtime clock's origin, and the wall clock's, set at the start.
+    t0: u64,
+    wall0: Instant,
+}
+
+impl Sim {
+    /// The cell and its ports, before anything real-time.
+    /// `max_ticks`: stop after this many ticks; `external_controller`: a controller process answers
+    /// every state (without one the arms stay braked).
+    pub fn new(
+        sim: Simulator,
+        cfg: &Config,
+        mode: Mode,
+        run_id: &str,
+        out: &Path,
+        duration_s: Option<f64>,
+        external_controller: bool,
+    ) -> Result<Self, String> {
+        let period_ns = cfg.run.period_us * 1000;
+        let timeout = Duration::from_millis(cfg.run.lockstep_timeout_ms);
+        let ipc = Ipc::new(run_id, "sim").map_err(|e| e.to_string())?;
+        let port = |e: shm_types::ipc::IpcError| e.to_string();
+        Ok(Self {
+            sim,
+            mode,
+            external_controller,
+            out: out.to_path_buf(),
+            max_ticks: duration_s.map(|d| (d * 1e9 / period_ns as f64).round() as u64),
+            period_ns,
+            timeout,
+            silent_limit: if mode == Mode::Lockstep { timeout + CONTROLLER_SILENT } else { CONTROLLER_SILENT },
+            state_out: ipc.writer(&ROBOT_STATE).map_err(port)?,
+            truth_out: ipc.writer(&SIM_TRUTH).map_err(port)?,
+            commands: ipc.reader(&TORQUE_COMMAND).map_err(port)?,
+            ipc,
+            log: Digest::default(),
+            compute: Histogram::new(10_000),
+            wakeup: Histogram::new(10_000),
+            rejected: 0,
+            starved: false,
+            waiting_for_first: external_controller && mode == Mode::Lockstep,
+            last_command: None,
+            caught_up_ticks: 0,
+            t0: 0,
+            wall0: Instant::now(),
+        })
+    }
+
+    /// Publishes the current state and truth.
+    fn publish(&mut self, cycle: &mut Cycle<'_, Note>) {
+        let s = self.sim.robot_state();
+        let (state_out, truth_out, truth) = (&mut self.state_out, &mut self.truth_out, self.sim.truth());
+        let _ = cycle.send(|| state_out.send(s));
+        let _ = cycle.send(|| truth_out.send(truth));
+        // What the run's log must hold (header aside: the transport stamps it as it sends).
+        self.log.add_message(&s);
+    }
+}
+
+/// Non-finite torques are the robot's to handle (it stops the arm with a reason); a malformed
+/// `enabled` flag makes the message meaningless: refused and counted.
+fn usable(c: &TorqueCommand, rejected: &mut u64) -> bool {
+    if c.enabled.iter().any(|e| *e > 1) {
+        *rejected += 1;
+        return false;
+    }
+    true
+}
+
+impl Task for Sim {
+    const NAME: &'static str = "sim";
+    type Note = Note;
+    type Summary = SimSummary;
+
+    fn ready_line(&self) -> String {
+        format!("services under {}", self.ipc.service_name(&ROBOT_STATE).trim_end_matches(ROBOT_STATE.name))
+    }
+
+    fn start(&mut self, cycle: &mut Cycle<'_, Note>) {
+        self.wall0 = Instant::now();
+        self.publish(cycle);
+        self.t0 = rt::now_ns();
+    }
+
+    /// One tick: the command that answers the last state (waited for in lockstep, due by the tick
+    /// boundary in realtime), the physics, the next state.
+    fn step(&mut self, cycle: &mut Cycle<'_, Note>) -> Flow {
+        if self.max_ticks.is_some_and(|t| self.sim.tick() >= t) {
+            return Flow::Stop("the run's duration is over");
+        }
+        let k = self.sim.tick();
+        let (period_ns, external) = (self.period_ns, self.external_controller);
+        let period = Duration::from_nanos(period_ns);
+        let rejected = &mut self.rejected;
+        let cmd = match self.mode {
+            Mode::Lockstep if external => {
+                let wait = if self.waiting_for_first {
+                    Duration::from_millis(50)
+                } else if self.starved {
+                    period
+                } else {
+                    self.timeout
+                };
+                let c = self.commands.wait_for_unless(
+                    wait,
+                    Duration::from_micros(50),
+                    |c| c.tick == k && usable(c, rejected),
+                    shutdown::requested,
+                );
+                if self.waiting_for_first {
+                    if c.is_none() {
+                        // A controller that connects now must still receive state 0.
+                        self.state_out.update_connections();
+                        return Flow::Continue;
+                    }
+                    self.waiting_for_first = false;
+                }
+                // Braked arms (a session ended) re-use and count nothing: nothing to report.
+                let in_session = self.sim.arms().iter().any(|a| a.mode() == RobotMode::Move);
+                if c.is_none() && !self.starved && !shutdown::requested() && in_session {
+                    cycle.note(Note::NoCommand { tick: k, waited_ms: wait.as_millis() as u64 });
+                }
+                self.starved = c.is_none();
+                c
+            }
+            Mode::Lockstep => None,
+            Mode::Realtime => {
+                let deadline = self.t0 + (k + 1) * period_ns;
+                let now = rt::now_ns();
+                if now < deadline || !external {
+                    rt::sleep_until_ns(deadline);
+                    self.wakeup.record_ns(rt::now_ns().saturating_sub(deadline));
+                    // The answer to state k had to arrive before this tick boundary.
+                    let mut c = None;
+                    while let Some(m) = self.commands.try_next() {
+                        if m.tick == k && usable(&m, rejected) {
+                            c = Some(m);
+                        }
+                    }
+                    c
+                } else {
+                    // Behind schedule: this process was held up past the boundary (this VM's
+                    // hypervisor takes the CPU for milliseconds; a real robot never stalls). The
+                    // missed ticks are caught up back to back so that simulated time stays on
+                    // the wall clock, but each state still gives the controller up to a period
+                    // to answer, as a robot on its own 1 kHz would: otherwise every caught-up
+                    // tick would count lost and a 20 ms stall of the simulator would stop the
+                    // arm for a fault that is not the controller's.
+                    self.wakeup.record_ns(now - deadline);
+                    self.caught_up_ticks += 1;
+                    self.commands.wait_for_unless(
+                        period,
+                        Duration::ZERO,
+                        |c| c.tick == k && usable(c, rejected),
+                        shutdown::requested,
+                    )
+                }
+            }
+        };
+        if shutdown::requested() {
+            // A wait cut short by SIGTERM is not a lost command.
+            return Flow::Continue;
+        }
+        if cmd.is_some() {
+            self.last_command = Some(Instant::now());
+        } else if external
+            && let Some(silent) = self.last_command.map(|t| t.elapsed())
+            && avatar_core::lifecycle::peer_gone(silent, self.silent_limit, self.commands.publisher_count())
+        {
+            cycle.note(Note::ControllerGone { tick: k, silent_s: silent.as_secs_f64() });
+            return Flow::Stop("the controller is gone");
+        }
+        let start = rt::now_ns();
+        self.sim.step(cmd.as_ref());
+        self.publish(cycle);
+        self.compute.record_ns(rt::now_ns() - start);
+        Flow::Continue
+    }
+
+    fn stop(self, _ended: Ended, allocations: &CycleAllocations) -> Result<SimSummary, String> {
+        let wall_s = self.wall0.elapsed().as_secs_f64();
+        let png = self.out.join("ink.png");
+        self.sim.canvas().write_png(&png).map_err(|e| format!("writing {}: {e}", png.display()))?;
+        let arms = self
+            .sim
+            .arms()
+            .iter()
+            .zip(["drawing", "camera"])
+            .map(|(a, name)| {
+                let s = a.state();
+                ArmSummary {
+                    arm: name.into(),
+                    mode: a.mode().as_str().into(),
+                    stop_reason: StopReason::from_u32(s.stop_reason).map_or("unknown", |r| r.as_str()).into(),
+                    lost_commands: s.lost_commands,
+                    success_rate: s.control_command_success_rate,
+                }
+            })
+            .collect();
+        let (width, height) = self.sim.canvas().size();
+        Ok(SimSummary {
+            mode: self.mode,
+            ticks: self.sim.tick(),
+            wall_time_s: wall_s,
+            arms,
+            inked_pixels: self.sim.canvas().inked_pixels(),
+            canvas: CanvasFile { file: "ink.png".into(), width, height, pixel_m: self.sim.canvas().pixel_m() },
+            rejected_commands: self.rejected,
+            states_published: Published {
+                record: "RobotState".into(),
+                record_bytes: size_of::<RobotState>(),
+                count: self.log.count(),
+                digest: self.log.hex(),
+            },
+            tick_compute_us: self.compute.summary().into(),
+            wakeup_latency_us: self.wakeup.summary().into(),
+            caught_up_ticks: self.caught_up_ticks,
+            tick_allocations: allocations.allocations,
+            transport_allocations: allocations.transport,
+            ticks_counted: allocations.cycles,
+        })
+    }
+
+    fn done_line(s: &SimSummary) -> String {
+        format!("{} ticks in {:.2} s wall, {} pixels inked", s.ticks, s.wall_time_s, s.inked_pixels)
+    }
+}

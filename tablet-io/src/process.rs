@@ -1,0 +1,340 @@
+//! The `tablet-io` process as a task of `avatar_core::runtime`: the source, its ports, the paper
+//! in use and what it counts; lockstep on the simulator's tick, realtime on its own
+//! CLOCK_MONOTONIC period.
+
+use std::time::{Duration, Instant};
+
+use avatar_core::alloc_count::CycleAllocations;
+use avatar_core::config::{Config, Mode};
+use avatar_core::runtime::{Cycle, Ended, Flow, Task};
+use avatar_core::summary::TabletIoSummary;
+use avatar_core::{rt, shutdown};
+use nalgebra::Isometry3;
+use shm_types::ipc::{Ipc, Reader, Writer};
+use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE};
+use shm_types::{ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState};
+
+use crate::sample::SampleError;
+use crate::{CalibrationError, SourceSpec, TabletIo, calibrated_t_br_paper};
+
+/// What a cycle has to say (formatted by the runtime's log thread, not in the cycle).
+#[derive(Debug)]
+pub enum Note {
+    SampleRejected { error: SampleError, so_far: u64 },
+    CalibratedPaper { rms_residual_m: f64 },
+    CalibrationIgnored(CalibrationError),
+    NominalPaper,
+    RobotGone { silent_s: f64 },
+    SourceEnded,
+}
+
+impl std::fmt::Display for Note {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::SampleRejected { error, so_far } => {
+                write!(f, "sample rejected: {error} ({so_far} rejected while streaming so far)")
+            }
+            Self::CalibratedPaper { rms_residual_m } => {
+                write!(f, "using the calibrated paper (rms residual {rms_residual_m:.2e} m)")
+            }
+            Self::CalibrationIgnored(e) => write!(f, "paper calibration ignored: {e}"),
+            Self::NominalPaper => write!(f, "no paper calibration yet: using the nominal paper from the config"),
+            Self::RobotGone { silent_s } => write!(f, "the robot side is gone (silent for {silent_s:.1} s); ending"),
+            Self::SourceEnded => write!(f, "the source ended; holding the pen up at its last position"),
+        }
+    }
+}
+
+/// Says why samples were rejected, at most once a second, with the running count.
+struct RejectionLog {
+    last_print: Option<Instant>,
+    printed_count: u64,
+}
+
+impl RejectionLog {
+    fn report(&mut self, io: &TabletIo, cycle: &mut Cycle<'_, Note>) {
+        if io.rejected() == self.printed_count {
+            return;
+        }
+        if self.last_print.is_some_and(|t| t.elapsed() < Duration::from_secs(1)) {
+            return;
+        }
+        if let Some(e) = io.last_rejection() {
+            cycle.note(Note::SampleRejected { error: e, so_far: io.rejected() });
+        }
+        self.printed_count = io.rejected();
+        self.last_print = Some(Instant::now());
+    }
+}
+
+/// The paper in use: nominal until a valid calibration arrives.
+struct Paper {
+    t_br_paper: Isometry3<f64>,
+    calibrated: bool,
+}
+
+impl Paper {
+    fn update(&mut self, reader: &mut Reader<PaperCalibration>, cycle: &mut Cycle<'_, Note>) {
+        let Some(c) = reader.latest() else { return };
+        match calibrated_t_br_paper(&c) {
+            Ok(t) => {
+                if !self.calibrated {
+                    cycle.note(Note::CalibratedPaper { rms_residual_m: c.rms_residual_m });
+                }
+                self.t_br_paper = t;
+                self.calibrated = true;
+            }
+            Err(error) => cycle.note(Note::CalibrationIgnored(error)),
+        }
+    }
+}
+
+/// Once the robot side has published, this long without a new state (and at least the lockstep
+/// timeout plus 3 s) with no state publisher left means it is gone: the process ends in order; so
+/// does `lifecycle::PEER_DEAD` without a state, even if its publisher is still registered
+/// (`avatar_core::lifecycle::peer_gone`).
+const ROBOT_SILENT: Duration = Duration::from_secs(5);
+
+/// The tablet as a task of the runtime: the source, the ports, the paper and what it counts.
+pub struct Tablet {
+    io: TabletIo,
+    mode: Mode,
+    description: String,
+    every: u64,
+    period_ns: u64,
+    sample_ns: u64,
+    /// Stop after this much simulated (lockstep) or wall (realtime) time, ns.
+    limit_ns: Option<u64>,
+    rate_hz: f64,
+    silent: Duration,
+    _ipc: Ipc,
+    states: Reader<RobotState>,
+    calibrations: Reader<PaperCalibration>,
+    feedback: Reader<ControllerFeedback>,
+    targets: Writer<PenTarget>,
+    paper: Paper,
+    rejections: RejectionLog,
+    rejected_at_load: u64,
+    source_samples: Option<u64>,
+    long_gaps: u64,
+    published: u64,
+    send_failures: u64,
+    last_tick: Option<u64>,
+    ended_reported: bool,
+    last_state: Option<Instant>,
+    /// The source's clock starts when rt-control reports teleoperation.
+    started: bool,
+    /// Lockstep: the next tick to answer. Realtime: the clock's origin, the sample count, the
+    /// newest tick seen.
+    next: u64,
+    t0: u64,
+    n: u64,
+    tick: u64,
+}
+
+impl Tablet {
+    /// The source, read and checked, and the ports, before anything real-time.
+    /// `duration_s`: stop after this much simulated (lockstep) or wall (realtime) time.
+    pub fn new(
+        cfg: &Config,
+        mode: Mode,
+        run_id: &str,
+        source: &SourceSpec,
+        duration_s: Option<f64>,
+    ) -> Result<Self, String> {
+        let opened = source.open(cfg).map_err(|e| e.to_string())?;
+        for n in opened.notes.iter().chain(&opened.rejected) {
+            eprintln!("tablet-io: {n}");
+        }
+        let rejected_at_load = opened.rejected.len() as u64;
+        let source_samples = opened.sample_count(cfg.tablet.rate_hz);
+        let long_gaps = match &opened.source {
+            crate::Source::Recording(r) => r.long_gaps().0 as u64,
+            _ => 0,
+        };
+        let description = opened.description.clone();
+        let mut io = TabletIo::new(cfg, opened.source);
+        io.start(u64::MAX);
+        let ipc = Ipc::new(run_id, "tablet-io").map_err(|e| e.to_string())?;
+        let port = |e: shm_types::ipc::IpcError| e.to_string();
+        let limit = duration_s.map(|d| (d * 1e9).round() as u64);
+        Ok(Self {
+            io,
+            mode,
+            description,
+            every: cfg.ticks_per_pen_target(),
+            period_ns: cfg.run.period_us * 1000,
+            sample_ns: (1e9 / cfg.tablet.rate_hz).round() as u64,
+            limit_ns: limit,
+            rate_hz: cfg.tablet.rate_hz,
+            silent: ROBOT_SILENT.max(Duration::from_millis(cfg.run.lockstep_timeout_ms) + Duration::from_secs(3)),
+            states: ipc.reader(&ROBOT_STATE).map_err(port)?,
+            calibrations: ipc.reader(&PAPER_CALIBRATION).map_err(port)?,
+            feedback: ipc.reader(&CONTROLLER_FEEDBACK).map_err(port)?,
+            targets: ipc.writer(&PEN_TARGET).map_err(port)?,
+            _ipc: ipc,
+            paper: Paper { t_br_paper: cfg.nominal_t_br_paper(), calibrated: false },
+            rejections: RejectionLog { last_print: None, printed_count: 0 },
+            rejected_at_load,
+            source_samples,
+            long_gaps,
+            published: 0,
+            send_failures: 0,
+            last_tick: None,
+            ended_reported: false,
+            last_state: None,
+            started: false,
+            next: 0,
+            t0: 0,
+            n: 0,
+            tick: 0,
+        })
+    }
+
+    fn publish(&mut self, target: PenTarget, cycle: &mut Cycle<'_, Note>) {
+        let targets = &mut self.targets;
+        if cycle.send(|| targets.send(target)).is_err() {
+            self.send_failures += 1;
+        }
+        self.published += 1;
+        self.last_tick = Some(target.tick);
+    }
+
+    /// Whether the robot side is gone (silent long enough, its publisher gone).
+    fn robot_gone(&self, cycle: &mut Cycle<'_, Note>) -> bool {
+        let Some(quiet) = self.last_state.map(|t| t.elapsed()) else { return false };
+        let gone = avatar_core::lifecycle::peer_gone(quiet, self.silent, self.states.publisher_count());
+        if gone {
+            cycle.note(Note::RobotGone { silent_s: quiet.as_secs_f64() });
+        }
+        gone
+    }
+
+    /// The source's clock starts at the tick rt-control first reports teleoperation (until then,
+    /// calibration and handshake, the source holds its first sample); without a controller (no
+    /// feedback publisher), at once.
+    fn maybe_start(&mut self, origin_ns: u64) {
+        if !self.started {
+            let teleoperating =
+                std::iter::from_fn(|| self.feedback.try_next()).any(|f| f.phase == Phase::Teleoperation as u32);
+            if teleoperating || self.feedback.publisher_count() == 0 {
+                self.io.start(origin_ns);
+                self.started = true;
+            }
+        }
+    }
+
+    fn note_the_end(&mut self, time_ns: u64, cycle: &mut Cycle<'_, Note>) {
+        self.rejections.report(&self.io, cycle);
+        if !self.ended_reported && self.io.finished(time_ns) {
+            cycle.note(Note::SourceEnded);
+            self.ended_reported = true;
+        }
+    }
+}
+
+impl Task for Tablet {
+    const NAME: &'static str = "tablet-io";
+    type Note = Note;
+    type Summary = TabletIoSummary;
+
+    fn ready_line(&self) -> String {
+        format!("source {}, a target every {} ticks ({} Hz)", self.description, self.every, self.rate_hz)
+    }
+
+    fn start(&mut self, cycle: &mut Cycle<'_, Note>) {
+        self.paper.update(&mut self.calibrations, cycle);
+        if !self.paper.calibrated {
+            cycle.note(Note::NominalPaper);
+        }
+        self.t0 = rt::now_ns();
+    }
+
+    /// Lockstep: the pen target of the next tick that carries one, answered when its state
+    /// arrives. Realtime: the next sample on an absolute CLOCK_MONOTONIC period.
+    fn step(&mut self, cycle: &mut Cycle<'_, Note>) -> Flow {
+        match self.mode {
+            Mode::Lockstep => {
+                self.paper.update(&mut self.calibrations, cycle);
+                let Some(s) = self.states.wait_for_unless(
+                    Duration::from_millis(100),
+                    Duration::from_micros(50),
+                    |_| true,
+                    shutdown::requested,
+                ) else {
+                    return if self.robot_gone(cycle) { Flow::Stop("the robot side is gone") } else { Flow::Continue };
+                };
+                self.last_state = Some(Instant::now());
+                // The newest multiple of `every` not yet answered (ticks lost in transit are
+                // answered by the next one that arrives).
+                let k = s.tick / self.every * self.every;
+                if k < self.next {
+                    return Flow::Continue;
+                }
+                self.maybe_start(k * self.period_ns);
+                let time_ns = k * self.period_ns;
+                let target = self.io.step(k, time_ns, &self.paper.t_br_paper);
+                self.publish(target, cycle);
+                self.next = k + self.every;
+                self.note_the_end(time_ns, cycle);
+                if self.limit_ns.is_some_and(|l| time_ns >= l) {
+                    return Flow::Stop("the run's duration is over");
+                }
+                Flow::Continue
+            }
+            Mode::Realtime => {
+                let deadline = self.t0 + self.n * self.sample_ns;
+                rt::sleep_until_ns(deadline);
+                if shutdown::requested() {
+                    return Flow::Continue;
+                }
+                if self.limit_ns.is_some_and(|l| deadline > self.t0 + l) {
+                    return Flow::Stop("the run's duration is over");
+                }
+                self.paper.update(&mut self.calibrations, cycle);
+                if let Some(s) = self.states.latest() {
+                    self.tick = s.tick;
+                    self.last_state = Some(Instant::now());
+                } else if self.robot_gone(cycle) {
+                    return Flow::Stop("the robot side is gone");
+                }
+                self.maybe_start(deadline);
+                let target = self.io.step(self.tick, deadline, &self.paper.t_br_paper);
+                self.publish(target, cycle);
+                self.note_the_end(deadline, cycle);
+                self.n += 1;
+                Flow::Continue
+            }
+        }
+    }
+
+    fn stop(self, _ended: Ended, allocations: &CycleAllocations) -> Result<TabletIoSummary, String> {
+        Ok(TabletIoSummary {
+            samples: self.source_samples,
+            duration_s: self.io.source().duration_s(),
+            rejected_at_read: self.rejected_at_load,
+            rejected_while_streaming: self.io.rejected(),
+            rejected: self.rejected_at_load + self.io.rejected(),
+            targets_published: self.published,
+            last_tick: self.last_tick,
+            send_failures: self.send_failures,
+            long_gaps: self.long_gaps,
+            cycle_allocations: allocations.allocations,
+            transport_allocations: allocations.transport,
+            cycles_counted: allocations.cycles,
+        })
+    }
+
+    fn done_line(s: &TabletIoSummary) -> String {
+        format!(
+            "{} targets published (last tick {}), {} samples rejected ({} when the source was read, {} while \
+             streaming), {} send failures",
+            s.targets_published,
+            s.last_tick.map_or("none".to_string(), |t| t.to_string()),
+            s.rejected,
+            s.rejected_at_read,
+            s.rejected_while_streaming,
+            s.send_failures
+        )
+    }
+}

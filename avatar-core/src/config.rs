@@ -154,6 +154,10 @@ pub struct PenConfig {
 pub struct CameraConfig {
     /// `T_flange_cam`: the optical frame (z forward) on the flange.
     pub mount: Pose,
+    /// Field of view, horizontal and vertical, degrees (the planner's and the rendered view's).
+    pub fov_deg: [f64; 2],
+    /// Width and height of the rendered view and its video, pixels (even).
+    pub resolution: [usize; 2],
 }
 
 /// `[scene]`: geometry of the work cell.
@@ -342,8 +346,6 @@ pub struct PlannerSection {
     pub memory_rate_per_s: f64,
     /// Weight of an undrawn grid point.
     pub undrawn_weight: f64,
-    /// Camera field of view, horizontal and vertical, degrees.
-    pub fov_deg: [f64; 2],
     /// Smallest distance allowed between the camera arm and the drawing arm, m.
     pub clearance_arm_m: f64,
     /// Smallest distance allowed between the camera arm (above its shoulder) and the table, m.
@@ -357,6 +359,23 @@ pub struct PlannerSection {
     pub teleop_step_m: f64,
     /// Teleoperation: one key press turns the camera this much, degrees.
     pub teleop_step_deg: f64,
+}
+
+/// `[camera]`: the camera process (the rendered view and its video).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSection {
+    /// Its core and priority.
+    pub process: ProcessConfig,
+    /// Target bit rate of the H.264 encoder, kbit/s.
+    pub video_bitrate_kbps: u32,
+    /// An IDR at least this often, s.
+    pub idr_interval_s: f64,
+    /// Lockstep: the stack runs at most this many camera frames ahead of the camera.
+    pub lockstep_lead_frames: u64,
+    /// Lockstep: how long rt-control waits for the camera before it goes on without it (and stops
+    /// waiting until the camera is back), ms.
+    pub lockstep_wait_ms: u64,
 }
 
 /// The whole file.
@@ -377,6 +396,8 @@ pub struct Config {
     pub control: ControlConfig,
     /// `[planner]`.
     pub planner: PlannerSection,
+    /// `[camera]`.
+    pub camera: CameraSection,
     /// The file it was read from (not in the file).
     #[serde(skip)]
     pub source: PathBuf,
@@ -527,9 +548,6 @@ impl Config {
         if !(p.undrawn_weight.is_finite() && p.undrawn_weight >= 0.0) {
             return bad("planner.undrawn_weight", "must be >= 0".into());
         }
-        if p.fov_deg.iter().any(|a| !(a.is_finite() && *a > 0.0 && *a < 180.0)) {
-            return bad("planner.fov_deg", format!("{:?}: each must be within (0, 180)", p.fov_deg));
-        }
         for (key, v) in
             [("planner.clearance_arm_m", p.clearance_arm_m), ("planner.clearance_table_m", p.clearance_table_m)]
         {
@@ -548,6 +566,31 @@ impl Config {
         }
         positive("planner.teleop_step_m", p.teleop_step_m)?;
         positive("planner.teleop_step_deg", p.teleop_step_deg)?;
+        let cam = &self.scene.camera;
+        if cam.fov_deg.iter().any(|a| !(a.is_finite() && *a > 0.0 && *a < 180.0)) {
+            return bad("scene.camera.fov_deg", format!("{:?}: each must be within (0, 180)", cam.fov_deg));
+        }
+        let [w, h] = cam.resolution;
+        if !(16..=3840).contains(&w) || !(16..=2160).contains(&h) || w % 2 != 0 || h % 2 != 0 {
+            return bad(
+                "scene.camera.resolution",
+                format!("{:?}: width and height must be even, 16..=3840 by 16..=2160", cam.resolution),
+            );
+        }
+        let c = &self.camera;
+        if !(50..=50_000).contains(&c.video_bitrate_kbps) {
+            return bad("camera.video_bitrate_kbps", format!("{} is outside 50..=50000", c.video_bitrate_kbps));
+        }
+        positive("camera.idr_interval_s", c.idr_interval_s)?;
+        if c.lockstep_lead_frames == 0 {
+            return bad("camera.lockstep_lead_frames", "must be at least 1".into());
+        }
+        if c.lockstep_wait_ms == 0 || c.lockstep_wait_ms >= self.run.lockstep_timeout_ms {
+            return bad(
+                "camera.lockstep_wait_ms",
+                format!("{} must be at least 1 and below run.lockstep_timeout_ms", c.lockstep_wait_ms),
+            );
+        }
         self.check_physical()
     }
 

@@ -159,6 +159,8 @@ pub struct RtControlSummary {
     pub target_waits_timed_out: u64,
     pub camera_waits_timed_out: u64,
     pub camera_held_ticks: u64,
+    /// Lockstep: waits for the camera process's frames that ran out (`camera.lockstep_wait_ms`).
+    pub view_waits_timed_out: u64,
     pub lookahead_ticks: u64,
     pub shaper_failures: u64,
     pub retimed_lag_ms: Percentiles,
@@ -209,6 +211,45 @@ pub struct PlannerSummary {
 
 impl Summary for PlannerSummary {
     const FILE: &'static str = "planner_summary.json";
+}
+
+/// `camera_summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraSummary {
+    pub ended: String,
+    pub width: u32,
+    pub height: u32,
+    /// Frames rendered (and encoded).
+    pub frames: u64,
+    /// IDR access units among them.
+    pub keyframes: u64,
+    /// Realtime: camera frames skipped because a frame overran.
+    pub skipped_frames: u64,
+    /// Frames rendered but missing from the video (the encoder failed, or the access unit was
+    /// longer than the topic carries).
+    pub video_missing_frames: u64,
+    pub video_bytes: u64,
+    /// Mean bit rate of the video over the frames, kbit/s.
+    pub video_kbit_s: f64,
+    pub render_ms: Percentiles,
+    pub encode_ms: Percentiles,
+    /// Share of the inked canvas the frames showed unoccluded, over every frame (1 while nothing
+    /// was inked).
+    pub visible_ink_fraction_mean: f64,
+    pub visible_ink_fraction_min: f64,
+    /// Canvas pixels inked, as the camera's copy has them, and those it missed.
+    pub ink_pixels: u64,
+    pub ink_pixels_missed: u64,
+    pub invalid_messages: u64,
+    /// Heap allocations in the loop's cycles after the first hundred, outside the transport's
+    /// sends.
+    pub cycle_allocations: u64,
+    pub transport_allocations: u64,
+    pub cycles_counted: u64,
+}
+
+impl Summary for CameraSummary {
+    const FILE: &'static str = "camera_summary.json";
 }
 
 /// `tablet_io_summary.json`.

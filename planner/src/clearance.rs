@@ -25,7 +25,7 @@ use parry3d::query::ClosestPoints;
 use parry3d::shape::{Ball, Capsule, ConvexPolyhedron, Shape};
 use robot_model::{CollisionGeometry, Data, FrameId, Model, fk};
 
-use crate::occlusion::{OcclusionError, shape_mesh};
+use crate::occlusion::OcclusionError;
 
 /// The clearances and the extra bodies.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -166,7 +166,7 @@ impl Clearance {
         for &frame in &frames {
             let mut points: Vec<Vector3<f64>> = Vec::new();
             for g in geometry.iter().filter(|g| g.frame == frame) {
-                let m = shape_mesh(&g.shape).map_err(OcclusionError::Mesh)?;
+                let m = g.shape.mesh().map_err(OcclusionError::Mesh)?;
                 points.extend(m.vertices.iter().map(|v| g.origin.transform_point(&v.coords)));
             }
             if points.is_empty() {

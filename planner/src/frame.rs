@@ -146,6 +146,7 @@ impl std::fmt::Display for KeyRefused {
 /// The planner configuration from the config file's `[planner]` table.
 pub fn planner_config(cfg: &Config) -> PlannerConfig {
     let p = &cfg.planner;
+    let fov = cfg.scene.camera.fov_deg;
     PlannerConfig {
         candidates: CandidateParams {
             n: p.samples_per_half_axis,
@@ -155,7 +156,7 @@ pub fn planner_config(cfg: &Config) -> PlannerConfig {
             omega_max_rad_s: p.max_angular_velocity_rad_s,
             v_max_m_s: p.max_speed_m_s,
         },
-        fov: Fov { horizontal_rad: p.fov_deg[0].to_radians(), vertical_rad: p.fov_deg[1].to_radians(), near_m: 0.05 },
+        fov: Fov { horizontal_rad: fov[0].to_radians(), vertical_rad: fov[1].to_radians(), near_m: 0.05 },
         weights: Weights { c_m_per_s: p.memory_rate_per_s, undrawn: p.undrawn_weight },
         grid_nx: p.grid[0],
         grid_ny: p.grid[1],

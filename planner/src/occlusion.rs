@@ -22,8 +22,8 @@ use parry3d::math::{Pose, Vec3};
 use parry3d::partitioning::TraversalAction;
 use parry3d::query::{PointQuery, Ray, RayCast, ShapeCastOptions};
 use parry3d::shape::{Ball, TriMesh};
-use robot_model::mesh::{self, MeshError};
-use robot_model::{CollisionGeometry, CollisionShape, Data, FrameId, Model, fk};
+use robot_model::mesh::MeshError;
+use robot_model::{CollisionGeometry, Data, FrameId, Model, fk};
 
 /// Why [`ArmOcclusion::new`] failed.
 #[derive(Debug)]
@@ -122,26 +122,6 @@ impl OriginScratch {
     }
 }
 
-pub(crate) fn shape_mesh(shape: &CollisionShape) -> Result<mesh::TriMesh, MeshError> {
-    Ok(match shape {
-        CollisionShape::Mesh { path, scale } => mesh::load_mesh(path)?.scaled(*scale),
-        CollisionShape::Box { size } => mesh::TriMesh::cuboid(size * 0.5),
-        CollisionShape::Cylinder { radius, length } => mesh::TriMesh::cylinder(*radius, *length, 24),
-        CollisionShape::Sphere { radius } => mesh::TriMesh::sphere(*radius, 12, 24),
-        CollisionShape::Capsule { radius, length } => {
-            // Cylinder plus two end spheres, overlapping (hollow surfaces: crossing any counts).
-            let mut m = mesh::TriMesh::cylinder(*radius, *length, 24);
-            for z in [-0.5 * length, 0.5 * length] {
-                let s = mesh::TriMesh::sphere(*radius, 12, 24);
-                let base = m.vertices.len() as u32;
-                m.vertices.extend(s.vertices.iter().map(|v| Point3::new(v.x, v.y, v.z + z)));
-                m.triangles.extend(s.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
-            }
-            m
-        }
-    })
-}
-
 impl ArmOcclusion {
     /// Builds one parry mesh per link from `geometry` (as returned by
     /// [`Model::collision_geometry`]): each shape is scaled, moved by its collision origin into
@@ -168,7 +148,7 @@ impl ArmOcclusion {
             let mut vertices: Vec<Vec3> = Vec::new();
             let mut indices: Vec<[u32; 3]> = Vec::new();
             for g in geometry.iter().filter(|g| g.frame == frame) {
-                let m = shape_mesh(&g.shape).map_err(OcclusionError::Mesh)?;
+                let m = g.shape.mesh().map_err(OcclusionError::Mesh)?;
                 let base = vertices.len() as u32;
                 for v in &m.vertices {
                     let p_link = g.origin.transform_point(&v.coords);

@@ -167,7 +167,7 @@ pub enum CollisionShape {
     },
 }
 
-/// One `<collision>` element of a link.
+/// One `<collision>` (or `<visual>`) element of a link.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CollisionGeometry {
     /// The link it belongs to.
@@ -220,31 +220,86 @@ impl Model {
         let robot = read(path)?;
         let mut out = Vec::new();
         for link in &robot.links {
-            let frame = self
-                .frame_id(&link.name)
-                .ok_or_else(|| UrdfError::UnknownLink { joint: String::new(), link: link.name.clone() })?;
+            let frame = self.link_frame(&link.name)?;
             for c in &link.collision {
-                finite(&c.origin.xyz.0, || format!("link {} collision origin", link.name))?;
-                let origin =
-                    Placement { rotation: rpy_matrix(c.origin.rpy.0), translation: Vector3::from(c.origin.xyz.0) };
-                let shape = match &c.geometry {
-                    urdf_rs::Geometry::Box { size } => CollisionShape::Box { size: Vector3::from(size.0) },
-                    urdf_rs::Geometry::Cylinder { radius, length } => {
-                        CollisionShape::Cylinder { radius: *radius, length: *length }
-                    }
-                    urdf_rs::Geometry::Capsule { radius, length } => {
-                        CollisionShape::Capsule { radius: *radius, length: *length }
-                    }
-                    urdf_rs::Geometry::Sphere { radius } => CollisionShape::Sphere { radius: *radius },
-                    urdf_rs::Geometry::Mesh { filename, scale } => CollisionShape::Mesh {
-                        path: packages.resolve(filename, path)?,
-                        scale: scale.as_ref().map_or(Vector3::repeat(1.0), |s| Vector3::from(s.0)),
-                    },
-                };
-                out.push(CollisionGeometry { frame, origin, shape });
+                out.push(geometry(frame, &link.name, "collision", &c.origin, &c.geometry, path, packages)?);
             }
         }
         Ok(out)
+    }
+
+    /// What a camera sees of each link: its `<visual>` elements, or, for a link that has none,
+    /// its `<collision>` elements; meshes resolved through `packages` (franka_description's
+    /// visual meshes when its package path is given).
+    pub fn visual_geometry(&self, path: &Path, packages: &PackagePaths) -> Result<Vec<CollisionGeometry>, UrdfError> {
+        let robot = read(path)?;
+        let mut out = Vec::new();
+        for link in &robot.links {
+            let frame = self.link_frame(&link.name)?;
+            if link.visual.is_empty() {
+                for c in &link.collision {
+                    out.push(geometry(frame, &link.name, "collision", &c.origin, &c.geometry, path, packages)?);
+                }
+            }
+            for v in &link.visual {
+                out.push(geometry(frame, &link.name, "visual", &v.origin, &v.geometry, path, packages)?);
+            }
+        }
+        Ok(out)
+    }
+
+    fn link_frame(&self, link: &str) -> Result<FrameId, UrdfError> {
+        self.frame_id(link).ok_or_else(|| UrdfError::UnknownLink { joint: String::new(), link: link.to_string() })
+    }
+}
+
+/// One `<collision>` or `<visual>` element (`element`) of `link` as a shape in the link's frame.
+fn geometry(
+    frame: FrameId,
+    link: &str,
+    element: &str,
+    origin: &urdf_rs::Pose,
+    g: &urdf_rs::Geometry,
+    path: &Path,
+    packages: &PackagePaths,
+) -> Result<CollisionGeometry, UrdfError> {
+    finite(&origin.xyz.0, || format!("link {link} {element} origin"))?;
+    let origin = Placement { rotation: rpy_matrix(origin.rpy.0), translation: Vector3::from(origin.xyz.0) };
+    let shape = match g {
+        urdf_rs::Geometry::Box { size } => CollisionShape::Box { size: Vector3::from(size.0) },
+        urdf_rs::Geometry::Cylinder { radius, length } => CollisionShape::Cylinder { radius: *radius, length: *length },
+        urdf_rs::Geometry::Capsule { radius, length } => CollisionShape::Capsule { radius: *radius, length: *length },
+        urdf_rs::Geometry::Sphere { radius } => CollisionShape::Sphere { radius: *radius },
+        urdf_rs::Geometry::Mesh { filename, scale } => CollisionShape::Mesh {
+            path: packages.resolve(filename, path)?,
+            scale: scale.as_ref().map_or(Vector3::repeat(1.0), |s| Vector3::from(s.0)),
+        },
+    };
+    Ok(CollisionGeometry { frame, origin, shape })
+}
+
+impl CollisionShape {
+    /// The shape as a triangle mesh in its own frame (a mesh file read and scaled; primitives
+    /// tessellated: 24 segments around, 12 rings).
+    pub fn mesh(&self) -> Result<crate::mesh::TriMesh, crate::mesh::MeshError> {
+        use crate::mesh::{TriMesh, load_mesh};
+        Ok(match self {
+            CollisionShape::Mesh { path, scale } => load_mesh(path)?.scaled(*scale),
+            CollisionShape::Box { size } => TriMesh::cuboid(size * 0.5),
+            CollisionShape::Cylinder { radius, length } => TriMesh::cylinder(*radius, *length, 24),
+            CollisionShape::Sphere { radius } => TriMesh::sphere(*radius, 12, 24),
+            CollisionShape::Capsule { radius, length } => {
+                // Cylinder plus two end spheres, overlapping (hollow surfaces: crossing any counts).
+                let mut m = TriMesh::cylinder(*radius, *length, 24);
+                for z in [-0.5 * length, 0.5 * length] {
+                    let s = TriMesh::sphere(*radius, 12, 24);
+                    let base = m.vertices.len() as u32;
+                    m.vertices.extend(s.vertices.iter().map(|v| nalgebra::Point3::new(v.x, v.y, v.z + z)));
+                    m.triangles.extend(s.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+                }
+                m
+            }
+        })
     }
 }
 

@@ -14,11 +14,11 @@ use avatar_core::{rt, shutdown};
 use robot_model::Model;
 use shm_types::ipc::{Ipc, Reader, Writer};
 use shm_types::services::{
-    CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, TORQUE_COMMAND,
+    CAMERA_REPORT, CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, TORQUE_COMMAND,
 };
 use shm_types::{
-    CAMERA_ARM, CameraTarget, ControllerFeedback, DRAWING_ARM, PaperCalibration, PenTarget, Phase, RobotMode,
-    RobotState, TorqueCommand, Validate, ValidationError,
+    CAMERA_ARM, CameraReport, CameraTarget, ControllerFeedback, DRAWING_ARM, PaperCalibration, PenTarget, Phase,
+    RobotMode, RobotState, TorqueCommand, Validate, ValidationError,
 };
 
 use crate::{ArmMeasurement, LoopConfig, LoopInput, PenTargetIn, TorqueLoop};
@@ -34,6 +34,8 @@ pub enum Note {
     PenTargetInvalid { tick: u64, error: ValidationError },
     NoCameraTarget { tick: u64, waited_ms: u64 },
     CameraTargetsBack { tick: u64 },
+    NoCameraFrame { tick: u64, waited_ms: u64 },
+    CameraFramesBack { tick: u64 },
     CameraTargetInvalid { tick: u64, error: ValidationError },
     PenTargetRejected { tick: u64, reason: &'static str },
     Calibrated { points: usize, rms_residual_m: f64 },
@@ -50,6 +52,11 @@ impl std::fmt::Display for Note {
                 "tick {tick}: no camera target within {waited_ms} ms; the camera holds and the loop goes on without waiting for the planner"
             ),
             Self::CameraTargetsBack { tick } => write!(f, "tick {tick}: camera targets are back"),
+            Self::NoCameraFrame { tick, waited_ms } => write!(
+                f,
+                "tick {tick}: the camera rendered no frame within {waited_ms} ms; the loop goes on without waiting for it"
+            ),
+            Self::CameraFramesBack { tick } => write!(f, "tick {tick}: camera frames are back"),
             Self::CameraTargetInvalid { tick, error } => write!(f, "camera target of tick {tick} rejected: {error}"),
             Self::PenTargetRejected { tick, reason } => {
                 write!(f, "tick {tick}: pen target rejected ({reason}); keeping the last good one")
@@ -99,9 +106,53 @@ pub struct Controller {
     planner_answering: bool,
     camera_waits_timed_out: u64,
     camera_held_ticks: u64,
+    view: ViewPacing,
     expected_tick: Option<u64>,
     last_wakeup_ns: u64,
     ticks: u64,
+}
+
+/// Lockstep: the camera process renders every camera frame, slower than the rest of the stack
+/// runs; the stack runs at most `lead_ticks` ahead of the camera's last frame, so the camera
+/// misses none (its inputs stay in their buffers). A camera that does not answer within `wait`
+/// is not waited for again until its frames come back. Without a camera process, no wait.
+struct ViewPacing {
+    reports: Reader<CameraReport>,
+    lead_ticks: u64,
+    wait: Duration,
+    last_tick: Option<u64>,
+    answering: bool,
+    waits_timed_out: u64,
+}
+
+impl ViewPacing {
+    fn pace(&mut self, k: u64, cycle: &mut Cycle<'_, Note>) {
+        while let Some(r) = self.reports.try_next() {
+            self.last_tick = Some(r.tick);
+            if !self.answering {
+                self.answering = true;
+                cycle.note(Note::CameraFramesBack { tick: k });
+            }
+        }
+        let Some(need) = k.checked_sub(self.lead_ticks) else { return };
+        if !self.answering || self.last_tick.is_some_and(|t| t >= need) || self.reports.publisher_count() == 0 {
+            return;
+        }
+        match self.reports.wait_for_unless(
+            self.wait,
+            Duration::from_micros(50),
+            |r| r.tick >= need,
+            shutdown::requested,
+        ) {
+            Some(r) => self.last_tick = Some(r.tick),
+            None if !shutdown::requested() => {
+                self.answering = false;
+                self.waits_timed_out += 1;
+                cycle.note(Note::NoCameraFrame { tick: k, waited_ms: self.wait.as_millis() as u64 });
+            }
+            None => {}
+        }
+    }
 }
 
 impl Controller {
@@ -117,6 +168,7 @@ impl Controller {
         let tl = TorqueLoop::new(model, flange, lc).map_err(|e| format!("{e:?}"))?;
         let ipc = Ipc::new(run_id, "rt-control").map_err(|e| e.to_string())?;
         let port = |e: shm_types::ipc::IpcError| e.to_string();
+        let view_reports = ipc.reader(&CAMERA_REPORT).map_err(port)?;
         Ok(Self {
             mode,
             period_us: cfg.run.period_us,
@@ -145,6 +197,14 @@ impl Controller {
             planner_answering: true,
             camera_waits_timed_out: 0,
             camera_held_ticks: 0,
+            view: ViewPacing {
+                reports: view_reports,
+                lead_ticks: cfg.camera.lockstep_lead_frames * cfg.planner.frame_ticks,
+                wait: Duration::from_millis(cfg.camera.lockstep_wait_ms),
+                last_tick: None,
+                answering: true,
+                waits_timed_out: 0,
+            },
             expected_tick: None,
             last_wakeup_ns: 0,
             ticks: 0,
@@ -188,6 +248,7 @@ impl Task for Controller {
             planner_answering,
             camera_waits_timed_out,
             camera_held_ticks,
+            view,
             expected_tick,
             last_wakeup_ns,
             ticks,
@@ -290,6 +351,9 @@ impl Task for Controller {
         };
         if !*planner_answering {
             *camera_held_ticks += 1;
+        }
+        if mode == Mode::Lockstep && k % frame_ticks == 0 {
+            view.pace(k, cycle);
         }
         let camera_target = match camera_msg {
             Some(t) if t.valid == 1 => match t.validate() {
@@ -411,6 +475,7 @@ impl Task for Controller {
             invalid_messages: self.invalid_messages,
             target_waits_timed_out: self.target_waits_timed_out,
             camera_waits_timed_out: self.camera_waits_timed_out,
+            view_waits_timed_out: self.view.waits_timed_out,
             camera_held_ticks: self.camera_held_ticks,
             lookahead_ticks: tl.lookahead_ticks(),
             shaper_failures: tl.shaper().failures(),

@@ -19,7 +19,8 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use crate::messages::Header;
 
 type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
-use crate::services::{self, MAX_EVENT_PORTS, MAX_NODES, Topic};
+type BlobFactory<H> = PubSubFactory<ipc::Service, [u8], H>;
+use crate::services::{self, BlobTopic, MAX_EVENT_PORTS, MAX_NODES, Topic};
 
 /// Why a topic could not be opened. Names the service.
 #[derive(Debug)]
@@ -45,6 +46,8 @@ pub enum SendError {
     Loan,
     /// The sample could not be delivered.
     Deliver,
+    /// A blob longer than its topic's `max_len`.
+    TooLong,
 }
 
 impl core::fmt::Display for SendError {
@@ -52,6 +55,7 @@ impl core::fmt::Display for SendError {
         match self {
             Self::Loan => f.write_str("no sample could be loaned"),
             Self::Deliver => f.write_str("the sample could not be delivered"),
+            Self::TooLong => f.write_str("the blob is longer than its topic allows"),
         }
     }
 }
@@ -79,7 +83,11 @@ stamped!(
     crate::PaperCalibration,
     crate::ControllerFeedback,
     crate::CameraTarget,
-    crate::ViewpointReport
+    crate::ViewpointReport,
+    crate::InkDelta,
+    crate::CameraReport,
+    crate::VideoHeader,
+    crate::ImageHeader
 );
 
 /// The shortest sleep [`Reader::wait`] asks iceoryx2 for (see there).
@@ -195,6 +203,145 @@ impl Ipc {
             .create()
             .map_err(|e| IpcError { service: full.clone(), reason: format!("listener: {e:?}") })?;
         Ok(Reader { subscriber, listener, pubsub })
+    }
+
+    fn open_blob<H>(&self, topic: &BlobTopic<H>) -> Result<(BlobFactory<H>, EventFactory), IpcError>
+    where
+        H: Debug + ZeroCopySend + Copy + Default + 'static,
+    {
+        let full = format!("{}{}", self.prefix, topic.name);
+        let err = |reason: String| IpcError { service: full.clone(), reason };
+        let name = ServiceName::new(&full).map_err(|e| err(format!("invalid name: {e:?}")))?;
+        let pubsub = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<[u8]>()
+            .user_header::<H>()
+            .history_size(topic.history)
+            .subscriber_max_buffer_size(topic.buffer)
+            .subscriber_max_borrowed_samples(1)
+            .enable_safe_overflow(true)
+            .max_publishers(1)
+            .max_subscribers(topic.max_subscribers)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| err(format!("publish-subscribe open_or_create failed: {e:?}")))?;
+        let event = self
+            .node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(MAX_EVENT_PORTS)
+            .max_listeners(MAX_EVENT_PORTS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| err(format!("event open_or_create failed: {e:?}")))?;
+        Ok((pubsub, event))
+    }
+
+    /// Opens a blob topic for writing blobs of at most `max_len` bytes (its shared memory is
+    /// sized for that: `max_len` times the samples in flight).
+    pub fn blob_writer<H>(&self, topic: &BlobTopic<H>, max_len: usize) -> Result<BlobWriter<H>, IpcError>
+    where
+        H: Debug + ZeroCopySend + Copy + Default + Stamped + 'static,
+    {
+        let (pubsub, event) = self.open_blob(topic)?;
+        let full = format!("{}{}", self.prefix, topic.name);
+        let publisher = pubsub
+            .publisher_builder()
+            .initial_max_slice_len(max_len)
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| IpcError { service: full.clone(), reason: format!("publisher: {e:?}") })?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| IpcError { service: full.clone(), reason: format!("notifier: {e:?}") })?;
+        Ok(BlobWriter { publisher, notifier, max_len, seq: 0 })
+    }
+
+    /// Opens a blob topic for reading.
+    pub fn blob_reader<H>(&self, topic: &BlobTopic<H>) -> Result<BlobReader<H>, IpcError>
+    where
+        H: Debug + ZeroCopySend + Copy + Default + 'static,
+    {
+        let (pubsub, event) = self.open_blob(topic)?;
+        let full = format!("{}{}", self.prefix, topic.name);
+        let subscriber = pubsub
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError { service: full.clone(), reason: format!("subscriber: {e:?}") })?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|e| IpcError { service: full.clone(), reason: format!("listener: {e:?}") })?;
+        Ok(BlobReader { subscriber, listener, pubsub })
+    }
+}
+
+/// The writing end of a blob topic.
+pub struct BlobWriter<H: Debug + ZeroCopySend + Copy + Default + 'static> {
+    publisher: Publisher<ipc::Service, [u8], H>,
+    notifier: Notifier<ipc::Service>,
+    max_len: usize,
+    seq: u64,
+}
+
+impl<H: Debug + ZeroCopySend + Copy + Default + Stamped + 'static> BlobWriter<H> {
+    /// The longest blob it sends.
+    pub fn max_len(&self) -> usize {
+        self.max_len
+    }
+
+    /// Sends `header` (stamped) and a blob of `len` bytes that `fill` writes straight into the
+    /// shared memory (zero-copy: a frame is rendered or copied once, into the sample).
+    pub fn send_with(&mut self, mut header: H, len: usize, fill: impl FnOnce(&mut [u8])) -> Result<(), SendError> {
+        if len > self.max_len {
+            return Err(SendError::TooLong);
+        }
+        let h = header.header_mut();
+        h.seq = self.seq;
+        h.stamp_ns = monotonic_ns();
+        self.seq += 1;
+        let mut sample = self.publisher.loan_slice_uninit(len).map_err(|_| SendError::Loan)?;
+        *sample.user_header_mut() = header;
+        let mut sample = sample.write_from_fn(|_| 0u8);
+        fill(sample.payload_mut());
+        sample.send().map_err(|_| SendError::Deliver)?;
+        self.notifier.notify().map_err(|_| SendError::Deliver)?;
+        Ok(())
+    }
+
+    /// Sends `header` and a copy of `bytes`.
+    pub fn send(&mut self, header: H, bytes: &[u8]) -> Result<(), SendError> {
+        self.send_with(header, bytes.len(), |dst| dst.copy_from_slice(bytes))
+    }
+}
+
+/// The reading end of a blob topic.
+pub struct BlobReader<H: Debug + ZeroCopySend + Copy + Default + 'static> {
+    subscriber: Subscriber<ipc::Service, [u8], H>,
+    listener: Listener<ipc::Service>,
+    pubsub: BlobFactory<H>,
+}
+
+impl<H: Debug + ZeroCopySend + Copy + Default + 'static> BlobReader<H> {
+    /// Hands the next buffered blob, oldest first, and its header to `f` (the bytes stay in shared
+    /// memory meanwhile), without waiting.
+    pub fn try_next<R>(&mut self, f: impl FnOnce(&H, &[u8]) -> R) -> Option<R> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => Some(f(sample.user_header(), sample.payload())),
+            _ => None,
+        }
+    }
+
+    /// Sleeps until a writer notifies or `timeout` passes (see [`Reader::wait`]).
+    pub fn wait(&mut self, timeout: Duration) {
+        let _ = self.listener.timed_wait(|_| {}, timeout.max(MIN_WAIT));
+    }
+
+    /// Publishers currently connected to the topic.
+    pub fn publisher_count(&self) -> usize {
+        self.pubsub.dynamic_config().number_of_publishers()
     }
 }
 

@@ -579,3 +579,114 @@ unsafe impl WireBytes for ControllerFeedback {}
 unsafe impl WireBytes for CameraTarget {}
 // SAFETY: as above.
 unsafe impl WireBytes for ViewpointReport {}
+// SAFETY: as above.
+unsafe impl WireBytes for CameraReport {}
+
+/// Most canvas pixels one [`InkDelta`] carries.
+pub const INK_DELTA_MAX: usize = 2048;
+
+/// The simulator's ink since the last camera frame: the canvas pixels inked (ink only ever goes
+/// from paper to ink), in the order they were inked, as `row * width + col`. Sent at every camera
+/// frame tick, empty or not; more than [`INK_DELTA_MAX`] pixels go in several messages of the
+/// same tick, all but the last with `more = 1`. A reader that keeps a copy of the canvas applies
+/// them in order and knows from `first` whether it missed one.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("avatar::InkDelta")]
+#[repr(C)]
+pub struct InkDelta {
+    /// Message header.
+    pub header: Header,
+    /// The robot tick the ink is complete up to.
+    pub tick: u64,
+    /// Pixels inked before `pixels[0]` in this run (a running count).
+    pub first: u64,
+    /// The canvas size, pixels.
+    pub width: u32,
+    pub height: u32,
+    /// Pixels in `pixels`.
+    pub count: u32,
+    /// 1 if another message of the same tick follows.
+    pub more: u32,
+    /// `row * width + col` of each pixel inked; only the first `count` are meaningful.
+    pub pixels: [u32; INK_DELTA_MAX],
+}
+
+impl Default for InkDelta {
+    fn default() -> Self {
+        Self {
+            header: Header::default(),
+            tick: 0,
+            first: 0,
+            width: 0,
+            height: 0,
+            count: 0,
+            more: 0,
+            pixels: [0; INK_DELTA_MAX],
+        }
+    }
+}
+
+/// The camera process's report of one camera frame: what it rendered and how long it took.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::CameraReport")]
+#[repr(C)]
+pub struct CameraReport {
+    /// Message header.
+    pub header: Header,
+    /// The robot tick of the frame.
+    pub tick: u64,
+    /// `T_w_cam` of the measured camera pose the frame was rendered from, row-major 4 x 4.
+    pub t_w_cam: [f64; 16],
+    /// Share of the inked canvas pixels the frame shows unoccluded (in view, not hidden by the
+    /// drawing arm or the pen), 0..=1; 1 while nothing is inked.
+    pub visible_ink_fraction: f64,
+    /// Render and encode time of the frame, ns.
+    pub render_ns: u64,
+    pub encode_ns: u64,
+    /// Size of the frame's H.264 access unit, bytes.
+    pub video_bytes: u64,
+    /// Frames rendered so far, and (realtime) camera frames skipped because a frame overran.
+    pub frames: u64,
+    pub skipped_frames: u64,
+    /// Ink messages missed so far (the canvas copy lacks their pixels).
+    pub ink_gaps: u64,
+    /// 1 if the access unit is an IDR.
+    pub keyframe: u32,
+    /// Explicit padding, always 0.
+    pub _pad: u32,
+}
+
+/// The header of one H.264 access unit on `camera/video` (the bytes follow as the blob).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::VideoHeader")]
+#[repr(C)]
+pub struct VideoHeader {
+    /// Message header.
+    pub header: Header,
+    /// The robot tick of the frame.
+    pub tick: u64,
+    /// The frame's size, pixels.
+    pub width: u32,
+    pub height: u32,
+    /// 1 if the access unit is an IDR (SPS and PPS in front).
+    pub keyframe: u32,
+    /// Explicit padding, always 0.
+    pub _pad: u32,
+}
+
+/// The header of one rendered image on `camera/image` (RGB8, row-major, the bytes follow as the
+/// blob).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::ImageHeader")]
+#[repr(C)]
+pub struct ImageHeader {
+    /// Message header.
+    pub header: Header,
+    /// The robot tick of the frame.
+    pub tick: u64,
+    /// `T_w_cam` it was rendered from, row-major 4 x 4.
+    pub t_w_cam: [f64; 16],
+    /// Pixels.
+    pub width: u32,
+    pub height: u32,
+}

@@ -7,7 +7,8 @@
 use core::marker::PhantomData;
 
 use crate::messages::{
-    CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, RobotState, SimTruth, TorqueCommand, ViewpointReport,
+    CameraReport, CameraTarget, ControllerFeedback, ImageHeader, InkDelta, PaperCalibration, PenTarget, RobotState,
+    SimTruth, TorqueCommand, VideoHeader, ViewpointReport,
 };
 
 /// A topic: name, payload type and the options it is created with.
@@ -60,6 +61,41 @@ pub const PAPER_CALIBRATION: Topic<PaperCalibration> = Topic::new("control/paper
 pub const CAMERA_TARGET: Topic<CameraTarget> = Topic::new("planner/camera_target", 1, 8, 1, 8);
 /// planner -> recorder: the viewpoint quality and the planner's counters, every camera frame.
 pub const VIEWPOINT: Topic<ViewpointReport> = Topic::new("planner/viewpoint", 1, 256, 1, 8);
+
+/// Simulator -> camera: the ink since the last camera frame, at every frame tick (the buffer holds
+/// the lockstep lead of the camera several times over).
+pub const INK: Topic<InkDelta> = Topic::new("sim/ink", 4, 256, 1, 4);
+/// camera -> recorder, rt-control (lockstep pacing): one report per rendered frame.
+pub const CAMERA_REPORT: Topic<CameraReport> = Topic::new("camera/report", 1, 256, 1, 8);
+
+/// A topic of byte blobs with a fixed header (an encoded video frame, an image). One publisher;
+/// its shared memory is sized by the writer's `max_len` times the samples in flight
+/// (`max_subscribers * buffer + history + 1`), so these stay small.
+#[derive(Debug)]
+pub struct BlobTopic<H> {
+    /// Name below the stack prefix.
+    pub name: &'static str,
+    /// Samples a late-joining subscriber receives on connection.
+    pub history: usize,
+    /// Samples a subscriber buffers before the oldest is overwritten.
+    pub buffer: usize,
+    /// Subscribers allowed at once.
+    pub max_subscribers: usize,
+    _header: PhantomData<fn() -> H>,
+}
+
+impl<H> BlobTopic<H> {
+    const fn new(name: &'static str, history: usize, buffer: usize, max_subscribers: usize) -> Self {
+        Self { name, history, buffer, max_subscribers, _header: PhantomData }
+    }
+}
+
+/// camera -> recorder, console: each frame's H.264 access unit (Annex B).
+pub const VIDEO: BlobTopic<VideoHeader> = BlobTopic::new("camera/video", 0, 32, 2);
+/// Longest access unit `camera/video` carries, bytes (an IDR at 1080p is well below).
+pub const VIDEO_MAX_BYTES: usize = 1 << 18;
+/// camera -> console: each rendered frame, RGB8 (only the newest matters).
+pub const IMAGE: BlobTopic<ImageHeader> = BlobTopic::new("camera/image", 1, 1, 2);
 
 /// Upper bound on processes of one stack that open the same service (sim, rt-control, planner,
 /// tablet-io, supervisor/recorder, tests).

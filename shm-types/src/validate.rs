@@ -1,8 +1,9 @@
 //! Checks a receiver runs before it uses a message: every float finite, every enum known.
 
 use crate::messages::{
-    ArmState, CameraCondition, CameraTarget, ControllerFeedback, FrameStatus, PaperCalibration, PenTarget, Phase,
-    RobotMode, RobotState, SimTruth, StopReason, TabletSample, TorqueCommand, ViewpointReport,
+    ArmState, CameraCondition, CameraReport, CameraTarget, ControllerFeedback, FrameStatus, INK_DELTA_MAX, InkDelta,
+    PaperCalibration, PenTarget, Phase, RobotMode, RobotState, SimTruth, StopReason, TabletSample, TorqueCommand,
+    ViewpointReport,
 };
 
 /// Why a message was rejected. Carries no heap data, so it can be produced on the real-time path.
@@ -251,6 +252,34 @@ impl Validate for CameraTarget {
         rigid("t_w_cam", &self.t_w_cam)?;
         within("quality", &[self.quality], 0.0, 1.0)?;
         flag("valid", self.valid, 1)
+    }
+}
+
+impl Validate for InkDelta {
+    fn validate(&self) -> Result<(), ValidationError> {
+        let n = self.width as u64 * self.height as u64;
+        within("count", &[self.count as f64], 0.0, INK_DELTA_MAX as f64)?;
+        flag("more", self.more, 1)?;
+        for (index, &p) in self.pixels[..self.count as usize].iter().enumerate() {
+            if p as u64 >= n {
+                return Err(ValidationError::OutOfRange {
+                    field: "pixels",
+                    index,
+                    value: p as f64,
+                    min: 0.0,
+                    max: n.saturating_sub(1) as f64,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Validate for CameraReport {
+    fn validate(&self) -> Result<(), ValidationError> {
+        rigid("t_w_cam", &self.t_w_cam)?;
+        within("visible_ink_fraction", &[self.visible_ink_fraction], 0.0, 1.0)?;
+        flag("keyframe", self.keyframe, 1)
     }
 }
 

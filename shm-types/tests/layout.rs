@@ -6,6 +6,22 @@ use core::mem::{align_of, offset_of, size_of};
 use shm_types::*;
 
 #[test]
+fn ink_deltas_are_checked_against_their_canvas() {
+    let mut d = InkDelta { width: 10, height: 10, count: 2, ..Default::default() };
+    d.pixels[0] = 5;
+    d.pixels[1] = 99;
+    assert!(d.validate().is_ok());
+    d.pixels[1] = 100;
+    assert!(matches!(d.validate(), Err(ValidationError::OutOfRange { field: "pixels", index: 1, .. })));
+    assert!(InkDelta { count: INK_DELTA_MAX as u32 + 1, ..d }.validate().is_err());
+    assert!(InkDelta { more: 2, count: 0, ..d }.validate().is_err());
+    let mut r = CameraReport { visible_ink_fraction: 0.5, ..Default::default() };
+    r.t_w_cam = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+    assert!(r.validate().is_ok());
+    assert!(CameraReport { visible_ink_fraction: f64::NAN, ..r }.validate().is_err());
+}
+
+#[test]
 fn sizes_and_alignment_are_pinned() {
     assert_eq!((size_of::<Header>(), align_of::<Header>()), (16, 8));
     assert_eq!((size_of::<ArmState>(), align_of::<ArmState>()), (376, 8));
@@ -86,6 +102,11 @@ fn control_message_layouts_are_pinned() {
     assert_eq!(std::mem::offset_of!(ViewpointReport, clearance_violations), 16 + 8 + 8 * 3 + 8 * 4);
     assert_eq!(std::mem::offset_of!(ViewpointReport, clearance_min_m), 16 + 8 + 8 * 3 + 8 * 6);
     assert_eq!(std::mem::offset_of!(ViewpointReport, condition), 16 + 8 + 8 * 3 + 8 * 6 + 8);
+    // The camera's messages (issue 10): no implicit padding either.
+    assert_eq!(size_of::<InkDelta>(), 16 + 8 + 8 + 4 * 4 + 4 * INK_DELTA_MAX);
+    assert_eq!(size_of::<CameraReport>(), 16 + 8 + 128 + 8 * 7 + 4 * 2);
+    assert_eq!(size_of::<VideoHeader>(), 16 + 8 + 4 * 4);
+    assert_eq!(size_of::<ImageHeader>(), 16 + 8 + 128 + 4 * 2);
     for p in 0..6 {
         assert_eq!(Phase::from_u32(p).map(|p| p as u32), Some(p));
     }

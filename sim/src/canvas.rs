@@ -11,14 +11,29 @@ pub struct Canvas {
     pixel_m: f64,
     pixels: Vec<u8>,
     inked: u64,
+    /// Pixels inked since the last [`Canvas::take_fresh`], as `row * width + col`, in order;
+    /// bounded (`FRESH_CAPACITY`), beyond which they are counted in `fresh_dropped` only.
+    fresh: Vec<u32>,
+    fresh_dropped: u64,
 }
+
+/// Most pixels [`Canvas::take_fresh`] hands over at once (a camera frame inks a few hundred).
+pub const FRESH_CAPACITY: usize = 1 << 16;
 
 impl Canvas {
     /// A blank canvas for a sheet of `size_m` (paper x, y) at `pixel_m` per pixel.
     pub fn new(size_m: [f64; 2], pixel_m: f64) -> Self {
         let width = (size_m[0] / pixel_m).round() as usize;
         let height = (size_m[1] / pixel_m).round() as usize;
-        Self { width, height, pixel_m, pixels: vec![255; width * height], inked: 0 }
+        Self {
+            width,
+            height,
+            pixel_m,
+            pixels: vec![255; width * height],
+            inked: 0,
+            fresh: Vec::with_capacity(FRESH_CAPACITY),
+            fresh_dropped: 0,
+        }
     }
 
     /// (width, height) in pixels.
@@ -63,10 +78,26 @@ impl Canvas {
                     if *p != 0 {
                         *p = 0;
                         self.inked += 1;
+                        if self.fresh.len() < FRESH_CAPACITY {
+                            self.fresh.push((row * self.width + col) as u32);
+                        } else {
+                            self.fresh_dropped += 1;
+                        }
                     }
                 }
             }
         }
+    }
+
+    /// Hands the pixels inked since the last call to `f` (in the order they were inked, with the
+    /// running count of pixels inked before the first of them) and forgets them. Pixels beyond
+    /// `FRESH_CAPACITY` are not handed over, only counted: the next call's running count skips
+    /// them, which is how a reader knows. Allocates nothing.
+    pub fn take_fresh(&mut self, f: impl FnOnce(u64, &[u32])) {
+        let first = self.inked - self.fresh.len() as u64 - self.fresh_dropped;
+        f(first, &self.fresh);
+        self.fresh.clear();
+        self.fresh_dropped = 0;
     }
 
     /// Writes an 8-bit grayscale PNG.

@@ -13,8 +13,8 @@ use avatar_core::runtime::{Cycle, Ended, Flow, Task};
 use avatar_core::summary::{ArmSummary, CanvasFile, Published, SimSummary};
 use avatar_core::{rt, shutdown};
 use shm_types::ipc::{Ipc, Reader, Writer};
-use shm_types::services::{ROBOT_STATE, SIM_TRUTH, TORQUE_COMMAND};
-use shm_types::{RobotMode, RobotState, SimTruth, StopReason, TorqueCommand};
+use shm_types::services::{INK, ROBOT_STATE, SIM_TRUTH, TORQUE_COMMAND};
+use shm_types::{INK_DELTA_MAX, InkDelta, RobotMode, RobotState, SimTruth, StopReason, TorqueCommand};
 
 use crate::Simulator;
 
@@ -61,6 +61,11 @@ pub struct Sim {
     ipc: Ipc,
     state_out: Writer<RobotState>,
     truth_out: Writer<SimTruth>,
+    /// The ink since the last camera frame, every `frame_ticks` ticks (a message kept here, 8 kB,
+    /// rather than built on the stack each time).
+    ink_out: Writer<InkDelta>,
+    ink_msg: Box<InkDelta>,
+    frame_ticks: u64,
     commands: Reader<TorqueCommand>,
     log: Digest,
     compute: Histogram,
@@ -103,6 +108,9 @@ impl Sim {
             silent_limit: if mode == Mode::Lockstep { timeout + CONTROLLER_SILENT } else { CONTROLLER_SILENT },
             state_out: ipc.writer(&ROBOT_STATE).map_err(port)?,
             truth_out: ipc.writer(&SIM_TRUTH).map_err(port)?,
+            ink_out: ipc.writer(&INK).map_err(port)?,
+            ink_msg: Box::default(),
+            frame_ticks: cfg.planner.frame_ticks,
             commands: ipc.reader(&TORQUE_COMMAND).map_err(port)?,
             ipc,
             log: Digest::default(),
@@ -118,7 +126,7 @@ impl Sim {
         })
     }
 
-    /// Publishes the current state and truth.
+    /// Publishes the current state and truth, and at a camera frame tick the ink since the last.
     fn publish(&mut self, cycle: &mut Cycle<'_, Note>) {
         let s = self.sim.robot_state();
         let (state_out, truth_out, truth) = (&mut self.state_out, &mut self.truth_out, self.sim.truth());
@@ -126,6 +134,35 @@ impl Sim {
         let _ = cycle.send(|| truth_out.send(truth));
         // What the run's log must hold (header aside: the transport stamps it as it sends).
         self.log.add_message(&s);
+        if s.tick.is_multiple_of(self.frame_ticks) {
+            self.publish_ink(s.tick, cycle);
+        }
+    }
+
+    /// The pixels inked since the last frame tick, in as many [`InkDelta`]s as they fill (at
+    /// least one).
+    fn publish_ink(&mut self, tick: u64, cycle: &mut Cycle<'_, Note>) {
+        let (width, height) = self.sim.canvas().size();
+        let (msg, out) = (&mut *self.ink_msg, &mut self.ink_out);
+        self.sim.canvas_mut().take_fresh(|first, fresh| {
+            let mut chunks = fresh.chunks(INK_DELTA_MAX).peekable();
+            let mut first = first;
+            loop {
+                let chunk = chunks.next().unwrap_or(&[]);
+                msg.tick = tick;
+                msg.first = first;
+                msg.width = width as u32;
+                msg.height = height as u32;
+                msg.count = chunk.len() as u32;
+                msg.pixels[..chunk.len()].copy_from_slice(chunk);
+                msg.more = chunks.peek().is_some() as u32;
+                let _ = cycle.send(|| out.send(*msg));
+                first += chunk.len() as u64;
+                if msg.more == 0 {
+                    break;
+                }
+            }
+        });
     }
 }
 

@@ -179,6 +179,11 @@ impl Simulator {
         &self.canvas
     }
 
+    /// The ink, to take its fresh pixels ([`Canvas::take_fresh`]).
+    pub fn canvas_mut(&mut self) -> &mut Canvas {
+        &mut self.canvas
+    }
+
     /// The paper's true pose and the pen spring.
     pub fn pen(&self) -> &PenContact {
         &self.pen

@@ -18,13 +18,14 @@ use avatar_core::shutdown;
 use nalgebra::{Isometry3, Vector3};
 use serde_json::json;
 use shm_types::buttons::IN_RANGE;
-use shm_types::ipc::{Ipc, Reader};
+use shm_types::ipc::{BlobReader, Ipc, Reader};
 use shm_types::services::{
-    CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIEWPOINT,
+    CAMERA_REPORT, CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIDEO,
+    VIEWPOINT,
 };
 use shm_types::{
-    CameraCondition, CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState, SimTruth,
-    StopReason, ViewpointReport, WireBytes,
+    CameraCondition, CameraReport, CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState,
+    SimTruth, StopReason, VideoHeader, ViewpointReport, WireBytes,
 };
 
 use crate::children::{Stack, clean_dead_nodes, describe, sibling};
@@ -76,6 +77,10 @@ pub(crate) struct Track {
     pub(crate) viewpoints: Vec<ViewpointReport>,
     /// Camera targets received.
     pub(crate) camera_targets: u64,
+    /// Every camera process frame: (tick, visible ink fraction).
+    pub(crate) camera_frames: Vec<(u64, f64)>,
+    /// H.264 access units logged.
+    pub(crate) video_frames: u64,
     /// Every teleoperation target: (tick, tip position in bR, pen down); the pen-down ones are the
     /// commanded path the drawing is measured against.
     pub(crate) operator: Vec<(u64, Vector3<f64>, bool)>,
@@ -111,6 +116,7 @@ impl Track {
         prefault(&mut t.goals, ticks);
         prefault(&mut t.operator, ticks / target_period.max(1) as usize + 1);
         prefault(&mut t.viewpoints, ticks / frame_ticks.max(1) as usize + 1);
+        prefault(&mut t.camera_frames, ticks / frame_ticks.max(1) as usize + 1);
         t
     }
 
@@ -134,6 +140,8 @@ struct Recorder {
     calibrations: Reader<PaperCalibration>,
     camera_targets: Reader<CameraTarget>,
     viewpoints: Reader<ViewpointReport>,
+    camera_reports: Reader<CameraReport>,
+    video: BlobReader<VideoHeader>,
     period_ns: u64,
 }
 
@@ -152,6 +160,8 @@ impl Recorder {
             calibrations: ipc.reader(&PAPER_CALIBRATION).map_err(reader)?,
             camera_targets: ipc.reader(&CAMERA_TARGET).map_err(reader)?,
             viewpoints: ipc.reader(&VIEWPOINT).map_err(reader)?,
+            camera_reports: ipc.reader(&CAMERA_REPORT).map_err(reader)?,
+            video: ipc.blob_reader(&VIDEO).map_err(reader)?,
             period_ns,
         })
     }
@@ -164,6 +174,20 @@ impl Recorder {
     /// Drains every topic; returns how many messages were recorded.
     fn poll(&mut self, t: &mut Track) -> Result<usize, String> {
         let mut n = 0;
+        while let Some(r) = self.camera_reports.try_next() {
+            self.log.record(Raw::CameraReport, r.tick, r.wire_bytes())?;
+            self.foxglove.camera_view(&mut self.log, &r)?;
+            t.camera_frames.push((r.tick, r.visible_ink_fraction));
+            n += 1;
+        }
+        let (log, foxglove) = (&mut self.log, &mut self.foxglove);
+        while let Some(r) = self.video.try_next(|h, bytes| {
+            t.video_frames += 1;
+            foxglove.video(log, h, bytes)
+        }) {
+            r?;
+            n += 1;
+        }
         while let Some(s) = self.states.try_next() {
             self.log.record(Raw::State, s.tick, s.wire_bytes())?;
             self.foxglove.state(&mut self.log, &s)?;
@@ -414,6 +438,9 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
         stack.spawn(name, &sibling(name), &args, terminal, Duration::from_secs(20)).map_err(|e| e.to_string())
     };
     spawn(&mut stack, "sim", &["--duration-s", &max_s.to_string()], false).map_err(stopped)?;
+    // The camera before rt-control too: in lockstep rt-control keeps the stack within a few
+    // frames of it.
+    spawn(&mut stack, "camera", &[], false).map_err(stopped)?;
     // The planner before rt-control: in lockstep rt-control waits for its first camera frame.
     let mut planner_args = vec!["--camera", camera];
     if let Some(k) = &keys {

@@ -12,16 +12,21 @@
 //! | `/tablet` | `tabletinput.TabletInput`: each tablet sample and the target made of it | 200 Hz |
 //! | `/viewpoint` | `viewpoint.Viewpoint`: the planner's report of each camera frame | 30 Hz |
 //! | `/sim/contact` | `simcontact.SimContact`: the simulator's true force, contact and ink | 100 Hz |
+//! | `/camera/video` | `foxglove.CompressedVideo`: the camera process's H.264 (Annex B, one frame a message, an IDR with SPS and PPS every 2 s) in frame `camera/camera` | 30 Hz |
+//! | `/camera/view` | `cameraview.CameraView`: the visible ink, render and encode times, frame size | 30 Hz |
 //!
 //! Times: each message's log time and its `timestamp` are the robot's simulated time from the
 //! run's start (tick x period), as on the raw channels.
 
 use foxglove::Encode;
-use foxglove::messages::{FrameTransform, FrameTransforms, Pose, PoseInFrame, Quaternion, Timestamp, Vector3};
+use foxglove::messages::{
+    CompressedVideo, FrameTransform, FrameTransforms, Pose, PoseInFrame, Quaternion, Timestamp, Vector3,
+};
 use nalgebra::{Isometry3, UnitQuaternion};
 use robot_model::{Data, Model};
 use shm_types::{
-    ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState, SimTruth, ViewpointReport, buttons,
+    CameraReport, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState, SimTruth, VideoHeader,
+    ViewpointReport, buttons,
 };
 
 use avatar_core::config::Config;
@@ -30,6 +35,18 @@ use crate::run_log::RunLog;
 
 /// The Foxglove topics are written every this many ticks (100 Hz at 1 kHz).
 const EVERY_TICKS: u64 = 10;
+
+/// The camera process's report of a frame, for plots.
+#[derive(Debug, Clone, Encode)]
+pub(crate) struct CameraView {
+    /// Share of the inked sheet the frame shows unoccluded, 0..1.
+    pub visible_ink_fraction: f64,
+    pub render_ms: f64,
+    pub encode_ms: f64,
+    /// The frame's H.264 access unit, bytes.
+    pub video_bytes: u64,
+    pub keyframe: bool,
+}
 
 /// rt-control's state of the pen, for plots.
 #[derive(Debug, Clone, Encode)]
@@ -118,10 +135,12 @@ enum Topic {
     Tablet,
     Viewpoint,
     Sim,
+    Video,
+    View,
 }
 
 pub(crate) struct FoxgloveTopics {
-    channels: [u16; 9],
+    channels: [u16; 11],
     model: Model,
     data: Data,
     /// Each arm's base in the world.
@@ -184,6 +203,8 @@ impl FoxgloveTopics {
             log.add_channel::<TabletInput>("/tablet")?,
             log.add_channel::<Viewpoint>("/viewpoint")?,
             log.add_channel::<SimContact>("/sim/contact")?,
+            log.add_channel::<CompressedVideo>("/camera/video")?,
+            log.add_channel::<CameraView>("/camera/view")?,
         ];
         let t_w_paper_nominal = cfg.scene.paper.nominal.to_isometry();
         let nominal_br = cfg.nominal_t_br_paper();
@@ -340,6 +361,30 @@ impl FoxgloveTopics {
             drawn_points: v.drawn_points,
         };
         self.write(log, Topic::Viewpoint, v.tick * self.period_ns, &report)
+    }
+
+    /// One H.264 access unit of the camera process, as `foxglove.CompressedVideo`.
+    pub(crate) fn video(&mut self, log: &mut RunLog, h: &VideoHeader, annex_b: &[u8]) -> Result<(), String> {
+        let ns = h.tick * self.period_ns;
+        let msg = CompressedVideo {
+            timestamp: Some(timestamp(ns)),
+            frame_id: "camera/camera".into(),
+            data: foxglove::bytes::Bytes::copy_from_slice(annex_b),
+            format: "h264".into(),
+        };
+        self.write(log, Topic::Video, ns, &msg)
+    }
+
+    /// The camera process's report of a frame.
+    pub(crate) fn camera_view(&mut self, log: &mut RunLog, r: &CameraReport) -> Result<(), String> {
+        let view = CameraView {
+            visible_ink_fraction: r.visible_ink_fraction,
+            render_ms: r.render_ns as f64 * 1e-6,
+            encode_ms: r.encode_ns as f64 * 1e-6,
+            video_bytes: r.video_bytes,
+            keyframe: r.keyframe == 1,
+        };
+        self.write(log, Topic::View, r.tick * self.period_ns, &view)
     }
 
     /// The paper rt-control calibrated: a frame `paper_calibrated` under the drawing arm's base

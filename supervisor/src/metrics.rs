@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use avatar_core::config::Config;
-use avatar_core::summary::{PlannerSummary, RtControlSummary, Summary, TabletIoSummary};
+use avatar_core::summary::{CameraSummary, PlannerSummary, RtControlSummary, Summary, TabletIoSummary};
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde_json::{Value, json};
 use shm_types::{ArmState, DRAWING_ARM, RobotMode, RobotState, StopReason, ViewpointReport};
@@ -197,6 +197,11 @@ pub fn metrics(
     } else {
         frames.iter().filter(|v| v.pen_tip_visible == 1).count() as f64 / frames.len() as f64
     };
+    // The rendered view: the share of the inked sheet each frame of the drawing showed.
+    let view: Vec<f64> = t.camera_frames.iter().filter(|(k, _)| *k >= t0 && *k < t1).map(|(_, v)| *v).collect();
+    let view_mean = (!view.is_empty()).then(|| view.iter().sum::<f64>() / view.len() as f64);
+    let view_min = view.iter().copied().reduce(f64::min);
+    let camera_summary: Option<CameraSummary> = summary(out);
     let mut step_ms: Vec<f64> = t.viewpoints.iter().map(|v| v.step_ns as f64 * 1e-6).collect();
     let step_max = step_ms.iter().copied().fold(0.0, f64::max);
     let (step_p50, step_p99) = (percentile(&mut step_ms, 0.5), percentile(&mut step_ms, 0.99));
@@ -236,6 +241,20 @@ pub fn metrics(
         "camera_clearance_min_m": t.viewpoints.iter().map(|v| v.clearance_arm_m).fold(0.5, f64::min),
         "camera_clearance_violations": frames.iter().filter(|v| v.clearance_arm_m < cfg.planner.clearance_arm_m).count(),
         "planner_refused_keys": planner.as_ref().map(|p| p.refused_keys),
+        "visible_ink_fraction_mean": view_mean,
+        "visible_ink_fraction_min": view_min,
+        "video_frames": t.video_frames,
+        "video": camera_summary.as_ref().map(|c| json!({
+            "frames": c.frames,
+            "size": [c.width, c.height],
+            "kbit_s": c.video_kbit_s,
+            "keyframes": c.keyframes,
+            "missing_frames": c.video_missing_frames,
+            "skipped_frames": c.skipped_frames,
+            "render_ms": c.render_ms,
+            "encode_ms": c.encode_ms,
+        })),
+        "camera_frame_waits_timed_out": rt.as_ref().map(|r| r.view_waits_timed_out),
         "camera_targets": t.camera_targets,
         "arms_stopped": arms_stopped,
         "camera_waits_timed_out": rt.as_ref().map(|r| r.camera_waits_timed_out),

@@ -13,9 +13,11 @@ use std::path::{Path, PathBuf};
 
 use avatar_core::record_batch::{self, BatchEncoder};
 use shm_types::services::{
-    CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIEWPOINT,
+    CAMERA_REPORT, CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIEWPOINT,
 };
-use shm_types::{CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, RobotState, SimTruth, ViewpointReport};
+use shm_types::{
+    CameraReport, CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, RobotState, SimTruth, ViewpointReport,
+};
 
 /// The raw channels, one per topic of the stack.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -27,11 +29,12 @@ pub(crate) enum Raw {
     Calibration,
     CameraTarget,
     Viewpoint,
+    CameraReport,
 }
 
 /// Topic, Rust type, record size and records per batch (about 250 ms of the topic's rate; one for
 /// the calibration, a rare event).
-const RAW: [(Raw, &str, &str, usize, usize); 7] = [
+const RAW: [(Raw, &str, &str, usize, usize); 8] = [
     (Raw::State, ROBOT_STATE.name, "shm_types::RobotState", size_of::<RobotState>(), 250),
     (Raw::Truth, SIM_TRUTH.name, "shm_types::SimTruth", size_of::<SimTruth>(), 250),
     (Raw::PenTarget, PEN_TARGET.name, "shm_types::PenTarget", size_of::<PenTarget>(), 50),
@@ -39,6 +42,7 @@ const RAW: [(Raw, &str, &str, usize, usize); 7] = [
     (Raw::Calibration, PAPER_CALIBRATION.name, "shm_types::PaperCalibration", size_of::<PaperCalibration>(), 1),
     (Raw::CameraTarget, CAMERA_TARGET.name, "shm_types::CameraTarget", size_of::<CameraTarget>(), 8),
     (Raw::Viewpoint, VIEWPOINT.name, "shm_types::ViewpointReport", size_of::<ViewpointReport>(), 8),
+    (Raw::CameraReport, CAMERA_REPORT.name, "shm_types::CameraReport", size_of::<CameraReport>(), 8),
 ];
 
 /// An MCAP error as a person reads it: an I/O error is the OS's own message ("No space left on

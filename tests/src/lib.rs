@@ -77,6 +77,8 @@ pub fn config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
         // Many stacks share two cores in a test run: a planner can be starved for a quarter of a
         // second, so rt-control waits longer for a camera frame before it goes on without it.
         ("lockstep_wait_ms = 250 ", "lockstep_wait_ms = 1000 ".to_string()),
+        // The camera renders and encodes a small view: dozens of stacks share two cores.
+        ("resolution = [1280, 720]", "resolution = [320, 180]".to_string()),
     ];
     // Every process of the test stack runs SCHED_OTHER and unpinned (all occurrences).
     for (from, to) in base.iter().map(|(f, t)| (*f, t.as_str())) {

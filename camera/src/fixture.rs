@@ -1,0 +1,66 @@
+//! The drawing scene the benchmarks, the example and the tests render: the drawing arm's pen on a
+//! circle of 8 cm round the sheet's centre (by IK, pen vertical), a drawn circle on the canvas.
+
+use avatar_core::config::Config;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use robot_model::Model;
+use robot_model::ik::PandaIk;
+
+/// Radius of the circle the pen follows and that is inked, m.
+pub const CIRCLE_M: f64 = 0.08;
+
+/// A sheet with a drawn circle and the drawing arm's joints along it.
+#[derive(Debug, Clone)]
+pub struct DrawingScene {
+    /// The sheet, at its nominal pose.
+    pub t_w_paper: Isometry3<f64>,
+    /// Canvas size, pixels, and its pixels (0 ink, 255 paper).
+    pub canvas_size: (usize, usize),
+    pub canvas: Vec<u8>,
+    /// The drawing arm's joints with the pen at `poses.len()` points round the circle.
+    pub poses: Vec<[f64; 7]>,
+}
+
+impl DrawingScene {
+    /// The scene of `cfg` with `n` poses round the circle.
+    pub fn new(cfg: &Config, n: usize) -> Result<Self, String> {
+        let model = Model::from_urdf(&cfg.robot.urdf).map_err(|e| e.to_string())?;
+        let ik = PandaIk::from_model(&model).ok_or("the URDF is not a 7-joint arm")?;
+        let paper = &cfg.scene.paper;
+        let t_w_paper = paper.nominal.to_isometry();
+        let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
+        let px = cfg.sim.canvas_pixel_m;
+        let (cw, ch) = ((paper.size_m[0] / px).round() as usize, (paper.size_m[1] / px).round() as usize);
+        let centre = [0.5 * paper.size_m[0], 0.5 * paper.size_m[1]];
+        let on_circle = |a: f64| [centre[0] + CIRCLE_M * a.cos(), centre[1] + CIRCLE_M * a.sin()];
+        let mut canvas = vec![255u8; cw * ch];
+        for k in 0..8000 {
+            let [x, y] = on_circle(k as f64 / 8000.0 * std::f64::consts::TAU);
+            let (c, r) = ((x / px) as usize, (y / px) as usize);
+            for (dc, dr) in [(0, 0), (1, 0), (0, 1), (1, 1), (2, 1), (1, 2)] {
+                canvas[(r + dr) * cw + c + dc] = 0;
+            }
+        }
+        let mut q = cfg.scene.drawing_arm.q_start;
+        let mut poses = Vec::with_capacity(n);
+        for k in 0..n {
+            let [x, y] = on_circle(k as f64 / n as f64 * std::f64::consts::TAU);
+            let p_br = t_w_br.inverse_transform_point(&(t_w_paper * Point3::new(x, y, 0.0))).coords
+                + Vector3::z() * cfg.scene.pen.length_m;
+            let t = Isometry3::from_parts(
+                Translation3::from(p_br),
+                UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+            );
+            // q7 (the redundancy) from pi/4 outwards until one works, as a person would turn the
+            // wrist.
+            let q7s = (0..40)
+                .map(|i| std::f64::consts::FRAC_PI_4 + if i % 2 == 0 { 1.0 } else { -1.0 } * (i / 2) as f64 * 0.05);
+            q = q7s
+                .filter_map(|q7| ik.solve_case_consistent(&t, q7, &q).ok())
+                .next()
+                .ok_or_else(|| format!("no IK solution for the pen at ({x:.3}, {y:.3}) on the paper"))?;
+            poses.push(q);
+        }
+        Ok(Self { t_w_paper, canvas_size: (cw, ch), canvas, poses })
+    }
+}

@@ -1,0 +1,184 @@
+//! The work cell as the camera on the camera arm sees it: the drawing arm's links (the URDF's
+//! visual meshes, or its collision meshes for a link without), the pen, the table, and the sheet
+//! with its ink, rendered from the camera's measured pose by [`crate::raster`].
+
+use avatar_core::config::Config;
+use nalgebra::{Isometry3, Point3, Vector3};
+use robot_model::{Data, FrameId, Model, PackagePaths, fk};
+
+use crate::raster::{self, Fill, Image, Intrinsics, Surface, Texture, Vertex};
+
+/// The pen drawn as a cylinder of this radius along the flange's z (a marker's barrel), m.
+pub const PEN_RADIUS_M: f64 = 0.006;
+/// The sheet is drawn this far above the table top (its thickness, rounded up so that the two
+/// never fight over depth), m.
+pub const SHEET_LIFT_M: f64 = 0.0005;
+/// Half the side of the square table top, centred between the arms, m.
+pub const TABLE_HALF_M: f64 = 1.2;
+
+const ARM_RGB: [f32; 3] = [215.0, 215.0, 220.0];
+const PEN_RGB: [f32; 3] = [40.0, 50.0, 140.0];
+const TABLE_RGB: [u8; 3] = [150, 118, 84];
+const BACKGROUND_RGB: [u8; 3] = [52, 56, 64];
+/// The sheet's paper and ink.
+pub const PAPER_RGB: [u8; 3] = [242, 241, 236];
+pub const INK_RGB: [u8; 3] = [22, 24, 48];
+
+/// One rigid mesh on a link: vertices in the link frame, triangles.
+#[derive(Debug, Clone)]
+struct Part {
+    frame: FrameId,
+    vertices: Vec<Point3<f64>>,
+    triangles: Vec<[u32; 3]>,
+    rgb: [f32; 3],
+    surface: Surface,
+}
+
+/// The scene, sized once; [`Scene::render`] allocates nothing.
+#[derive(Debug)]
+pub struct Scene {
+    model: Model,
+    data: Data,
+    flange: FrameId,
+    t_w_br: Isometry3<f64>,
+    t_w_bl: Isometry3<f64>,
+    t_flange_cam: Isometry3<f64>,
+    parts: Vec<Part>,
+    /// Transformed vertices of the part being drawn (the largest part's size).
+    scratch: Vec<Vector3<f32>>,
+    table_w: [Vector3<f64>; 4],
+    sheet_w: [Vector3<f64>; 4],
+    /// The sheet's size in canvas pixels (texture coordinates of its far corner).
+    sheet_texels: [f32; 2],
+    intrinsics: Intrinsics,
+    palette: [[u8; 3]; 256],
+    /// Triangles drawn in the last frame (after clipping away those behind the camera).
+    pub triangles_drawn: usize,
+}
+
+impl Scene {
+    /// The scene of `cfg` seen through `intrinsics`, the sheet at `t_w_paper` (the real one, where
+    /// the simulator inks it) with a canvas of `canvas_size` pixels. Reads the URDF and its meshes.
+    pub fn new(
+        cfg: &Config,
+        intrinsics: Intrinsics,
+        t_w_paper: Isometry3<f64>,
+        canvas_size: (usize, usize),
+    ) -> Result<Self, String> {
+        let urdf = &cfg.robot.urdf;
+        let model = Model::from_urdf(urdf).map_err(|e| e.to_string())?;
+        let paths = PackagePaths(cfg.robot.package_paths.clone());
+        let geometry = model.visual_geometry(urdf, &paths).map_err(|e| e.to_string())?;
+        let flange = model
+            .frame_id(&cfg.robot.flange_frame)
+            .ok_or_else(|| format!("robot.flange_frame '{}' is not in the URDF", cfg.robot.flange_frame))?;
+        let mut parts = Vec::new();
+        for g in &geometry {
+            let mesh = g.shape.mesh().map_err(|e| e.to_string())?;
+            let origin = g.origin.to_isometry();
+            parts.push(Part {
+                frame: g.frame,
+                vertices: mesh.vertices.iter().map(|v| origin * v).collect(),
+                triangles: mesh.triangles.clone(),
+                rgb: ARM_RGB,
+                surface: Surface::DrawingArm,
+            });
+        }
+        let pen = robot_model::mesh::TriMesh::cylinder(PEN_RADIUS_M, cfg.scene.pen.length_m, 16);
+        let half = 0.5 * cfg.scene.pen.length_m;
+        parts.push(Part {
+            frame: flange,
+            vertices: pen.vertices.iter().map(|v| Point3::new(v.x, v.y, v.z + half)).collect(),
+            triangles: pen.triangles,
+            rgb: PEN_RGB,
+            surface: Surface::Pen,
+        });
+        let most = parts.iter().map(|p| p.vertices.len()).max().unwrap_or(0);
+        let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
+        let t_w_bl = cfg.scene.camera_arm.base.to_isometry();
+        let z = cfg.scene.table_height_m;
+        let (cx, cy) =
+            (0.5 * (t_w_br.translation.x + t_w_bl.translation.x), 0.5 * (t_w_br.translation.y + t_w_bl.translation.y));
+        let table_w = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+            .map(|(sx, sy)| Vector3::new(cx + sx * TABLE_HALF_M, cy + sy * TABLE_HALF_M, z));
+        let [w, h] = cfg.scene.paper.size_m;
+        let sheet_w =
+            [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)].map(|(x, y)| (t_w_paper * Point3::new(x, y, SHEET_LIFT_M)).coords);
+        Ok(Self {
+            data: Data::new(&model),
+            model,
+            flange,
+            t_w_br,
+            t_w_bl,
+            t_flange_cam: cfg.scene.camera.mount.to_isometry(),
+            parts,
+            scratch: vec![Vector3::zeros(); most],
+            table_w,
+            sheet_w,
+            sheet_texels: [canvas_size.0 as f32, canvas_size.1 as f32],
+            intrinsics,
+            palette: raster::palette(INK_RGB, PAPER_RGB),
+            triangles_drawn: 0,
+        })
+    }
+
+    pub fn intrinsics(&self) -> &Intrinsics {
+        &self.intrinsics
+    }
+
+    /// `T_w_cam` of the camera arm at joints `q_cam` (forward kinematics and the mount).
+    pub fn camera_pose(&mut self, q_cam: &[f64; 7]) -> Isometry3<f64> {
+        fk(&self.model, &mut self.data, q_cam);
+        self.t_w_bl * self.data.o_m_i[self.flange].to_isometry() * self.t_flange_cam
+    }
+
+    /// Renders the drawing arm at `q_draw` and the sheet with `canvas` (0 ink, 255 paper, its
+    /// size as given to [`Scene::new`]) from `t_w_cam` into `img` (of the intrinsics' size).
+    pub fn render(&mut self, img: &mut Image, q_draw: &[f64; 7], t_w_cam: &Isometry3<f64>, canvas: &[u8]) {
+        let k = self.intrinsics;
+        img.clear();
+        self.triangles_drawn = 0;
+        let t_cam_w = t_w_cam.inverse();
+        fk(&self.model, &mut self.data, q_draw);
+        // Nearest first: the arm and the pen, then the sheet, then the table, so that the
+        // texture is looked up only where the sheet is in view.
+        for part in &self.parts {
+            let t_cam_link = t_cam_w * self.t_w_br * self.data.o_m_i[part.frame].to_isometry();
+            let (r, t) = (t_cam_link.rotation.to_rotation_matrix().into_inner(), t_cam_link.translation.vector);
+            for (s, v) in self.scratch.iter_mut().zip(&part.vertices) {
+                *s = (r * v.coords + t).cast::<f32>();
+            }
+            for tri in &part.triangles {
+                let p = tri.map(|i| self.scratch[i as usize]);
+                if p.iter().all(|p| p.z < k.near_m as f32) {
+                    continue;
+                }
+                // Flat shading by a head light: the face's normal against the view ray.
+                let n = (p[1] - p[0]).cross(&(p[2] - p[0]));
+                let c = (p[0] + p[1] + p[2]) / 3.0;
+                let lambert = n.dot(&c).abs() / (n.norm() * c.norm()).max(1e-12);
+                let shade = 0.35 + 0.65 * lambert;
+                let rgb = part.rgb.map(|v| (v * shade).min(255.0) as u8);
+                let tri = p.map(|p| Vertex { p, uv: [0.0, 0.0] });
+                raster::draw_triangle(img, &k, &tri, Fill::Flat(rgb), part.surface);
+                self.triangles_drawn += 1;
+            }
+        }
+        let to_cam = |p: &Vector3<f64>| (t_cam_w * Point3::from(*p)).coords.cast::<f32>();
+        let [tw, th] = self.sheet_texels;
+        let uv = [[0.0, 0.0], [tw, 0.0], [tw, th], [0.0, th]];
+        let sheet = self.sheet_w.map(|p| to_cam(&p));
+        let texture =
+            Texture { texels: canvas, width: tw as usize, height: th as usize, dark: INK_RGB, light: PAPER_RGB };
+        for [a, b, c] in [[0, 1, 2], [0, 2, 3]] {
+            let tri = [a, b, c].map(|i| Vertex { p: sheet[i], uv: uv[i] });
+            raster::draw_triangle(img, &k, &tri, Fill::Textured(&texture, &self.palette), Surface::Sheet);
+        }
+        let table = self.table_w.map(|p| to_cam(&p));
+        for [a, b, c] in [[0, 1, 2], [0, 2, 3]] {
+            let tri = [a, b, c].map(|i| Vertex { p: table[i], uv: [0.0, 0.0] });
+            raster::draw_triangle(img, &k, &tri, Fill::Flat(TABLE_RGB), Surface::Table);
+        }
+        img.fill_background(BACKGROUND_RGB);
+    }
+}

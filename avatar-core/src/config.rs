@@ -144,6 +144,10 @@ pub struct PenConfig {
     pub length_m: f64,
     /// Width of the inked line, m.
     pub width_m: f64,
+    /// The pen's body as a camera sees it (and the planner's rays meet it): a barrel of this
+    /// radius from the flange to `tip_length_m` short of the tip, then a cone to the tip, m.
+    pub barrel_radius_m: f64,
+    pub tip_length_m: f64,
     /// The pen's spring and its contact with the paper.
     pub spring: PenSpringConfig,
 }
@@ -666,6 +670,14 @@ impl Config {
         within("run.max_lost_in_a_row", self.run.max_lost_in_a_row as f64, 0.0, 20.0, "libfranka stops after 20")?;
         within("scene.pen.length_m", self.scene.pen.length_m, 0.01, 0.5, "a pen on the flange")?;
         within("scene.pen.width_m", self.scene.pen.width_m, 1e-4, 0.01, "a pen's line")?;
+        within("scene.pen.barrel_radius_m", self.scene.pen.barrel_radius_m, 1e-3, 0.05, "a pen's barrel")?;
+        within(
+            "scene.pen.tip_length_m",
+            self.scene.pen.tip_length_m,
+            1e-3,
+            0.5 * self.scene.pen.length_m,
+            "a pen's tip, at most half the pen",
+        )?;
         let sh = &c.shaping;
         let k = |name: &str| format!("control.shaping.{name}");
         within(&k("tangential_speed_m_s"), sh.tangential_speed_m_s, 1e-3, CART_V, "the Panda's 1.7 m/s")?;

@@ -300,8 +300,9 @@ fn span(
 mod tests {
     use super::*;
 
+    /// 64 x 48 pixels spanning x and y in -1..1 at z = 1.
     fn k() -> Intrinsics {
-        Intrinsics::from_fov(64, 48, [90.0, 73.74])
+        Intrinsics::from_fov(64, 48, [90.0, 90.0])
     }
 
     fn v(x: f32, y: f32, z: f32) -> Vertex {
@@ -318,9 +319,10 @@ mod tests {
             img.clear();
             draw_triangle(&mut img, &k(), &tri, Fill::Flat([255, 0, 0]), Surface::Pen);
             let covered = img.surface.iter().filter(|s| **s == Surface::Pen as u8).count();
-            // Half of the 2 x 2 square at z = 1, which spans the whole 64-pixel width.
-            let expected = 64.0 * 64.0 * 0.5;
-            assert!((covered as f64 - expected).abs() < 80.0, "{covered} vs {expected}");
+            // Half of the 2 x 2 square at z = 1, which spans the whole image; the pixel centres
+            // on the diagonal count once.
+            let expected = 64.0 * 48.0 * 0.5;
+            assert!((covered as f64 - expected).abs() <= 48.0, "{covered} vs {expected}");
             assert_eq!(img.surface_at(2, 2), Surface::Pen as u8);
             assert_eq!(img.surface_at(62, 46), Surface::Background as u8);
         }

@@ -8,8 +8,6 @@ use robot_model::{Data, FrameId, Model, PackagePaths, fk};
 
 use crate::raster::{self, Fill, Image, Intrinsics, Surface, Texture, Vertex};
 
-/// The pen drawn as a cylinder of this radius along the flange's z (a marker's barrel), m.
-pub const PEN_RADIUS_M: f64 = 0.006;
 /// The sheet is drawn this far above the table top (its thickness, rounded up so that the two
 /// never fight over depth), m.
 pub const SHEET_LIFT_M: f64 = 0.0005;
@@ -84,15 +82,23 @@ impl Scene {
                 surface: Surface::DrawingArm,
             });
         }
-        let pen = robot_model::mesh::TriMesh::cylinder(PEN_RADIUS_M, cfg.scene.pen.length_m, 16);
-        let half = 0.5 * cfg.scene.pen.length_m;
-        parts.push(Part {
-            frame: flange,
-            vertices: pen.vertices.iter().map(|v| Point3::new(v.x, v.y, v.z + half)).collect(),
-            triangles: pen.triangles,
-            rgb: PEN_RGB,
-            surface: Surface::Pen,
-        });
+        // The pen (`scene.pen`): its barrel, the very shape the planner's rays meet, and a cone
+        // to the tip.
+        let pen = &cfg.scene.pen;
+        let barrel = pen.length_m - pen.tip_length_m;
+        let g = robot_model::CollisionGeometry::z_cylinder(flange, pen.barrel_radius_m, barrel);
+        let mesh = g.shape.mesh().map_err(|e| e.to_string())?;
+        let origin = g.origin.to_isometry();
+        let mut vertices: Vec<Point3<f64>> = mesh.vertices.iter().map(|v| origin * v).collect();
+        let mut triangles = mesh.triangles.clone();
+        let (n, base) = (24u32, vertices.len() as u32);
+        for i in 0..n {
+            let a = i as f64 / n as f64 * std::f64::consts::TAU;
+            vertices.push(Point3::new(pen.barrel_radius_m * a.cos(), pen.barrel_radius_m * a.sin(), barrel));
+        }
+        vertices.push(Point3::new(0.0, 0.0, pen.length_m));
+        triangles.extend((0..n).map(|i| [base + i, base + (i + 1) % n, base + n]));
+        parts.push(Part { frame: flange, vertices, triangles, rgb: PEN_RGB, surface: Surface::Pen });
         let most = parts.iter().map(|p| p.vertices.len()).max().unwrap_or(0);
         let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
         let t_w_bl = cfg.scene.camera_arm.base.to_isometry();

@@ -231,7 +231,9 @@ impl CameraPlanner {
             .frame_id(&cfg.robot.flange_frame)
             .ok_or_else(|| format!("robot.flange_frame '{}' is not in the URDF", cfg.robot.flange_frame))?;
         let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
-        let occlusion = ArmOcclusion::new(&model, &geometry, t_w_br).map_err(|e| e.to_string())?;
+        // The rays meet the pen's barrel too, as the rendered view shows it.
+        let occluders: Vec<_> = geometry.iter().cloned().chain([crate::occlusion::pen_barrel(cfg, flange)]).collect();
+        let occlusion = ArmOcclusion::new(&model, &occluders, t_w_br).map_err(|e| e.to_string())?;
         let arm = CameraArm::from_config(cfg);
         let clearance =
             Clearance::new(clearance_config(cfg), &model, &geometry, flange, t_w_br, arm.t_w_base, arm.t_flange_cam)

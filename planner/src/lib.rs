@@ -33,7 +33,7 @@ pub mod teleop;
 pub use candidates::{CameraState, Candidate, CandidateParams, CandidateSet};
 pub use clearance::{Clearance, ClearanceConfig, Violation};
 pub use frame::{CameraPlanner, FrameInput, FrameOutput, KeyRefused};
-pub use occlusion::{ArmOcclusion, OcclusionError};
+pub use occlusion::{ArmOcclusion, OcclusionError, pen_barrel};
 pub use plan::{CameraArm, PlanOutput, Planner, PlannerConfig};
 pub use score::{CanvasGrid, Fov, Score, Scorer, Weights};
 /// The camera conditions and what a frame did, as they go on the wire.

@@ -122,6 +122,15 @@ impl OriginScratch {
     }
 }
 
+/// The pen's barrel on the flange as an occluder (`scene.pen`: from the flange to
+/// `tip_length_m` short of the tip, `barrel_radius_m` round; the cone of the tip is left out, so
+/// that the tip itself stays visible): what the rendered camera view shows of the pen, for
+/// [`ArmOcclusion::new`] beside the links' meshes.
+pub fn pen_barrel(cfg: &avatar_core::config::Config, flange: FrameId) -> CollisionGeometry {
+    let pen = &cfg.scene.pen;
+    CollisionGeometry::z_cylinder(flange, pen.barrel_radius_m, pen.length_m - pen.tip_length_m)
+}
+
 impl ArmOcclusion {
     /// Builds one parry mesh per link from `geometry` (as returned by
     /// [`Model::collision_geometry`]): each shape is scaled, moved by its collision origin into

@@ -278,6 +278,18 @@ fn geometry(
     Ok(CollisionGeometry { frame, origin, shape })
 }
 
+impl CollisionGeometry {
+    /// A tool along `frame`'s z (a pen's barrel): a cylinder of `radius` from the frame's origin
+    /// to `length` along z.
+    pub fn z_cylinder(frame: FrameId, radius: f64, length: f64) -> Self {
+        Self {
+            frame,
+            origin: Placement { rotation: Matrix3::identity(), translation: Vector3::new(0.0, 0.0, 0.5 * length) },
+            shape: CollisionShape::Cylinder { radius, length },
+        }
+    }
+}
+
 impl CollisionShape {
     /// The shape as a triangle mesh in its own frame (a mesh file read and scaled; primitives
     /// tessellated: 24 segments around, 12 rings).

@@ -4,6 +4,7 @@
 //! avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR [--force]] [--mode M]
 //!              [--camera au|st|te] [--keys KEYFILE]
 //! avatar run   [--config FILE] [--out DIR [--force]] [--duration-s S] [--mode lockstep|realtime]
+//! avatar export video RUN_DIR [--out FILE.mp4]
 //! avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
 //! ```
 //! Options go in any order; `avatar --help`, `avatar draw --help` and so on list them.
@@ -13,6 +14,7 @@
 
 mod children;
 mod draw_cmd;
+mod export_cmd;
 mod foxglove_topics;
 mod metrics;
 mod model_cmd;
@@ -40,6 +42,9 @@ enum Command {
     Draw(draw_cmd::DrawArgs),
     /// The simulator alone, both arms holding still under their brakes; waits for it, reports.
     Run(run_cmd::RunArgs),
+    /// Data from a run folder in a form other tools read: `export video` writes the camera's
+    /// video as an MP4 file.
+    Export(export_cmd::ExportArgs),
     /// Pose, Jacobian, mass matrix, gravity and Coriolis torques of a frame, as one JSON object.
     Model(model_cmd::ModelArgs),
 }
@@ -49,6 +54,7 @@ fn main() -> ExitCode {
         Command::Model(a) => model_cmd::run(a),
         Command::Run(a) => run_cmd::run(a),
         Command::Draw(a) => draw_cmd::run(a),
+        Command::Export(a) => export_cmd::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

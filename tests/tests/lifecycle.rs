@@ -167,10 +167,10 @@ fn a_killed_supervisor_takes_its_children_with_it_and_the_next_draw_replaces_its
     draw.wait_for("phase teleoperation");
     let children = children_of(draw.child.id());
     let names: Vec<&str> = children.iter().map(|p| p.comm.as_str()).collect();
-    assert_eq!(names, ["planner", "rt-control", "sim", "tablet-io"], "{children:?}");
+    assert_eq!(names, ["camera", "planner", "rt-control", "sim", "tablet-io"], "{children:?}");
     // The simulated-time cap follows the source: 60 s to start, the circle's own duration (as
     // tablet-io --check gives it), 10 s margin.
-    let sim = &children[2];
+    let sim = children.iter().find(|p| p.comm == "sim").unwrap();
     let cmdline = std::fs::read_to_string(format!("/proc/{}/cmdline", sim.pid)).unwrap();
     let args: Vec<&str> = cmdline.split('\0').collect();
     let cap: f64 = args[args.iter().position(|a| *a == "--duration-s").unwrap() + 1].parse().unwrap();

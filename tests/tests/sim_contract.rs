@@ -40,6 +40,7 @@ fn lockstep_counts_a_dead_controller_and_stops_the_arm() {
         "lockstep_counts_a_dead_c",
         &[
             ("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 100"),
+            ("lockstep_wait_ms = 1500", "lockstep_wait_ms = 50"),
             ("lockstep_wait_ms = 1000", "lockstep_wait_ms = 20"),
         ],
         "1.0",
@@ -133,6 +134,7 @@ fn a_malformed_enabled_flag_is_rejected_and_counted() {
         "a_malformed_enabled_flag",
         &[
             ("lockstep_timeout_ms = 2000", "lockstep_timeout_ms = 50"),
+            ("lockstep_wait_ms = 1500", "lockstep_wait_ms = 25"),
             ("lockstep_wait_ms = 1000", "lockstep_wait_ms = 20"),
         ],
         "0.3",

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# setup.sh: the system packages the build and the tests use, installed once on a fresh Debian 12
+# (as root, or with sudo). Everything else comes from crates.io through Cargo.
+#
+#   nasm  OpenH264's x86 assembly (the openh264 crate builds it when nasm is on the PATH): the
+#         camera's H.264 encoding is about twice as fast with it (README, Performance). Without it
+#         the build still works, with the C fallback.
+set -euo pipefail
+packages=(nasm)
+missing=()
+for p in "${packages[@]}"; do
+  command -v "$p" >/dev/null 2>&1 || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup: ${packages[*]} already installed"
+  exit 0
+fi
+sudo=""
+if [ "$(id -u)" -ne 0 ]; then
+  if command -v sudo >/dev/null 2>&1; then sudo="sudo"; else
+    echo "setup: not root and no sudo: install ${missing[*]} (apt-get install ${missing[*]}) and run again" >&2
+    exit 1
+  fi
+fi
+if ! command -v apt-get >/dev/null 2>&1; then
+  echo "setup: no apt-get here: install ${missing[*]} with this system's package manager" >&2
+  exit 1
+fi
+echo "setup: installing ${missing[*]}"
+$sudo apt-get update -qq
+DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
+echo "setup: installed ${missing[*]}"

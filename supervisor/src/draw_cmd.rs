@@ -377,10 +377,14 @@ pub struct DrawArgs {
     /// A key script for --camera te instead of the terminal.
     #[arg(long, value_name = "KEYFILE")]
     keys: Option<String>,
+    /// Run without the camera process: no rendered view, no video in the log (for a machine
+    /// short of CPU, or to measure what the camera costs the rest).
+    #[arg(long)]
+    no_video: bool,
 }
 
 pub fn run(a: DrawArgs) -> Result<(), String> {
-    let DrawArgs { what, run, camera: condition, keys } = a;
+    let DrawArgs { what, run, camera: condition, keys, no_video } = a;
     let crate::run_dir::RunOptions { config, mode, out: out_arg, force } = run;
     let camera = condition.as_str();
     if keys.is_some() && condition != CameraCondition::Teleoperated {
@@ -440,7 +444,9 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
     spawn(&mut stack, "sim", &["--duration-s", &max_s.to_string()], false).map_err(stopped)?;
     // The camera before rt-control too: in lockstep rt-control keeps the stack within a few
     // frames of it.
-    spawn(&mut stack, "camera", &[], false).map_err(stopped)?;
+    if !no_video {
+        spawn(&mut stack, "camera", &[], false).map_err(stopped)?;
+    }
     // The planner before rt-control: in lockstep rt-control waits for its first camera frame.
     let mut planner_args = vec!["--camera", camera];
     if let Some(k) = &keys {

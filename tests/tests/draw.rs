@@ -41,6 +41,11 @@ fn check_shape(shape: &str) {
     let q = |m: &Value| m["viewpoint_quality_mean"].as_f64().unwrap();
     eprintln!("{shape}: viewpoint quality st {:.4}, au {:.4}", q(&st), q(&au));
     assert!(q(&au) > q(&st), "{shape}: au {} is not above st {}", q(&au), q(&st));
+    // The rendered view agrees (issue 10): the share of the ink the frames show unoccluded.
+    let v = |m: &Value| m["visible_ink_fraction_mean"].as_f64().unwrap();
+    eprintln!("{shape}: visible ink st {:.4}, au {:.4}", v(&st), v(&au));
+    assert!(v(&au) > v(&st), "{shape}: the view shows less ink with au ({}) than with st ({})", v(&au), v(&st));
+    assert_eq!(au["video_frames"], au["video"]["frames"], "every rendered frame is in the log's video");
     // The planner's frames covered the drawing (one every 33 ms) and none was skipped or stale.
     let frames = au["viewpoint_frames"].as_f64().unwrap();
     assert!(frames >= au["completion_time_s"].as_f64().unwrap() / 0.033 - 2.0, "{au}");

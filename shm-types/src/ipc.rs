@@ -136,6 +136,18 @@ impl Ipc {
         format!("{}{}", self.prefix, topic.name)
     }
 
+    /// The event service paired with the publish-subscribe service `name` (`full`, for errors).
+    fn event(&self, name: &ServiceName, full: &str) -> Result<EventFactory, IpcError> {
+        self.node
+            .service_builder(name)
+            .event()
+            .max_notifiers(MAX_EVENT_PORTS)
+            .max_listeners(MAX_EVENT_PORTS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| IpcError { service: full.to_string(), reason: format!("event open_or_create failed: {e:?}") })
+    }
+
     fn open<T>(&self, topic: &Topic<T>) -> Result<(PubSubFactory<ipc::Service, T, ()>, EventFactory), IpcError>
     where
         T: Debug + ZeroCopySend + Copy + 'static,
@@ -156,16 +168,7 @@ impl Ipc {
             .max_nodes(MAX_NODES)
             .open_or_create()
             .map_err(|e| err(format!("publish-subscribe open_or_create failed: {e:?}")))?;
-        let event = self
-            .node
-            .service_builder(&name)
-            .event()
-            .max_notifiers(MAX_EVENT_PORTS)
-            .max_listeners(MAX_EVENT_PORTS)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-            .map_err(|e| err(format!("event open_or_create failed: {e:?}")))?;
-        Ok((pubsub, event))
+        Ok((pubsub, self.event(&name, &full)?))
     }
 
     /// Opens a topic for writing.
@@ -226,16 +229,7 @@ impl Ipc {
             .max_nodes(MAX_NODES)
             .open_or_create()
             .map_err(|e| err(format!("publish-subscribe open_or_create failed: {e:?}")))?;
-        let event = self
-            .node
-            .service_builder(&name)
-            .event()
-            .max_notifiers(MAX_EVENT_PORTS)
-            .max_listeners(MAX_EVENT_PORTS)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-            .map_err(|e| err(format!("event open_or_create failed: {e:?}")))?;
-        Ok((pubsub, event))
+        Ok((pubsub, self.event(&name, &full)?))
     }
 
     /// Opens a blob topic for writing blobs of at most `max_len` bytes (its shared memory is

@@ -237,9 +237,12 @@ pub struct CameraSummary {
     /// was inked).
     pub visible_ink_fraction_mean: f64,
     pub visible_ink_fraction_min: f64,
-    /// Canvas pixels inked, as the camera's copy has them, and those it missed.
+    /// Canvas pixels inked, as the camera's copy has them, and those it missed (lost deltas not
+    /// yet mended from a snapshot).
     pub ink_pixels: u64,
     pub ink_pixels_missed: u64,
+    /// The simulator's whole canvas taken over (at the start, and after a gap).
+    pub ink_snapshots: u64,
     pub invalid_messages: u64,
     /// Heap allocations in the loop's cycles after the first hundred, outside the transport's
     /// sends.

@@ -10,7 +10,9 @@
 //!   and renders the newest state; a frame that overruns skips the frames it overlapped (counted).
 //!
 //! The ink comes from the simulator (`sim/ink`) as the pixels inked since the last frame; the
-//! process keeps its own copy of the canvas.
+//! process keeps its own copy of the canvas, which it starts from the simulator's newest whole
+//! canvas (`sim/canvas`, about once a second) and mends from it after a gap, so a camera started
+//! again mid-drawing shows everything drawn.
 
 use std::time::{Duration, Instant};
 
@@ -22,10 +24,11 @@ use avatar_core::runtime::{Cycle, Ended, Flow, Task};
 use avatar_core::summary::{CameraSummary, Percentiles};
 use avatar_core::{rt, shutdown};
 use nalgebra::{Isometry3, Point3};
-use shm_types::ipc::{BlobWriter, Ipc, Reader, Writer};
-use shm_types::services::{CAMERA_REPORT, IMAGE, INK, ROBOT_STATE, VIDEO, VIDEO_MAX_BYTES};
+use shm_types::ipc::{BlobReader, BlobWriter, Ipc, Reader, Writer};
+use shm_types::services::{CAMERA_REPORT, CANVAS, IMAGE, INK, ROBOT_STATE, VIDEO, VIDEO_MAX_BYTES};
 use shm_types::{
-    CAMERA_ARM, CameraReport, DRAWING_ARM, ImageHeader, InkDelta, RobotState, Validate, ValidationError, VideoHeader,
+    CAMERA_ARM, CameraReport, CanvasHeader, DRAWING_ARM, ImageHeader, InkDelta, RobotState, Validate, ValidationError,
+    VideoHeader,
 };
 
 use crate::raster::{Image, Intrinsics, Surface};
@@ -44,6 +47,7 @@ pub enum Note {
     InkRejected { tick: u64, error: ValidationError },
     InkGap { tick: u64, missed: u64 },
     VideoTooLong { tick: u64, bytes: usize },
+    InkRecovered { pixels: u64 },
     EncodeFailed { tick: u64 },
 }
 
@@ -60,6 +64,9 @@ impl std::fmt::Display for Note {
                 "tick {tick}: an access unit of {bytes} bytes is longer than camera/video carries ({VIDEO_MAX_BYTES}); \
                  the frame is missing from the video"
             ),
+            Self::InkRecovered { pixels } => {
+                write!(f, "the canvas taken over from the simulator's snapshot: {pixels} inked pixels")
+            }
             Self::EncodeFailed { tick } => write!(f, "tick {tick}: the H.264 encoder failed; the frame is missing"),
         }
     }
@@ -76,8 +83,12 @@ pub struct InkCopy {
     pub inked: Vec<u32>,
     /// Pixels inked in the run so far as the deltas counted them (including any missed).
     pub expected: u64,
-    /// Pixels missed (deltas lost).
+    /// Pixels missed (deltas lost) and not yet recovered from a snapshot.
     pub missed: u64,
+    /// A snapshot of the whole canvas is wanted (at the start, and after a gap).
+    pub needs_snapshot: bool,
+    /// Snapshots taken over.
+    pub snapshots: u64,
 }
 
 impl InkCopy {
@@ -89,13 +100,37 @@ impl InkCopy {
             inked: Vec::with_capacity(width * height),
             expected: 0,
             missed: 0,
+            needs_snapshot: true,
+            snapshots: 0,
         }
+    }
+
+    /// Takes over the simulator's whole canvas (`sim/canvas`) if it is of this size and holds at
+    /// least what the deltas so far told of; whether it did.
+    pub fn load_snapshot(&mut self, h: &CanvasHeader, pixels: &[u8]) -> bool {
+        if h.width as usize != self.width || h.height as usize != self.height || pixels.len() != self.canvas.len() {
+            return false;
+        }
+        if h.inked < self.expected {
+            return false;
+        }
+        self.canvas.copy_from_slice(pixels);
+        self.inked.clear();
+        self.inked.extend(self.canvas.iter().enumerate().filter(|(_, p)| **p == 0).map(|(i, _)| i as u32));
+        self.expected = h.inked;
+        self.missed = 0;
+        self.needs_snapshot = false;
+        self.snapshots += 1;
+        true
     }
 
     /// Applies one delta; the number of pixels found missing before it.
     pub fn apply(&mut self, d: &InkDelta) -> u64 {
         let gap = d.first.saturating_sub(self.expected);
         self.missed += gap;
+        if gap > 0 {
+            self.needs_snapshot = true;
+        }
         for &p in &d.pixels[..d.count as usize] {
             let c = &mut self.canvas[p as usize];
             if *c != 0 {
@@ -152,6 +187,7 @@ pub struct CameraProcess {
     _ipc: Ipc,
     states: Reader<RobotState>,
     deltas: Reader<InkDelta>,
+    canvas_in: BlobReader<CanvasHeader>,
     reports: Writer<CameraReport>,
     video_out: BlobWriter<VideoHeader>,
     image_out: BlobWriter<ImageHeader>,
@@ -208,6 +244,7 @@ impl CameraProcess {
             pixel_m,
             states: ipc.reader(&ROBOT_STATE).map_err(port)?,
             deltas: ipc.reader(&INK).map_err(port)?,
+            canvas_in: ipc.blob_reader(&CANVAS).map_err(port)?,
             reports: ipc.writer(&CAMERA_REPORT).map_err(port)?,
             video_out: ipc.blob_writer(&VIDEO, VIDEO_MAX_BYTES).map_err(port)?,
             image_out: ipc.blob_writer(&IMAGE, 3 * w * h).map_err(port)?,
@@ -235,6 +272,13 @@ impl CameraProcess {
     /// Applies every ink delta up to tick `upto`; in lockstep waits until the delta of `upto`
     /// itself (and those that follow it in the same tick) are in.
     fn take_ink(&mut self, upto: u64, cycle: &mut Cycle<'_, Note>) -> bool {
+        if self.ink.needs_snapshot {
+            let ink = &mut self.ink;
+            if self.canvas_in.try_next(|h, pixels| ink.load_snapshot(h, pixels)) == Some(true) && !ink.inked.is_empty()
+            {
+                cycle.note(Note::InkRecovered { pixels: ink.inked.len() as u64 });
+            }
+        }
         loop {
             let d = match self.mode {
                 Mode::Lockstep => {
@@ -462,6 +506,7 @@ impl Task for CameraProcess {
             visible_ink_fraction_min: self.visible_min,
             ink_pixels: self.ink.inked.len() as u64,
             ink_pixels_missed: self.ink.missed,
+            ink_snapshots: self.ink.snapshots,
             invalid_messages: self.invalid,
             cycle_allocations: allocations.allocations,
             transport_allocations: allocations.transport,

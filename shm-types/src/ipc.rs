@@ -87,7 +87,8 @@ stamped!(
     crate::InkDelta,
     crate::CameraReport,
     crate::VideoHeader,
-    crate::ImageHeader
+    crate::ImageHeader,
+    crate::CanvasHeader
 );
 
 /// The shortest sleep [`Reader::wait`] asks iceoryx2 for (see there).

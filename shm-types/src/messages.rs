@@ -690,3 +690,21 @@ pub struct ImageHeader {
     pub width: u32,
     pub height: u32,
 }
+
+/// The header of the simulator's whole canvas on `sim/canvas` (0 ink, 255 paper, row-major, the
+/// bytes follow as the blob), published about once a second: what a camera that starts late (a
+/// restart) begins from before it applies the [`InkDelta`]s.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::CanvasHeader")]
+#[repr(C)]
+pub struct CanvasHeader {
+    /// Message header.
+    pub header: Header,
+    /// The robot tick the canvas is complete up to.
+    pub tick: u64,
+    /// Pixels inked in it (the running count of [`InkDelta::first`]).
+    pub inked: u64,
+    /// Its size, pixels.
+    pub width: u32,
+    pub height: u32,
+}

@@ -7,8 +7,8 @@
 use core::marker::PhantomData;
 
 use crate::messages::{
-    CameraReport, CameraTarget, ControllerFeedback, ImageHeader, InkDelta, PaperCalibration, PenTarget, RobotState,
-    SimTruth, TorqueCommand, VideoHeader, ViewpointReport,
+    CameraReport, CameraTarget, CanvasHeader, ControllerFeedback, ImageHeader, InkDelta, PaperCalibration, PenTarget,
+    RobotState, SimTruth, TorqueCommand, VideoHeader, ViewpointReport,
 };
 
 /// A topic: name, payload type and the options it is created with.
@@ -94,6 +94,11 @@ impl<H> BlobTopic<H> {
 pub const VIDEO: BlobTopic<VideoHeader> = BlobTopic::new("camera/video", 0, 32, 2);
 /// Longest access unit `camera/video` carries, bytes (an IDR at 1080p is well below).
 pub const VIDEO_MAX_BYTES: usize = 1 << 18;
+/// Simulator -> camera: the whole canvas about once a second (the newest is kept for a camera
+/// that starts late).
+pub const CANVAS: BlobTopic<CanvasHeader> = BlobTopic::new("sim/canvas", 1, 1, 2);
+/// Simulator ticks between two `sim/canvas` snapshots (at a camera frame tick).
+pub const CANVAS_EVERY_TICKS: u64 = 990;
 /// camera -> console: each rendered frame, RGB8 (only the newest matters).
 pub const IMAGE: BlobTopic<ImageHeader> = BlobTopic::new("camera/image", 1, 1, 2);
 

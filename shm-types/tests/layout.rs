@@ -107,6 +107,7 @@ fn control_message_layouts_are_pinned() {
     assert_eq!(size_of::<CameraReport>(), 16 + 8 + 128 + 8 * 7 + 4 * 2);
     assert_eq!(size_of::<VideoHeader>(), 16 + 8 + 4 * 4);
     assert_eq!(size_of::<ImageHeader>(), 16 + 8 + 128 + 4 * 2);
+    assert_eq!(size_of::<CanvasHeader>(), 16 + 8 + 8 + 4 * 2);
     for p in 0..6 {
         assert_eq!(Phase::from_u32(p).map(|p| p as u32), Some(p));
     }

@@ -12,9 +12,9 @@ use avatar_core::record_batch::Digest;
 use avatar_core::runtime::{Cycle, Ended, Flow, Task};
 use avatar_core::summary::{ArmSummary, CanvasFile, Published, SimSummary};
 use avatar_core::{rt, shutdown};
-use shm_types::ipc::{Ipc, Reader, Writer};
-use shm_types::services::{INK, ROBOT_STATE, SIM_TRUTH, TORQUE_COMMAND};
-use shm_types::{INK_DELTA_MAX, InkDelta, RobotMode, RobotState, SimTruth, StopReason, TorqueCommand};
+use shm_types::ipc::{BlobWriter, Ipc, Reader, Writer};
+use shm_types::services::{CANVAS, CANVAS_EVERY_TICKS, INK, ROBOT_STATE, SIM_TRUTH, TORQUE_COMMAND};
+use shm_types::{CanvasHeader, INK_DELTA_MAX, InkDelta, RobotMode, RobotState, SimTruth, StopReason, TorqueCommand};
 
 use crate::Simulator;
 
@@ -65,6 +65,8 @@ pub struct Sim {
     /// rather than built on the stack each time).
     ink_out: Writer<InkDelta>,
     ink_msg: Box<InkDelta>,
+    /// The whole canvas every `CANVAS_EVERY_TICKS`, for a camera that starts late.
+    canvas_out: BlobWriter<CanvasHeader>,
     frame_ticks: u64,
     commands: Reader<TorqueCommand>,
     log: Digest,
@@ -97,6 +99,7 @@ impl Sim {
         let timeout = Duration::from_millis(cfg.run.lockstep_timeout_ms);
         let ipc = Ipc::new(run_id, "sim").map_err(|e| e.to_string())?;
         let port = |e: shm_types::ipc::IpcError| e.to_string();
+        let canvas_bytes = sim_canvas_bytes(&sim);
         Ok(Self {
             sim,
             mode,
@@ -109,6 +112,7 @@ impl Sim {
             state_out: ipc.writer(&ROBOT_STATE).map_err(port)?,
             truth_out: ipc.writer(&SIM_TRUTH).map_err(port)?,
             ink_out: ipc.writer(&INK).map_err(port)?,
+            canvas_out: ipc.blob_writer(&CANVAS, canvas_bytes).map_err(port)?,
             ink_msg: Box::default(),
             frame_ticks: cfg.planner.frame_ticks,
             commands: ipc.reader(&TORQUE_COMMAND).map_err(port)?,
@@ -137,6 +141,19 @@ impl Sim {
         if s.tick.is_multiple_of(self.frame_ticks) {
             self.publish_ink(s.tick, cycle);
         }
+        if s.tick.is_multiple_of(CANVAS_EVERY_TICKS) {
+            let c = self.sim.canvas();
+            let (width, height) = c.size();
+            let header = CanvasHeader {
+                tick: s.tick,
+                inked: c.inked_pixels(),
+                width: width as u32,
+                height: height as u32,
+                ..Default::default()
+            };
+            let out = &mut self.canvas_out;
+            let _ = cycle.send(|| out.send(header, c.pixels()));
+        }
     }
 
     /// The pixels inked since the last frame tick, in as many [`InkDelta`]s as they fill (at
@@ -164,6 +181,12 @@ impl Sim {
             }
         });
     }
+}
+
+/// The canvas's size in bytes (one a pixel).
+fn sim_canvas_bytes(sim: &Simulator) -> usize {
+    let (w, h) = sim.canvas().size();
+    w * h
 }
 
 /// Non-finite torques are the robot's to handle (it stops the arm with a reason); a malformed

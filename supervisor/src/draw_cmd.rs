@@ -43,8 +43,8 @@ const OUT_OF_RANGE_DONE_S: f64 = 0.5;
 const START_ALLOWANCE_S: f64 = 60.0;
 /// ... plus this margin after it (the 2 s pen-up end and the stop).
 const END_MARGIN_S: f64 = 10.0;
-/// The planner is started again at most this many times in a run.
-const MAX_PLANNER_RESTARTS: u32 = 5;
+/// The planner, and the camera process, are each started again at most this many times in a run.
+const MAX_RESTARTS: u32 = 5;
 
 pub(crate) fn pose(m: &[f64; 16]) -> Isometry3<f64> {
     avatar_core::row_major::from_row_major(m).unwrap_or_else(|_| Isometry3::identity())
@@ -471,7 +471,7 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
     let wall0 = Instant::now();
     let mut last_progress = Instant::now();
     let mut last_child_check = Instant::now();
-    let mut planner_restarts = 0u32;
+    let (mut planner_restarts, mut camera_restarts) = (0u32, 0u32);
     let failure: Option<String> = loop {
         let n = match rec.poll(&mut track) {
             Ok(n) => n,
@@ -497,22 +497,31 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
                          {source_s:.1} s, {END_MARGIN_S} s margin) before the drawing was over"
                     ));
                 }
-                if name != "planner" || planner_restarts >= MAX_PLANNER_RESTARTS || shutdown::requested() {
+                let restarts = match name.as_str() {
+                    "planner" => &mut planner_restarts,
+                    "camera" => &mut camera_restarts,
+                    _ => break Some(format!("{name} {}", describe(&status))),
+                };
+                if *restarts >= MAX_RESTARTS || shutdown::requested() {
                     break Some(format!("{name} {}", describe(&status)));
                 }
-                // The drawing goes on without the camera planner: rt-control holds the camera
-                // arm; a new planner takes over with the canvas memory the old one saved.
-                planner_restarts += 1;
+                // The drawing goes on without the camera planner (rt-control holds the camera
+                // arm; a new planner takes over with the canvas memory the old one saved) or
+                // without the camera process (the view pauses; rt-control stops waiting for it; a
+                // new camera starts from the simulator's canvas).
+                *restarts += 1;
+                let what = if name == "planner" { "the camera holds" } else { "the view pauses" };
                 println!(
-                    "avatar: planner {}; the camera holds; starting it again ({planner_restarts} of at most {MAX_PLANNER_RESTARTS})",
-                    describe(&status)
+                    "avatar: {name} {}; {what}; starting it again ({} of at most {MAX_RESTARTS})",
+                    describe(&status),
+                    *restarts
                 );
-                clean_dead_nodes("after the planner died");
+                clean_dead_nodes(&format!("after the {name} died"));
                 let t0 = Instant::now();
-                if let Err(e) = stack.restart("planner", Duration::from_secs(20)) {
-                    break Some(format!("planner could not be started again: {e}"));
+                if let Err(e) = stack.restart(&name, Duration::from_secs(20)) {
+                    break Some(format!("{name} could not be started again: {e}"));
                 }
-                println!("avatar: planner running again after {:.0} ms", t0.elapsed().as_secs_f64() * 1e3);
+                println!("avatar: {name} running again after {:.0} ms", t0.elapsed().as_secs_f64() * 1e3);
             }
             last_child_check = Instant::now();
         }
@@ -565,6 +574,7 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
     };
     let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
     let mut metrics = crate::metrics::metrics(&cfg, mode_s, camera, planner_restarts, &track, &shape, &out)?;
+    metrics["camera_restarts"] = json!(camera_restarts);
     metrics["outcome"] = outcome;
     crate::run_dir::write_metrics(&out, &metrics)?;
     if let Some(f) = failure {

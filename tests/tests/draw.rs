@@ -296,6 +296,9 @@ fn the_shipped_foxglove_layout_names_only_what_the_log_has(path: &std::path::Pat
         for topic in panel["topics"].as_object().into_iter().flatten().map(|(t, _)| t) {
             paths.push(topic.clone());
         }
+        if let Some(topic) = panel["imageMode"]["imageTopic"].as_str() {
+            paths.push(topic.to_string());
+        }
         assert!(layout["layout"].to_string().contains(&format!("\"{id}\"")), "panel {id} is not placed in the layout");
     }
     assert!(paths.len() >= 20, "{paths:?}");
@@ -344,11 +347,13 @@ fn the_real_time_loops_allocated_nothing(out: &std::path::Path) {
     // tablet-io steps on every state in lockstep and publishes on every fifth.
     assert!(tablet.cycles_counted > 20_000, "{tablet:?}");
     assert_eq!(tablet.cycle_allocations, 0, "tablet-io's cycle allocated: {tablet:?}");
-    // Sends a cycle: two each for the simulator (state and truth), rt-control (feedback and
-    // command) and the planner (target and report), one in five for tablet-io; one allocation per
-    // send, and a few hundred more when a peer connects.
+    // Sends a cycle: two each for the simulator (state and truth; and the ink every camera frame,
+    // the whole canvas every 990 ticks), rt-control (feedback and command) and the planner (target
+    // and report), one in five for tablet-io; one allocation per send, and a few hundred more when
+    // a peer connects.
+    let k = sim.ticks_counted;
     for (name, cycles, sends, allocs) in [
-        ("sim", sim.ticks_counted, 2 * sim.ticks_counted, sim.transport_allocations),
+        ("sim", k, 2 * k + k / 33 + k / shm_types::services::CANVAS_EVERY_TICKS, sim.transport_allocations),
         ("rt-control", rt.cycles_counted, 2 * rt.cycles_counted, rt.transport_allocations),
         ("planner", planner.cycles_counted, 2 * planner.cycles_counted, planner.transport_allocations),
         ("tablet-io", tablet.cycles_counted, tablet.cycles_counted / 5, tablet.transport_allocations),

@@ -3,6 +3,7 @@
 //! every 2 s, and the same bytes on two lockstep runs.
 
 use std::process::Command;
+use std::time::Duration;
 
 use avatar_core::summary::{CameraSummary, Summary};
 use camera::video::nal_types;
@@ -132,4 +133,64 @@ fn the_exported_mp4_holds_every_frame_and_decodes(run: &std::path::Path, logged:
         }
     }
     assert!(decoded + 2 >= n, "{decoded} of {n} samples decoded to a picture");
+}
+
+/// The camera process killed mid-drawing: the drawing goes on, the supervisor starts it again,
+/// and the new camera starts from the simulator's canvas, so its view has every inked pixel.
+#[test]
+fn a_killed_camera_is_started_again_and_shows_everything_drawn() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = scratch("kill-camera");
+    let cfg = config(&dir, &[]);
+    let out = dir.join("run");
+    let mut child = Command::new(bin("avatar"))
+        .args(["draw", "circle", "--camera", "st", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let stderr = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line.clone());
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    // Well into the drawing (some ink down), the camera dies.
+    let mut teleop = None;
+    while let Ok(line) = rx.recv_timeout(Duration::from_secs(60)) {
+        if line.contains("phase teleoperation") {
+            teleop = Some(std::time::Instant::now());
+            break;
+        }
+    }
+    assert!(teleop.is_some(), "teleoperation never started");
+    std::thread::sleep(Duration::from_millis(1500));
+    let pid = tests::child_pid(child.id(), "camera").expect("a camera child");
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let lines: Vec<String> = stdout.lines().map_while(Result::ok).collect();
+    let status = child.wait().unwrap();
+    let err = reader.join().unwrap();
+    let stdout = lines.join("\n");
+    assert!(status.success(), "{stdout}\n{err}");
+    assert!(stdout.contains("camera was killed by signal 9") && stdout.contains("camera running again"), "{stdout}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["camera_restarts"], 1, "{m}");
+    assert_eq!(m["lost_commands"], 0, "{m}");
+    assert_eq!(m["arms_stopped"], serde_json::json!([]), "{m}");
+    // The new camera's copy of the ink is the simulator's, whole.
+    let cam = CameraSummary::read(&out).unwrap();
+    let sim: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sim_summary.json")).unwrap()).unwrap();
+    assert!(cam.ink_snapshots >= 1, "{cam:?}");
+    assert_eq!(cam.ink_pixels_missed, 0, "{cam:?}");
+    assert_eq!(Some(cam.ink_pixels), sim["inked_pixels"].as_u64(), "{cam:?}\n{sim}");
+    assert!(err.contains("the canvas taken over from the simulator's snapshot"), "{err}");
 }

@@ -4,6 +4,7 @@
 //! command-line options the processes share ([`cli`]).
 
 pub mod alloc_count;
+pub mod annex_b;
 pub mod bench;
 pub mod cli;
 pub mod config;

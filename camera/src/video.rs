@@ -116,18 +116,4 @@ impl Video {
 }
 
 /// The NAL unit types of an Annex B access unit, in order (7 SPS, 8 PPS, 5 IDR slice, 1 slice).
-pub fn nal_types(annex_b: &[u8]) -> Vec<u8> {
-    let mut types = Vec::new();
-    let mut i = 0;
-    while i + 3 <= annex_b.len() {
-        if annex_b[i] == 0 && annex_b[i + 1] == 0 && annex_b[i + 2] == 1 {
-            if let Some(b) = annex_b.get(i + 3) {
-                types.push(b & 0x1f);
-            }
-            i += 3;
-        } else {
-            i += 1;
-        }
-    }
-    types
-}
+pub use avatar_core::annex_b::nal_types;

@@ -8,6 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
+use avatar_core::annex_b::nal_units;
 use foxglove::Decode;
 use foxglove::messages::CompressedVideo;
 
@@ -36,34 +37,10 @@ pub fn run(args: ExportArgs) -> Result<(), String> {
         Export::Video { run, out } => {
             let out = out.unwrap_or_else(|| run.join("camera.mp4"));
             let (frames, seconds) = video(&run.join("log.mcap"), &out)?;
-            println!("avatar: {} : {frames} frames, {seconds:.2} s", out.display());
+            println!("avatar: wrote {}: {frames} frames, {seconds:.2} s", out.display());
             Ok(())
         }
     }
-}
-
-/// The NAL units of an Annex B access unit, without their start codes.
-fn nal_units(annex_b: &[u8]) -> Vec<&[u8]> {
-    let mut starts = Vec::new();
-    let mut i = 0;
-    while i + 3 <= annex_b.len() {
-        if annex_b[i] == 0 && annex_b[i + 1] == 0 && annex_b[i + 2] == 1 {
-            starts.push(i + 3);
-            i += 3;
-        } else {
-            i += 1;
-        }
-    }
-    let mut units = Vec::with_capacity(starts.len());
-    for (k, &s) in starts.iter().enumerate() {
-        let mut e = starts.get(k + 1).map_or(annex_b.len(), |n| n - 3);
-        // A four-byte start code leaves a zero byte at the end of the unit before it.
-        while e > s && annex_b[e - 1] == 0 && k + 1 < starts.len() {
-            e -= 1;
-        }
-        units.push(&annex_b[s..e]);
-    }
-    units
 }
 
 /// Writes the log's `/camera/video` to `out`; (frames, seconds).

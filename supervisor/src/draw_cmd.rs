@@ -617,6 +617,18 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
         m["planner_step_ms"]["max"].as_f64().unwrap_or(0.0),
     );
     println!("  {}", out.join("drawing.png").display());
+    if let Some(v) = m["video"].as_object() {
+        println!(
+            "  the camera's view: {} frames of {} x {}, {:.0} kbit/s, visible ink {:.1} % (min {:.1} %); \
+             `avatar export video {out_s}` writes it as an MP4",
+            v["frames"],
+            v["size"][0],
+            v["size"][1],
+            v["kbit_s"].as_f64().unwrap_or(0.0),
+            m["visible_ink_fraction_mean"].as_f64().unwrap_or(0.0) * 100.0,
+            m["visible_ink_fraction_min"].as_f64().unwrap_or(0.0) * 100.0,
+        );
+    }
     Ok(())
 }
 

@@ -184,10 +184,7 @@ impl Ipc {
             .max_loaned_samples(2)
             .create()
             .map_err(|e| IpcError { service: full.clone(), reason: format!("publisher: {e:?}") })?;
-        let notifier = event
-            .notifier_builder()
-            .create()
-            .map_err(|e| IpcError { service: full.clone(), reason: format!("notifier: {e:?}") })?;
+        let notifier = notifier(&event, &full)?;
         Ok(Writer { publisher, notifier, pubsub, seq: 0 })
     }
 
@@ -202,10 +199,7 @@ impl Ipc {
             .subscriber_builder()
             .create()
             .map_err(|e| IpcError { service: full.clone(), reason: format!("subscriber: {e:?}") })?;
-        let listener = event
-            .listener_builder()
-            .create()
-            .map_err(|e| IpcError { service: full.clone(), reason: format!("listener: {e:?}") })?;
+        let listener = listener(&event, &full)?;
         Ok(Reader { subscriber, listener, pubsub })
     }
 
@@ -247,10 +241,7 @@ impl Ipc {
             .max_loaned_samples(1)
             .create()
             .map_err(|e| IpcError { service: full.clone(), reason: format!("publisher: {e:?}") })?;
-        let notifier = event
-            .notifier_builder()
-            .create()
-            .map_err(|e| IpcError { service: full.clone(), reason: format!("notifier: {e:?}") })?;
+        let notifier = notifier(&event, &full)?;
         Ok(BlobWriter { publisher, notifier, max_len, seq: 0 })
     }
 
@@ -265,12 +256,42 @@ impl Ipc {
             .subscriber_builder()
             .create()
             .map_err(|e| IpcError { service: full.clone(), reason: format!("subscriber: {e:?}") })?;
-        let listener = event
-            .listener_builder()
-            .create()
-            .map_err(|e| IpcError { service: full.clone(), reason: format!("listener: {e:?}") })?;
+        let listener = listener(&event, &full)?;
         Ok(BlobReader { subscriber, listener, pubsub })
     }
+}
+
+/// The notifier of a topic's event service (`full`: the topic's name, for errors).
+fn notifier(event: &EventFactory, full: &str) -> Result<Notifier<ipc::Service>, IpcError> {
+    event
+        .notifier_builder()
+        .create()
+        .map_err(|e| IpcError { service: full.to_string(), reason: format!("notifier: {e:?}") })
+}
+
+/// The listener of a topic's event service.
+fn listener(event: &EventFactory, full: &str) -> Result<Listener<ipc::Service>, IpcError> {
+    event
+        .listener_builder()
+        .create()
+        .map_err(|e| IpcError { service: full.to_string(), reason: format!("listener: {e:?}") })
+}
+
+/// Fills a message header as it is sent: the writer's next sequence number, CLOCK_MONOTONIC.
+fn stamp(h: &mut Header, seq: &mut u64) {
+    h.seq = *seq;
+    h.stamp_ns = monotonic_ns();
+    *seq += 1;
+}
+
+/// Sleeps on `listener` until a writer notifies or `timeout` passes; consumes the pending
+/// notifications.
+fn wait(listener: &Listener<ipc::Service>, timeout: Duration) {
+    // iceoryx2 0.10 waits on a unix datagram socket whose SO_RCVTIMEO is the timeout cut to whole
+    // microseconds, and a zero timeval means no timeout at all: a wait of under 1 us (the
+    // remainder of a longer one) would sleep until the next notification, however late it comes,
+    // or forever once the writer is gone. Never ask for less than 1 us.
+    let _ = listener.timed_wait(|_| {}, timeout.max(MIN_WAIT));
 }
 
 /// The writing end of a blob topic.
@@ -293,10 +314,7 @@ impl<H: Debug + ZeroCopySend + Copy + Default + Stamped + 'static> BlobWriter<H>
         if len > self.max_len {
             return Err(SendError::TooLong);
         }
-        let h = header.header_mut();
-        h.seq = self.seq;
-        h.stamp_ns = monotonic_ns();
-        self.seq += 1;
+        stamp(header.header_mut(), &mut self.seq);
         let mut sample = self.publisher.loan_slice_uninit(len).map_err(|_| SendError::Loan)?;
         *sample.user_header_mut() = header;
         let mut sample = sample.write_from_fn(|_| 0u8);
@@ -331,7 +349,7 @@ impl<H: Debug + ZeroCopySend + Copy + Default + 'static> BlobReader<H> {
 
     /// Sleeps until a writer notifies or `timeout` passes (see [`Reader::wait`]).
     pub fn wait(&mut self, timeout: Duration) {
-        let _ = self.listener.timed_wait(|_| {}, timeout.max(MIN_WAIT));
+        wait(&self.listener, timeout);
     }
 
     /// Publishers currently connected to the topic.
@@ -353,10 +371,7 @@ impl<T: Debug + ZeroCopySend + Copy + Stamped + 'static> Writer<T> {
     /// Once the set of subscribers is stable it allocates one small block per call, inside
     /// iceoryx2 0.10's `loan_uninit` (the sample's shared state; `tests/tests/ipc_no_alloc.rs`).
     pub fn send(&mut self, mut value: T) -> Result<(), SendError> {
-        let h = value.header_mut();
-        h.seq = self.seq;
-        h.stamp_ns = monotonic_ns();
-        self.seq += 1;
+        stamp(value.header_mut(), &mut self.seq);
         let sample = self.publisher.loan_uninit().map_err(|_| SendError::Loan)?;
         sample.write_payload(value).send().map_err(|_| SendError::Deliver)?;
         self.notifier.notify().map_err(|_| SendError::Deliver)?;
@@ -404,11 +419,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
     /// Sleeps until a writer notifies or `timeout` passes; consumes the pending notifications.
     /// Messages themselves are taken with [`Self::try_next`].
     pub fn wait(&mut self, timeout: Duration) {
-        // iceoryx2 0.10 waits on a unix datagram socket whose SO_RCVTIMEO is the timeout cut to
-        // whole microseconds, and a zero timeval means no timeout at all: a wait of under 1 us
-        // (the remainder of a longer one) would sleep until the next notification, however late
-        // it comes, or forever once the writer is gone. Never ask for less than 1 us.
-        let _ = self.listener.timed_wait(|_| {}, timeout.max(MIN_WAIT));
+        wait(&self.listener, timeout);
     }
 
     /// Returns the first message (draining older ones) for which `accept` holds, waiting at most

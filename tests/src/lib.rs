@@ -339,3 +339,79 @@ pub fn child_pid(parent: u32, name: &str) -> Option<i32> {
     }
     None
 }
+
+/// `avatar draw` started with its output read in threads: every line of stdout and stderr goes
+/// to `lines` (stderr prefixed `E `), and the whole of both to `all` once the process ends.
+pub struct Draw {
+    pub child: Child,
+    lines: std::sync::mpsc::Receiver<String>,
+    readers: Vec<std::thread::JoinHandle<String>>,
+}
+
+impl Draw {
+    /// Starts `avatar draw ARGS` in `cwd`.
+    pub fn start(args: &[&str], cwd: &Path) -> Draw {
+        let mut child = Command::new(bin("avatar"))
+            .arg("draw")
+            .args(args)
+            .current_dir(cwd)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let (tx, lines) = std::sync::mpsc::channel();
+        let mut readers = Vec::new();
+        let out: Box<dyn std::io::Read + Send> = Box::new(child.stdout.take().unwrap());
+        let err: Box<dyn std::io::Read + Send> = Box::new(child.stderr.take().unwrap());
+        for (prefix, stream) in [("", out), ("E ", err)] {
+            let tx = tx.clone();
+            readers.push(std::thread::spawn(move || {
+                let mut all = String::new();
+                for l in BufReader::new(stream).lines().map_while(Result::ok) {
+                    let _ = tx.send(format!("{prefix}{l}"));
+                    all.push_str(&l);
+                    all.push('\n');
+                }
+                all
+            }));
+        }
+        Draw { child, lines, readers }
+    }
+
+    /// Waits (at most 120 s) for a line containing `needle`.
+    pub fn wait_for(&self, needle: &str) -> String {
+        let t0 = Instant::now();
+        loop {
+            match self.lines.recv_timeout(Duration::from_millis(100)) {
+                Ok(l) if l.contains(needle) => return l,
+                Ok(_) => {}
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => panic!("avatar ended before {needle:?}"),
+                Err(_) => assert!(t0.elapsed() < Duration::from_secs(120), "no {needle:?} after 120 s"),
+            }
+        }
+    }
+
+    /// Waits for avatar itself to end (at most `limit`) and reaps it.
+    pub fn reap(&mut self, limit: Duration) -> std::process::ExitStatus {
+        wait_exit(&mut self.child, limit)
+    }
+
+    /// Waits for the end (at most `limit`) and returns the status, stdout and stderr (once every
+    /// process that shares them has closed them).
+    pub fn finish(mut self, limit: Duration) -> (std::process::ExitStatus, String, String) {
+        let status = self.reap(limit);
+        let err = self.readers.pop().unwrap().join().unwrap();
+        let out = self.readers.pop().unwrap().join().unwrap();
+        (status, out, err)
+    }
+}
+
+impl Drop for Draw {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}

@@ -139,45 +139,17 @@ fn the_exported_mp4_holds_every_frame_and_decodes(run: &std::path::Path, logged:
 /// and the new camera starts from the simulator's canvas, so its view has every inked pixel.
 #[test]
 fn a_killed_camera_is_started_again_and_shows_everything_drawn() {
-    use std::io::{BufRead, BufReader};
-    use std::process::Stdio;
     let dir = scratch("kill-camera");
     let cfg = config(&dir, &[]);
     let out = dir.join("run");
-    let mut child = Command::new(bin("avatar"))
-        .args(["draw", "circle", "--camera", "st", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = BufReader::new(child.stdout.take().unwrap());
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    let stderr = child.stderr.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        let mut all = String::new();
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            let _ = tx.send(line.clone());
-            all.push_str(&line);
-            all.push('\n');
-        }
-        all
-    });
+    let (cfg_s, out_s) = (cfg.to_str().unwrap(), out.to_str().unwrap());
+    let draw = tests::Draw::start(&["circle", "--camera", "st", "--config", cfg_s, "--out", out_s], &dir);
     // Well into the drawing (some ink down), the camera dies.
-    let mut teleop = None;
-    while let Ok(line) = rx.recv_timeout(Duration::from_secs(60)) {
-        if line.contains("phase teleoperation") {
-            teleop = Some(std::time::Instant::now());
-            break;
-        }
-    }
-    assert!(teleop.is_some(), "teleoperation never started");
+    draw.wait_for("phase teleoperation");
     std::thread::sleep(Duration::from_millis(1500));
-    let pid = tests::child_pid(child.id(), "camera").expect("a camera child");
+    let pid = tests::child_pid(draw.child.id(), "camera").expect("a camera child");
     unsafe { libc::kill(pid, libc::SIGKILL) };
-    let lines: Vec<String> = stdout.lines().map_while(Result::ok).collect();
-    let status = child.wait().unwrap();
-    let err = reader.join().unwrap();
-    let stdout = lines.join("\n");
+    let (status, stdout, err) = draw.finish(Duration::from_secs(120));
     assert!(status.success(), "{stdout}\n{err}");
     assert!(stdout.contains("camera was killed by signal 9") && stdout.contains("camera running again"), "{stdout}");
     let m: serde_json::Value =

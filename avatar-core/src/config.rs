@@ -380,6 +380,34 @@ pub struct CameraSection {
     /// Lockstep: how long rt-control waits for the camera before it goes on without it (and stops
     /// waiting until the camera is back), ms.
     pub lockstep_wait_ms: u64,
+    /// Stamp each frame's number into its top-left corner as a row of black and white cells (the
+    /// glass-to-glass latency bench reads it back in the browser); off for a person.
+    #[serde(default)]
+    pub stamp_frame_number: bool,
+}
+
+/// `[console]`: the operator's web page (issue 11).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConsoleSection {
+    /// Its core and priority.
+    pub process: ProcessConfig,
+    /// Address and port the page is served on (`avatar console --listen` overrides it). Anything
+    /// but a loopback address needs the session token for every connection.
+    pub listen: String,
+    /// The page's state updates (plots, the drawing input display), per second.
+    pub state_rate_hz: f64,
+    /// Live drawing: a pen sample from the page this old lifts the pen over its last position
+    /// (a stalled or lost connection), ms.
+    pub pen_stale_ms: u64,
+    /// UDP port of the video's ICE candidate (0: any free port).
+    pub udp_port: u16,
+    /// FlexFEC-03 repair packets with the video.
+    pub fec: bool,
+    /// Media packets each repair block protects ...
+    pub fec_media_packets: u32,
+    /// ... and repair packets per block.
+    pub fec_repair_packets: u32,
 }
 
 /// The whole file.
@@ -402,6 +430,8 @@ pub struct Config {
     pub planner: PlannerSection,
     /// `[camera]`.
     pub camera: CameraSection,
+    /// `[console]`.
+    pub console: ConsoleSection,
     /// The file it was read from (not in the file).
     #[serde(skip)]
     pub source: PathBuf,
@@ -595,7 +625,42 @@ impl Config {
                 format!("{} must be at least 1 and below run.lockstep_timeout_ms", c.lockstep_wait_ms),
             );
         }
+        self.check_console()?;
         self.check_physical()
+    }
+
+    fn check_console(&self) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: String| {
+            Err(ConfigError::Invalid { file: self.source.clone(), key: key.to_string(), reason })
+        };
+        let c = &self.console;
+        if c.process.priority < 0 || c.process.priority > 99 {
+            return bad("console.process.priority", format!("{} is outside 0..=99", c.process.priority));
+        }
+        if let Err(e) = c.listen.parse::<std::net::SocketAddr>() {
+            return bad("console.listen", format!("'{}' is not an address and port such as 127.0.0.1:8080 ({e})", c.listen));
+        }
+        if !(c.state_rate_hz.is_finite() && (10.0..=240.0).contains(&c.state_rate_hz)) {
+            return bad("console.state_rate_hz", format!("{} is outside 10..=240", c.state_rate_hz));
+        }
+        // The pen must be up within 150 ms of a lost connection (issue 11): the stale age plus one
+        // tablet period plus rt-control's lift.
+        if !(20..=120).contains(&c.pen_stale_ms) {
+            return bad(
+                "console.pen_stale_ms",
+                format!("{} is outside 20..=120 (the pen must lift within 150 ms of a lost connection)", c.pen_stale_ms),
+            );
+        }
+        if !(2..=48).contains(&c.fec_media_packets) {
+            return bad("console.fec_media_packets", format!("{} is outside 2..=48", c.fec_media_packets));
+        }
+        if c.fec_repair_packets == 0 || c.fec_repair_packets > c.fec_media_packets {
+            return bad(
+                "console.fec_repair_packets",
+                format!("{} must be at least 1 and at most fec_media_packets", c.fec_repair_packets),
+            );
+        }
+        Ok(())
     }
 
     /// Values that parse and are positive but no Panda, pen or tablet could have: each is refused

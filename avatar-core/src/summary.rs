@@ -223,6 +223,9 @@ pub struct CameraSummary {
     pub frames: u64,
     /// IDR access units among them.
     pub keyframes: u64,
+    /// Frames made IDRs because a viewer of the console asked (an RTCP PLI or FIR).
+    #[serde(default)]
+    pub requested_keyframes: u64,
     /// Realtime: camera frames skipped because a frame overran.
     pub skipped_frames: u64,
     /// Frames rendered but missing from the video (the encoder failed, or the access unit was
@@ -273,12 +276,24 @@ pub struct TabletIoSummary {
     pub send_failures: u64,
     /// Gaps in a recording longer than a sample period allows.
     pub long_gaps: u64,
+    /// `--source console`: samples from the page, those the page numbered that never arrived,
+    /// and the times a stale sample (a stalled connection) lifted the pen; `None` otherwise.
+    #[serde(default)]
+    pub page: Option<PageInput>,
     /// Heap allocations in the loop's cycles after the first hundred (`cycles_counted` of them),
     /// outside the transport's sends.
     pub cycle_allocations: u64,
     /// Those inside the sends (iceoryx2 0.10: one per sample, `avatar_core::alloc_count`).
     pub transport_allocations: u64,
     pub cycles_counted: u64,
+}
+
+/// What tablet-io counted of the page's samples (`TabletIoSummary::page`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PageInput {
+    pub samples: u64,
+    pub missing: u64,
+    pub stale_lifts: u64,
 }
 
 impl Summary for TabletIoSummary {

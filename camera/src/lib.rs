@@ -17,6 +17,7 @@ pub mod fixture;
 pub mod process;
 pub mod raster;
 pub mod scene;
+pub mod stamp;
 pub mod video;
 
 pub use raster::{Image, Intrinsics, Surface};

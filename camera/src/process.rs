@@ -25,10 +25,10 @@ use avatar_core::summary::{CameraSummary, Percentiles};
 use avatar_core::{rt, shutdown};
 use nalgebra::{Isometry3, Point3};
 use shm_types::ipc::{BlobReader, BlobWriter, Ipc, Reader, Writer};
-use shm_types::services::{CAMERA_REPORT, CANVAS, IMAGE, INK, ROBOT_STATE, VIDEO, VIDEO_MAX_BYTES};
+use shm_types::services::{CAMERA_REPORT, CANVAS, IMAGE, INK, KEYFRAME_REQUEST, ROBOT_STATE, VIDEO, VIDEO_MAX_BYTES};
 use shm_types::{
-    CAMERA_ARM, CameraReport, CanvasHeader, DRAWING_ARM, ImageHeader, InkDelta, RobotState, Validate, ValidationError,
-    VideoHeader,
+    CAMERA_ARM, CameraReport, CanvasHeader, DRAWING_ARM, ImageHeader, InkDelta, KeyframeRequest, RobotState, Validate,
+    ValidationError, VideoHeader,
 };
 
 use crate::raster::{Image, Intrinsics, Surface};
@@ -191,6 +191,10 @@ pub struct CameraProcess {
     reports: Writer<CameraReport>,
     video_out: BlobWriter<VideoHeader>,
     image_out: BlobWriter<ImageHeader>,
+    /// A viewer of the console lost the picture: the next frame is an IDR.
+    keyframe_requests: Reader<KeyframeRequest>,
+    stamp_frame_number: bool,
+    requested_keyframes: u64,
     period_ns: u64,
     frame_ticks: u64,
     render: Histogram,
@@ -248,6 +252,9 @@ impl CameraProcess {
             reports: ipc.writer(&CAMERA_REPORT).map_err(port)?,
             video_out: ipc.blob_writer(&VIDEO, VIDEO_MAX_BYTES).map_err(port)?,
             image_out: ipc.blob_writer(&IMAGE, 3 * w * h).map_err(port)?,
+            keyframe_requests: ipc.reader(&KEYFRAME_REQUEST).map_err(port)?,
+            stamp_frame_number: cfg.camera.stamp_frame_number,
+            requested_keyframes: 0,
             _ipc: ipc,
             period_ns,
             frame_ticks,
@@ -309,6 +316,9 @@ impl CameraProcess {
         self.scene.render(&mut self.img, &state.arms[DRAWING_ARM].q, &t_w_cam, &self.ink.canvas);
         let t_cam_paper = t_w_cam.inverse() * self.t_w_paper;
         let visible = self.ink.visible_fraction(&self.img, self.scene.intrinsics(), &t_cam_paper, self.pixel_m, 4096);
+        if self.stamp_frame_number {
+            crate::stamp::write(&mut self.img.rgb, self.img.width, self.img.height, tick / self.frame_ticks);
+        }
         let t1 = rt::now_ns();
         self.render.record_ns(t1 - t0);
         let t_w_cam_rm = to_row_major(&t_w_cam);
@@ -318,12 +328,21 @@ impl CameraProcess {
         let header = ImageHeader { tick, t_w_cam: t_w_cam_rm, width: w as u32, height: h as u32, ..Default::default() };
         let _ = cycle.send(|| image_out.send(header, rgb));
         let (mut bytes, mut keyframe) = (0usize, false);
+        let mut asked = false;
+        while self.keyframe_requests.try_next().is_some() {
+            asked = true;
+        }
+        if asked {
+            self.requested_keyframes += 1;
+            self.video.force_keyframe();
+        }
         match self.video.encode(&self.img.rgb, tick * self.period_ns / 1_000_000) {
             Ok(au) => {
                 bytes = au.annex_b.len();
                 keyframe = au.keyframe;
                 let header = VideoHeader {
                     tick,
+                    rendered_ns: t0,
                     width: w as u32,
                     height: h as u32,
                     keyframe: keyframe as u32,
@@ -492,6 +511,7 @@ impl Task for CameraProcess {
             height: c.height as u32,
             frames: self.frames,
             keyframes: self.keyframes,
+            requested_keyframes: self.requested_keyframes,
             skipped_frames: self.skipped_frames,
             video_missing_frames: self.video_missing,
             video_bytes: self.video_bytes,
@@ -517,7 +537,7 @@ impl Task for CameraProcess {
     fn done_line(s: &CameraSummary) -> String {
         format!(
             "{} frames ({} x {}), {}; render p50 {:.2} ms, p99 {:.2} ms; encode p50 {:.2} ms, p99 {:.2} ms; video \
-             {:.0} kbit/s, {} IDR",
+             {:.0} kbit/s, {} IDR ({} asked for by viewers)",
             s.frames,
             s.width,
             s.height,
@@ -527,7 +547,8 @@ impl Task for CameraProcess {
             s.encode_ms.p50,
             s.encode_ms.p99,
             s.video_kbit_s,
-            s.keyframes
+            s.keyframes,
+            s.requested_keyframes
         )
     }
 }

@@ -90,6 +90,11 @@ impl Video {
         &self.config
     }
 
+    /// Makes the next frame an IDR (with SPS and PPS), for a viewer that lost the picture.
+    pub fn force_keyframe(&mut self) {
+        self.encoder.force_intra_frame();
+    }
+
     /// Frames encoded so far.
     pub fn frames(&self) -> u64 {
         self.frames

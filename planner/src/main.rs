@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! planner [--config FILE] [--run-id ID] [--out DIR] [--mode lockstep|realtime]
-//!         [--camera st|te|au] [--keys FILE]
+//!         [--camera st|te|au] [--keys FILE | --page-keys]
 //! planner --check [--config FILE] [--camera te --keys FILE]
 //! ```
 //! At the end it writes `planner_summary.json` into `--out`.
@@ -34,6 +34,10 @@ struct Options {
     /// A key script for --camera te instead of the terminal (see planner::teleop).
     #[arg(long, value_name = "FILE")]
     keys: Option<PathBuf>,
+    /// For --camera te: the keys pressed on the operator's web page (`avatar console`) instead of
+    /// the terminal.
+    #[arg(long, conflicts_with = "keys")]
+    page_keys: bool,
     /// Load and check the config and --keys as a run would, print `planner check ok: ...` and
     /// exit (no shared memory).
     #[arg(long)]
@@ -49,9 +53,12 @@ fn main() -> ExitCode {
 }
 
 fn run() -> Result<(), String> {
-    let Options { common, out, camera, keys, check } = Options::parse();
+    let Options { common, out, camera, keys, page_keys, check } = Options::parse();
     if keys.is_some() && camera != CameraCondition::Teleoperated {
         return Err(format!("--keys only applies to --camera te, not {}", camera.as_str()));
+    }
+    if page_keys && camera != CameraCondition::Teleoperated {
+        return Err(format!("--page-keys only applies to --camera te, not {}", camera.as_str()));
     }
     let cfg = Config::load(&common.config).map_err(|e| e.to_string())?;
     if check {
@@ -66,6 +73,6 @@ fn run() -> Result<(), String> {
     let mode = common.mode.unwrap_or(cfg.run.mode);
     std::fs::create_dir_all(&out).map_err(|e| format!("cannot create --out {}: {e}", out.display()))?;
     shutdown::install();
-    let task = PlannerProcess::new(&cfg, mode, &run_id, camera, keys.as_deref(), &out)?;
+    let task = PlannerProcess::new(&cfg, mode, &run_id, camera, keys.as_deref(), page_keys, &out)?;
     runtime::run(task, &run_id, mode, &cfg.planner.process.rt_request(mode), Some(&out)).map(|_| ())
 }

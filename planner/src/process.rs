@@ -13,7 +13,7 @@
 //!   frames it overlapped are skipped, never queued.
 //!
 //! `te` reads keys live from the terminal (stdin, unbuffered, no echo; Ctrl-C still stops the
-//! stack), or from a key script (see [`crate::teleop`]); keys queue and take effect one per
+//! stack), from the operator's web page (`--page-keys`: `console/camera_keys`), or from a key script (see [`crate::teleop`]); keys queue and take effect one per
 //! frame. The canvas memory (drawn points, when each was last seen) is saved to
 //! `planner_canvas.json` in the run directory every second, by a thread of its own (a step only
 //! copies the grid into a buffer that thread gave back), and restored when the planner starts
@@ -37,9 +37,9 @@ use avatar_core::runtime::{Cycle, Ended, Flow, Task};
 use avatar_core::shutdown;
 use avatar_core::summary::{Percentiles, PlannerSummary};
 use shm_types::ipc::{Ipc, Reader, Writer};
-use shm_types::services::{CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, ROBOT_STATE, VIEWPOINT};
+use shm_types::services::{CAMERA_KEYS, CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, ROBOT_STATE, VIEWPOINT};
 use shm_types::{
-    CAMERA_ARM, CameraCondition, CameraTarget, ControllerFeedback, DRAWING_ARM, PaperCalibration, RobotMode,
+    CAMERA_ARM, CameraCondition, CameraKey, CameraTarget, ControllerFeedback, DRAWING_ARM, PaperCalibration, RobotMode,
     RobotState, Validate, ValidationError, ViewpointReport,
 };
 
@@ -167,15 +167,20 @@ enum Keys {
     Script(KeyScript),
     /// Keys from the reader thread; the terminal is restored when this is dropped.
     Live(Receiver<u8>, #[allow(dead_code)] RawTerminal),
+    /// Keys pressed on the operator's page (`console/camera_keys`).
+    Page(Reader<CameraKey>),
 }
 
 impl Keys {
-    fn open(condition: CameraCondition, script: Option<&Path>) -> Result<Self, String> {
+    fn open(condition: CameraCondition, script: Option<&Path>, page: Option<Reader<CameraKey>>) -> Result<Self, String> {
         if condition != CameraCondition::Teleoperated {
             return Ok(Keys::None);
         }
         if let Some(p) = script {
             return Ok(Keys::Script(KeyScript::load(p)?));
+        }
+        if let Some(page) = page {
+            return Ok(Keys::Page(page));
         }
         let Some(raw) = RawTerminal::enable() else {
             eprintln!("planner: --camera te without --keys and stdin is not a terminal: the camera holds");
@@ -343,6 +348,7 @@ impl PlannerProcess {
         run_id: &str,
         condition: CameraCondition,
         keys: Option<&Path>,
+        page_keys: bool,
         out: &Path,
     ) -> Result<Self, String> {
         let mut cp = CameraPlanner::new(cfg, condition)?;
@@ -353,9 +359,10 @@ impl PlannerProcess {
                 Err(e) => eprintln!("planner: canvas memory not restored ({e}); starting with an empty canvas"),
             }
         }
-        let keys = Keys::open(condition, keys)?;
         let ipc = Ipc::new(run_id, "planner").map_err(|e| e.to_string())?;
         let port = |e: shm_types::ipc::IpcError| e.to_string();
+        let page = if page_keys { Some(ipc.reader(&CAMERA_KEYS).map_err(port)?) } else { None };
+        let keys = Keys::open(condition, keys, page)?;
         Ok(Self {
             canvas: CanvasSaver::spawn(canvas_path, cp.grid().len()),
             cp,
@@ -486,6 +493,9 @@ impl PlannerProcess {
             Keys::None => {}
             Keys::Script(script) => self.pending.extend(script.due(now_s)),
             Keys::Live(rx, _) => self.pending.extend(rx.try_iter()),
+            Keys::Page(reader) => {
+                self.pending.extend(std::iter::from_fn(|| reader.try_next()).map(|k| k.key.min(255) as u8))
+            }
         }
         if let Some(key) = self.pending.pop_front()
             && let Err(why) = self.cp.press(key)

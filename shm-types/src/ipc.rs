@@ -88,7 +88,10 @@ stamped!(
     crate::CameraReport,
     crate::VideoHeader,
     crate::ImageHeader,
-    crate::CanvasHeader
+    crate::CanvasHeader,
+    crate::ConsolePen,
+    crate::CameraKey,
+    crate::KeyframeRequest
 );
 
 /// The shortest sleep [`Reader::wait`] asks iceoryx2 for (see there).

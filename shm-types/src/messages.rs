@@ -314,7 +314,8 @@ pub struct PenTarget {
     pub force_n: f64,
     /// 1 while the pen should touch the paper.
     pub pen_down: u32,
-    /// Where the sample came from: 0 reference shape, 1 recording, 2 tablet device.
+    /// Where the sample came from: 0 reference shape, 1 recording, 2 tablet device, 3 the
+    /// operator's web page.
     pub source: u32,
     /// The raw sample it was made from.
     pub sample: TabletSample,
@@ -578,6 +579,10 @@ unsafe impl WireBytes for ControllerFeedback {}
 // SAFETY: as above.
 unsafe impl WireBytes for CameraTarget {}
 // SAFETY: as above.
+unsafe impl WireBytes for ConsolePen {}
+// SAFETY: as above.
+unsafe impl WireBytes for CameraKey {}
+// SAFETY: as above.
 unsafe impl WireBytes for ViewpointReport {}
 // SAFETY: as above.
 unsafe impl WireBytes for CameraReport {}
@@ -665,6 +670,9 @@ pub struct VideoHeader {
     pub header: Header,
     /// The robot tick of the frame.
     pub tick: u64,
+    /// When the camera began rendering the frame (the moment it "took" the picture), ns: the
+    /// start of the glass-to-glass latency.
+    pub rendered_ns: u64,
     /// The frame's size, pixels.
     pub width: u32,
     pub height: u32,
@@ -672,6 +680,59 @@ pub struct VideoHeader {
     pub keyframe: u32,
     /// Explicit padding, always 0.
     pub _pad: u32,
+}
+
+/// One pen sample from the operator's web page (console -> tablet-io), as the page's Pointer
+/// Events gave it: the position on the page's drawing surface (the tablet's aspect ratio) as
+/// fractions, the pressure, the pen's altitude and azimuth. tablet-io checks and transforms it as
+/// any other sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::ConsolePen")]
+#[repr(C)]
+pub struct ConsolePen {
+    /// Message header.
+    pub header: Header,
+    /// The sample. `time_ns` is when the pointer event happened on this host's CLOCK_MONOTONIC,
+    /// as the console reckons it from any browser: its arrival less the age the page gave it (the
+    /// page's own clock differences only, so another host's clock does not matter).
+    pub sample: TabletSample,
+    /// The page's own count of its samples (a gap means samples the console dropped).
+    pub seq: u64,
+    /// The pointer event's time as the page's clock read it (`performance.timeOrigin +
+    /// event.timeStamp`), mapped onto CLOCK_MONOTONIC through this host's wall clock, ns: exact
+    /// when the browser runs on this host (the latency bench), only as good as the clocks'
+    /// agreement otherwise.
+    pub page_event_ns: u64,
+    /// 1 once the operator has said the drawing is finished (the run ends as a drawing does).
+    pub finished: u32,
+    /// The console's number of the connection that drew it.
+    pub client: u32,
+}
+
+/// One camera key from the operator's page (console -> planner, condition `te`): the same keys as
+/// the terminal's (`w s a d r f q e i k j l`, see the planner's `teleop`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::CameraKey")]
+#[repr(C)]
+pub struct CameraKey {
+    /// Message header.
+    pub header: Header,
+    /// The key, an ASCII byte.
+    pub key: u32,
+    /// The console's number of the connection that pressed it.
+    pub client: u32,
+}
+
+/// A viewer lost video and asks for a keyframe (console -> camera, on an RTCP PLI or FIR): the
+/// camera's next access unit is an IDR.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("avatar::KeyframeRequest")]
+#[repr(C)]
+pub struct KeyframeRequest {
+    /// Message header.
+    pub header: Header,
+    /// Requests the console has made so far.
+    pub count: u64,
 }
 
 /// The header of one rendered image on `camera/image` (RGB8, row-major, the bytes follow as the

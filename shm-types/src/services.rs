@@ -7,8 +7,8 @@
 use core::marker::PhantomData;
 
 use crate::messages::{
-    CameraReport, CameraTarget, CanvasHeader, ControllerFeedback, ImageHeader, InkDelta, PaperCalibration, PenTarget,
-    RobotState, SimTruth, TorqueCommand, VideoHeader, ViewpointReport,
+    CameraKey, CameraReport, CameraTarget, CanvasHeader, ConsolePen, ControllerFeedback, ImageHeader, InkDelta,
+    KeyframeRequest, PaperCalibration, PenTarget, RobotState, SimTruth, TorqueCommand, VideoHeader, ViewpointReport,
 };
 
 /// A topic: name, payload type and the options it is created with.
@@ -67,6 +67,14 @@ pub const VIEWPOINT: Topic<ViewpointReport> = Topic::new("planner/viewpoint", 1,
 pub const INK: Topic<InkDelta> = Topic::new("sim/ink", 4, 256, 1, 4);
 /// camera -> recorder, rt-control (lockstep pacing): one report per rendered frame.
 pub const CAMERA_REPORT: Topic<CameraReport> = Topic::new("camera/report", 1, 256, 1, 8);
+
+/// console -> tablet-io, recorder: the operator's pen samples from the web page, as they come (up to
+/// the pen's rate, coalesced events included; the buffer holds a second of a 240 Hz pen).
+pub const CONSOLE_PEN: Topic<ConsolePen> = Topic::new("console/pen", 0, 256, 1, 4);
+/// console -> planner, recorder: camera keys pressed on the page (condition `te`).
+pub const CAMERA_KEYS: Topic<CameraKey> = Topic::new("console/camera_keys", 0, 64, 1, 4);
+/// console -> camera: a viewer lost video (RTCP PLI or FIR); the next access unit is an IDR.
+pub const KEYFRAME_REQUEST: Topic<KeyframeRequest> = Topic::new("console/keyframe_request", 0, 4, 1, 2);
 
 /// A topic of byte blobs with a fixed header (an encoded video frame, an image). One publisher;
 /// its shared memory is sized by the writer's `max_len` times the samples in flight

@@ -1,6 +1,7 @@
 //! Checks a receiver runs before it uses a message: every float finite, every enum known.
 
 use crate::messages::{
+    ConsolePen,
     ArmState, CameraCondition, CameraReport, CameraTarget, ControllerFeedback, FrameStatus, INK_DELTA_MAX, InkDelta,
     PaperCalibration, PenTarget, Phase, RobotMode, RobotState, SimTruth, StopReason, TabletSample, TorqueCommand,
     ViewpointReport,
@@ -233,7 +234,14 @@ impl Validate for PenTarget {
         rigid("t_br_pen", &self.t_br_pen)?;
         within("force_n", &[self.force_n], 0.0, WRENCH_ABS_MAX)?;
         flag("pen_down", self.pen_down, 1)?;
-        flag("source", self.source, 2)?;
+        flag("source", self.source, 3)?;
+        self.sample.validate()
+    }
+}
+
+impl Validate for ConsolePen {
+    fn validate(&self) -> Result<(), ValidationError> {
+        flag("finished", self.finished, 1)?;
         self.sample.validate()
     }
 }

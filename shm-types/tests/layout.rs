@@ -28,6 +28,24 @@ fn sizes_and_alignment_are_pinned() {
     assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (784, 8));
     assert_eq!((size_of::<TorqueCommand>(), align_of::<TorqueCommand>()), (144, 8));
     assert_eq!((size_of::<SimTruth>(), align_of::<SimTruth>()), (128, 8));
+    // The console's messages (issue 11): header, the tablet sample (u64, five f64, two u32), seq,
+    // page_event_ns, two u32; no implicit padding.
+    assert_eq!((size_of::<ConsolePen>(), align_of::<ConsolePen>()), (16 + 56 + 8 + 8 + 4 * 2, 8));
+    assert_eq!((size_of::<CameraKey>(), align_of::<CameraKey>()), (16 + 4 * 2, 8));
+    assert_eq!((size_of::<KeyframeRequest>(), align_of::<KeyframeRequest>()), (16 + 8, 8));
+}
+
+#[test]
+fn console_pen_samples_are_checked_as_tablet_samples() {
+    let s = TabletSample { x: 0.5, y: 0.5, pressure: 0.3, altitude_rad: 1.0, azimuth_rad: 2.0, ..Default::default() };
+    let p = ConsolePen { sample: s, seq: 7, ..Default::default() };
+    assert!(p.validate().is_ok());
+    let nan = ConsolePen { sample: TabletSample { x: f64::NAN, ..s }, ..p };
+    assert!(matches!(nan.validate(), Err(ValidationError::NonFinite { field: "sample.x", .. })), "{:?}", nan.validate());
+    assert!(matches!(
+        ConsolePen { finished: 2, ..p }.validate(),
+        Err(ValidationError::UnknownEnum { field: "finished", value: 2 })
+    ));
 }
 
 #[test]
@@ -105,7 +123,7 @@ fn control_message_layouts_are_pinned() {
     // The camera's messages (issue 10): no implicit padding either.
     assert_eq!(size_of::<InkDelta>(), 16 + 8 + 8 + 4 * 4 + 4 * INK_DELTA_MAX);
     assert_eq!(size_of::<CameraReport>(), 16 + 8 + 128 + 8 * 7 + 4 * 2);
-    assert_eq!(size_of::<VideoHeader>(), 16 + 8 + 4 * 4);
+    assert_eq!(size_of::<VideoHeader>(), 16 + 8 + 8 + 4 * 4);
     assert_eq!(size_of::<ImageHeader>(), 16 + 8 + 128 + 4 * 2);
     assert_eq!(size_of::<CanvasHeader>(), 16 + 8 + 8 + 4 * 2);
     for p in 0..6 {

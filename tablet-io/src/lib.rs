@@ -2,12 +2,13 @@
 //! sample, end to end", step 1), at 200 Hz.
 //!
 //! A [`Source`] gives the [`TabletSample`] for a time: a reference shape ([`shapes`]), a
-//! recording ([`recording`], or a raw evdev capture decoded by [`evdev`]), or a live tablet
-//! ([`evdev::DeviceSource`]). [`TabletIo`] checks each sample ([`sample::validate`]), maps it onto
+//! recording ([`recording`], or a raw evdev capture decoded by [`evdev`]), a live tablet
+//! ([`evdev::DeviceSource`]), or the operator's web page ([`console::ConsoleSource`]). [`TabletIo`] checks each sample ([`sample::validate`]), maps it onto
 //! the paper and to a force ([`transform`]) and returns the [`PenTarget`]. It is a plain struct:
 //! `new` parses and allocates, `step` allocates nothing; [`process`] wraps it with iceoryx2 and
 //! the clock (lockstep or realtime), as the `tablet-io` process.
 
+pub mod console;
 pub mod evdev;
 pub mod process;
 pub mod recording;
@@ -21,6 +22,7 @@ use avatar_core::config::Config;
 use nalgebra::Isometry3;
 use shm_types::{PaperCalibration, PenTarget, TabletSample};
 
+use crate::console::ConsoleSource;
 use crate::evdev::{DeviceError, DeviceSource, EventsFileError};
 use crate::recording::{Recording, RecordingError, RecordingSource};
 use crate::sample::{IN_RANGE, SampleError, TOUCH, validate};
@@ -37,6 +39,8 @@ pub enum SourceKind {
     Recording = 1,
     /// A live tablet.
     Device = 2,
+    /// The operator's web page (the console).
+    Console = 3,
 }
 
 /// Where the samples come from.
@@ -48,6 +52,8 @@ pub enum Source {
     Recording(RecordingSource),
     /// A live tablet, polled at each step.
     Device(Box<DeviceSource>),
+    /// The operator's web page: the console's samples, handed in as they arrive.
+    Console(ConsoleSource),
 }
 
 impl Source {
@@ -57,24 +63,33 @@ impl Source {
             Self::Shape(_) => SourceKind::Shape,
             Self::Recording(_) => SourceKind::Recording,
             Self::Device(_) => SourceKind::Device,
+            Self::Console(_) => SourceKind::Console,
         }
     }
 
-    /// When the source ends, s from its start; `None` for a live tablet.
+    /// When the source ends, s from its start; `None` for a live tablet or the page.
     pub fn duration_s(&self) -> Option<f64> {
         match self {
             Self::Shape(s) => Some(s.duration_s()),
             Self::Recording(r) => Some(r.duration_s()),
-            Self::Device(_) => None,
+            Self::Device(_) | Self::Console(_) => None,
         }
     }
 
-    /// The sample at `t_s` seconds from the start (a device: the newest one). Allocation-free.
-    fn sample_at(&mut self, t_s: f64) -> TabletSample {
+    /// Whether the source's samples carry their own (event) time, CLOCK_MONOTONIC.
+    fn live(&self) -> bool {
+        matches!(self, Self::Device(_) | Self::Console(_))
+    }
+
+    /// The sample at `t_s` seconds from the start, `now_ns` on the step's clock (a device: the
+    /// newest one; the page: its newest, lifted when stale); `None` before the page's first.
+    /// Allocation-free.
+    fn sample_at(&mut self, t_s: f64, now_ns: u64) -> Option<TabletSample> {
         match self {
-            Self::Shape(s) => s.sample_at(t_s),
-            Self::Recording(r) => r.sample_at(t_s),
-            Self::Device(d) => d.poll(),
+            Self::Shape(s) => Some(s.sample_at(t_s)),
+            Self::Recording(r) => Some(r.sample_at(t_s)),
+            Self::Device(d) => Some(d.poll()),
+            Self::Console(c) => c.sample(now_ns),
         }
     }
 }
@@ -90,6 +105,8 @@ pub enum SourceSpec {
     Device(PathBuf),
     /// `events:FILE`: a raw evdev capture with its `FILE.abs` sidecar ([`evdev`]).
     Events(PathBuf),
+    /// `console`: the operator's web page (the console process's `console/pen`).
+    Console,
 }
 
 /// A `--source` that is not one of the forms of [`SourceSpec`].
@@ -103,7 +120,7 @@ impl core::fmt::Display for ParseSourceError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         write!(
             f,
-            "'{}' is not a source (line, square, triangle, circle, replay:FILE, device:/dev/input/eventN, events:FILE)",
+            "'{}' is not a source (line, square, triangle, circle, replay:FILE, device:/dev/input/eventN, events:FILE, console)",
             self.given
         )
     }
@@ -122,6 +139,8 @@ impl core::str::FromStr for SourceSpec {
             Ok(Self::Device(path(p)?))
         } else if let Some(p) = s.strip_prefix("events:") {
             Ok(Self::Events(path(p)?))
+        } else if s == "console" {
+            Ok(Self::Console)
         } else {
             s.parse().map(Self::Shape).map_err(|_| bad())
         }
@@ -178,7 +197,7 @@ impl OpenedSource {
         match &self.source {
             Source::Shape(s) => Some((s.duration_s() * rate_hz + 1e-9).floor() as u64 + 1),
             Source::Recording(r) => Some(r.len() as u64),
-            Source::Device(_) => None,
+            Source::Device(_) | Source::Console(_) => None,
         }
     }
 }
@@ -210,6 +229,8 @@ pub enum CheckError {
     Open(OpenSourceError),
     /// A live tablet has no samples to check before the run.
     Device(PathBuf),
+    /// Nor has the page.
+    Console,
 }
 
 impl core::fmt::Display for CheckError {
@@ -223,6 +244,9 @@ impl core::fmt::Display for CheckError {
                     p.display()
                 )
             }
+            Self::Console => {
+                f.write_str("--check: console is the operator's live page; only shapes, replay: and events: can be checked")
+            }
         }
     }
 }
@@ -234,12 +258,14 @@ impl SourceSpec {
     /// memory: `tablet-io --check`. (The config, loaded, already gives a whole number of ticks
     /// per sample.)
     pub fn check(&self, cfg: &Config) -> Result<SourceCheck, CheckError> {
-        if let Self::Device(p) = self {
-            return Err(CheckError::Device(p.clone()));
+        match self {
+            Self::Device(p) => return Err(CheckError::Device(p.clone())),
+            Self::Console => return Err(CheckError::Console),
+            _ => {}
         }
         let opened = self.open(cfg).map_err(CheckError::Open)?;
-        let samples = opened.sample_count(cfg.tablet.rate_hz).expect("not a device");
-        let duration_s = opened.source.duration_s().expect("not a device");
+        let samples = opened.sample_count(cfg.tablet.rate_hz).expect("not live");
+        let duration_s = opened.source.duration_s().expect("not live");
         Ok(SourceCheck { samples, duration_s, rejected: opened.rejected, notes: opened.notes })
     }
 
@@ -317,6 +343,15 @@ impl SourceSpec {
                 );
                 Ok(OpenedSource { source: Source::Device(Box::new(d)), description, rejected: vec![], notes: vec![] })
             }
+            Self::Console => Ok(OpenedSource {
+                source: Source::Console(ConsoleSource::new(cfg.console.pen_stale_ms)),
+                description: format!(
+                    "the operator's page (console/pen; a sample older than {} ms lifts the pen)",
+                    cfg.console.pen_stale_ms
+                ),
+                rejected: vec![],
+                notes: vec![],
+            }),
         }
     }
 }
@@ -416,9 +451,13 @@ impl TabletIo {
         time_ns.saturating_sub(self.origin_ns) as f64 * 1e-9
     }
 
-    /// Whether the source has ended by `time_ns` (never, for a live tablet).
+    /// Whether the source has ended by `time_ns` (a live tablet never; the page when the
+    /// operator says so).
     pub fn finished(&self, time_ns: u64) -> bool {
-        self.duration_s.is_some_and(|d| self.source_time_s(time_ns) > d)
+        match &self.source {
+            Source::Console(c) => c.finished(),
+            _ => self.duration_s.is_some_and(|d| self.source_time_s(time_ns) > d),
+        }
     }
 
     /// The pen target for robot tick `tick` at `time_ns` (simulated time in lockstep,
@@ -427,10 +466,11 @@ impl TabletIo {
     /// A sample that fails [`validate`] is counted ([`Self::rejected`]) and the last good one is
     /// used instead. While the pen is out of range it stays up over its last in-range position;
     /// after the source's end it is up. `sample.time_ns` is `time_ns`, except for a live tablet,
-    /// whose samples carry their event time. The header is left for the writer. Allocation-free.
+    /// or the page, whose samples carry their event time. Before the page's first sample the pen
+    /// waits as before any sample. The header is left for the writer. Allocation-free.
     pub fn step(&mut self, tick: u64, time_ns: u64, t_br_paper: &Isometry3<f64>) -> PenTarget {
         let t_s = self.source_time_s(time_ns);
-        let raw = self.source.sample_at(t_s);
+        let raw = self.source.sample_at(t_s, time_ns).unwrap_or(self.last_good);
         let mut s = match validate(&raw) {
             Ok(s) => s,
             Err(e) => {
@@ -439,7 +479,7 @@ impl TabletIo {
                 self.last_good
             }
         };
-        if self.kind != SourceKind::Device {
+        if !self.source.live() {
             s.time_ns = time_ns;
         }
         if self.finished(time_ns) {
@@ -482,6 +522,14 @@ impl TabletIo {
     /// The source.
     pub fn source(&self) -> &Source {
         &self.source
+    }
+
+    /// The page's source, to hand it the console's samples (`None` for any other source).
+    pub fn console_mut(&mut self) -> Option<&mut ConsoleSource> {
+        match &mut self.source {
+            Source::Console(c) => Some(c),
+            _ => None,
+        }
     }
 }
 

@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! tablet-io [--config FILE] [--run-id ID] [--mode lockstep|realtime] [--duration-s S] [--out DIR]
-//!           [--source line|square|triangle|circle|replay:FILE|device:/dev/input/eventN|events:FILE]
+//!           [--source line|square|triangle|circle|replay:FILE|device:/dev/input/eventN|events:FILE|console]
 //! tablet-io --check [--config FILE] --source SRC
 //! ```
 //! `--check` loads and validates the source as a run would, opens no shared memory, prints one
@@ -39,7 +39,8 @@ struct Options {
     #[arg(long, conflicts_with_all = ["mode", "duration_s", "out"])]
     check: bool,
     /// line, square, triangle, circle, replay:FILE (a recording), device:/dev/input/eventN (a
-    /// tablet), events:FILE (a captured event stream, decoded as the device's are).
+    /// tablet), events:FILE (a captured event stream, decoded as the device's are), console (the
+    /// operator's web page, from `avatar console`; realtime only).
     #[arg(long, value_name = "SRC", default_value = "line")]
     source: SourceSpec,
     /// Stop after this much (simulated or wall) time, s.

@@ -7,12 +7,12 @@ use std::time::{Duration, Instant};
 use avatar_core::alloc_count::CycleAllocations;
 use avatar_core::config::{Config, Mode};
 use avatar_core::runtime::{Cycle, Ended, Flow, Task};
-use avatar_core::summary::TabletIoSummary;
+use avatar_core::summary::{PageInput, TabletIoSummary};
 use avatar_core::{rt, shutdown};
 use nalgebra::Isometry3;
 use shm_types::ipc::{Ipc, Reader, Writer};
-use shm_types::services::{CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE};
-use shm_types::{ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState};
+use shm_types::services::{CONSOLE_PEN, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE};
+use shm_types::{ConsolePen, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState};
 
 use crate::sample::SampleError;
 use crate::{CalibrationError, SourceSpec, TabletIo, calibrated_t_br_paper};
@@ -112,6 +112,8 @@ pub struct Tablet {
     calibrations: Reader<PaperCalibration>,
     feedback: Reader<ControllerFeedback>,
     targets: Writer<PenTarget>,
+    /// `--source console`: the page's samples.
+    page: Option<Reader<ConsolePen>>,
     paper: Paper,
     rejections: RejectionLog,
     rejected_at_load: u64,
@@ -153,6 +155,12 @@ impl Tablet {
             _ => 0,
         };
         let description = opened.description.clone();
+        let from_page = matches!(opened.source, crate::Source::Console(_));
+        if from_page && mode == Mode::Lockstep {
+            return Err("--source console draws live, in realtime mode (--mode realtime): in lockstep the robot's \
+                        time is not the operator's"
+                .into());
+        }
         let mut io = TabletIo::new(cfg, opened.source);
         io.start(u64::MAX);
         let ipc = Ipc::new(run_id, "tablet-io").map_err(|e| e.to_string())?;
@@ -172,6 +180,7 @@ impl Tablet {
             calibrations: ipc.reader(&PAPER_CALIBRATION).map_err(port)?,
             feedback: ipc.reader(&CONTROLLER_FEEDBACK).map_err(port)?,
             targets: ipc.writer(&PEN_TARGET).map_err(port)?,
+            page: if from_page { Some(ipc.reader(&CONSOLE_PEN).map_err(port)?) } else { None },
             _ipc: ipc,
             paper: Paper { t_br_paper: cfg.nominal_t_br_paper(), calibrated: false },
             rejections: RejectionLog { last_print: None, printed_count: 0 },
@@ -299,6 +308,11 @@ impl Task for Tablet {
                     return Flow::Stop("the robot side is gone");
                 }
                 self.maybe_start(deadline);
+                if let (Some(page), Some(source)) = (self.page.as_mut(), self.io.console_mut()) {
+                    while let Some(p) = page.try_next() {
+                        source.offer(&p);
+                    }
+                }
                 let target = self.io.step(self.tick, deadline, &self.paper.t_br_paper);
                 self.publish(target, cycle);
                 self.note_the_end(deadline, cycle);
@@ -319,6 +333,13 @@ impl Task for Tablet {
             last_tick: self.last_tick,
             send_failures: self.send_failures,
             long_gaps: self.long_gaps,
+            page: match self.io.source() {
+                crate::Source::Console(c) => {
+                    let (samples, missing, stale_lifts) = c.counts();
+                    Some(PageInput { samples, missing, stale_lifts })
+                }
+                _ => None,
+            },
             cycle_allocations: allocations.allocations,
             transport_allocations: allocations.transport,
             cycles_counted: allocations.cycles,

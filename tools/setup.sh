@@ -2,11 +2,13 @@
 # setup.sh: the system packages the build and the tests use, installed once on a fresh Debian 12
 # (as root, or with sudo). Everything else comes from crates.io through Cargo.
 #
-#   nasm  OpenH264's x86 assembly (the openh264 crate builds it when nasm is on the PATH): the
-#         camera's H.264 encoding is about twice as fast with it (README, Performance). Without it
-#         the build still works, with the C fallback.
+#   nasm      OpenH264's x86 assembly (the openh264 crate builds it when nasm is on the PATH): the
+#             camera's H.264 encoding is about twice as fast with it (README, Performance). Without
+#             it the build still works, with the C fallback.
+#   chromium  the browser the console's tests drive headless over the DevTools protocol
+#             (tests/tests/console.rs): the page, its WebRTC video, pen input.
 set -euo pipefail
-packages=(nasm)
+packages=(nasm chromium)
 missing=()
 for p in "${packages[@]}"; do
   command -v "$p" >/dev/null 2>&1 || missing+=("$p")

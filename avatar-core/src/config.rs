@@ -638,7 +638,10 @@ impl Config {
             return bad("console.process.priority", format!("{} is outside 0..=99", c.process.priority));
         }
         if let Err(e) = c.listen.parse::<std::net::SocketAddr>() {
-            return bad("console.listen", format!("'{}' is not an address and port such as 127.0.0.1:8080 ({e})", c.listen));
+            return bad(
+                "console.listen",
+                format!("'{}' is not an address and port such as 127.0.0.1:8080 ({e})", c.listen),
+            );
         }
         if !(c.state_rate_hz.is_finite() && (10.0..=240.0).contains(&c.state_rate_hz)) {
             return bad("console.state_rate_hz", format!("{} is outside 10..=240", c.state_rate_hz));
@@ -648,7 +651,10 @@ impl Config {
         if !(20..=120).contains(&c.pen_stale_ms) {
             return bad(
                 "console.pen_stale_ms",
-                format!("{} is outside 20..=120 (the pen must lift within 150 ms of a lost connection)", c.pen_stale_ms),
+                format!(
+                    "{} is outside 20..=120 (the pen must lift within 150 ms of a lost connection)",
+                    c.pen_stale_ms
+                ),
             );
         }
         if !(2..=48).contains(&c.fec_media_packets) {

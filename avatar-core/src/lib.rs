@@ -18,3 +18,4 @@ pub mod rt;
 pub mod runtime;
 pub mod shutdown;
 pub mod summary;
+pub mod token;

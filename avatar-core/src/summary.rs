@@ -318,6 +318,7 @@ mod tests {
             last_tick: Some(1500),
             send_failures: 0,
             long_gaps: 0,
+            page: Some(PageInput { samples: 10, missing: 1, stale_lifts: 0 }),
             cycle_allocations: 0,
             transport_allocations: 300,
             cycles_counted: 1400,

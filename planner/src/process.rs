@@ -168,11 +168,15 @@ enum Keys {
     /// Keys from the reader thread; the terminal is restored when this is dropped.
     Live(Receiver<u8>, #[allow(dead_code)] RawTerminal),
     /// Keys pressed on the operator's page (`console/camera_keys`).
-    Page(Reader<CameraKey>),
+    Page(Box<Reader<CameraKey>>),
 }
 
 impl Keys {
-    fn open(condition: CameraCondition, script: Option<&Path>, page: Option<Reader<CameraKey>>) -> Result<Self, String> {
+    fn open(
+        condition: CameraCondition,
+        script: Option<&Path>,
+        page: Option<Reader<CameraKey>>,
+    ) -> Result<Self, String> {
         if condition != CameraCondition::Teleoperated {
             return Ok(Keys::None);
         }
@@ -180,7 +184,7 @@ impl Keys {
             return Ok(Keys::Script(KeyScript::load(p)?));
         }
         if let Some(page) = page {
-            return Ok(Keys::Page(page));
+            return Ok(Keys::Page(Box::new(page)));
         }
         let Some(raw) = RawTerminal::enable() else {
             eprintln!("planner: --camera te without --keys and stdin is not a terminal: the camera holds");

@@ -418,6 +418,7 @@ impl Task for Controller {
             wakeup_latency_ns: *last_wakeup_ns,
             rejected_inputs: out.rejected_total + *invalid_messages,
             followed_tick: if out.phase == Phase::Teleoperation { tl.retimer().followed_tick() } else { 0 },
+            followed_sample_ns: if out.phase == Phase::Teleoperation { tl.retimer().followed_sample_ns() } else { 0 },
             ..Default::default()
         };
         // Feedback first: it must be in every reader's buffer before the next state exists.

@@ -101,6 +101,8 @@ pub struct PlanBounds {
 struct Knot {
     /// Operator time, ticks.
     tick: f64,
+    /// The sample's own time, ns (0 for the start).
+    sample_ns: u64,
     goal: PenGoal,
     /// The tip in the paper's plane and its height, m.
     xy: Vector2<f64>,
@@ -144,6 +146,8 @@ struct SampleClock {
     base_ns: u64,
     offset: f64,
     last_arrival: f64,
+    /// The sample time of the newest knot.
+    last_sample_ns: u64,
 }
 
 impl core::fmt::Debug for Retimer {
@@ -209,7 +213,7 @@ impl Retimer {
         self.reset();
         self.t_br_paper = *t_br_paper;
         self.tau = tick as f64;
-        self.append(tick as f64, goal);
+        self.append(tick as f64, 0, goal);
     }
 
     /// The bounds the next segments are planned with (the shaper's, as scaled now).
@@ -225,6 +229,19 @@ impl Retimer {
     /// The operator's tick the clock is at.
     pub fn followed_tick(&self) -> u64 {
         self.tau.max(0.0) as u64
+    }
+
+    /// The sample time the clock is at, ns (between the two knots around it; 0 before the first
+    /// sample): the operator's time followed on the samples' own clock, for a log to compare with
+    /// the targets' sample times.
+    pub fn followed_sample_ns(&self) -> u64 {
+        let Some(a) = self.knots.front() else { return 0 };
+        let Some(b) = self.knots.get(1) else { return a.sample_ns };
+        if a.sample_ns == 0 || b.tick <= a.tick {
+            return b.sample_ns;
+        }
+        let s = ((self.tau - a.tick) / (b.tick - a.tick)).clamp(0.0, 1.0);
+        (a.sample_ns as f64 + s * (b.sample_ns as f64 - a.sample_ns as f64)).round() as u64
     }
 
     /// The clock's rate now (1: the operator's speed).
@@ -257,7 +274,29 @@ impl Retimer {
     pub fn push(&mut self, tick: u64, sample_ns: u64, goal: PenGoal) {
         let arrival = tick as f64;
         let dt = self.dt;
-        let c = self.clock.get_or_insert(SampleClock { base_ns: sample_ns, offset: arrival, last_arrival: arrival });
+        if let (Some(c), Some(back)) = (&self.clock, self.knots.back())
+            && c.last_sample_ns == sample_ns
+        {
+            // The same sample again (a live tablet or the page repeat their newest sample until the
+            // next one comes): nothing new about the person's time. It replaces the newest knot
+            // where that is (a pen lifted because its stream went stale, say), rather than adding
+            // one a drift's breadth later, whose near-zero segment would read as a huge jerk and
+            // slow the clock to a crawl.
+            let t = back.tick;
+            self.knots.pop_back();
+            if self.knots.is_empty() {
+                self.tau = t;
+            }
+            self.append(t, sample_ns, goal);
+            return;
+        }
+        let c = self.clock.get_or_insert(SampleClock {
+            base_ns: sample_ns,
+            offset: arrival,
+            last_arrival: arrival,
+            last_sample_ns: sample_ns,
+        });
+        c.last_sample_ns = sample_ns;
         let sample = (sample_ns as i128 - c.base_ns as i128) as f64 * 1e-9 / dt;
         let since_last = arrival - c.last_arrival;
         c.offset = (c.offset + CLOCK_DRIFT * since_last.max(0.0)).min(arrival - sample);
@@ -285,13 +324,14 @@ impl Retimer {
                 self.tau = self.tau.max(front.tick);
             }
         }
-        self.append(t, goal);
+        self.append(t, sample_ns, goal);
     }
 
-    fn append(&mut self, t: f64, goal: PenGoal) {
+    fn append(&mut self, t: f64, sample_ns: u64, goal: PenGoal) {
         let p = self.t_br_paper.inverse_transform_point(&goal.pose.translation.vector.into()).coords;
         self.knots.push_back(Knot {
             tick: t,
+            sample_ns,
             goal,
             xy: p.xy(),
             z: p.z,
@@ -577,6 +617,40 @@ mod tests {
             a_max(&late),
             a_max(&on_time)
         );
+    }
+
+    /// A live source repeats its newest sample at every target until the next one comes (the page
+    /// sends a pen's samples every 10 ms, tablet-io targets every 5 ms): the repeats add no knot,
+    /// and the clock keeps the person's pace. (Each repeat used to add a knot a drift's breadth
+    /// after the last: a segment of 0.005 ticks read as a jerk thousands of times the real one,
+    /// and on a 9 cm/s circle the clock ran at a seventh of the person's speed.)
+    #[test]
+    fn a_repeated_sample_adds_no_knot_and_keeps_the_pace() {
+        let dt = 1e-3;
+        let run = |repeat: bool| {
+            let mut rt = Retimer::new(dt, 200, 5);
+            rt.set_bounds(PlanBounds { v: 0.7, a: 2.0, j: 200.0 });
+            rt.start_at(0, at(0.0, 0.0, true), &Isometry3::identity());
+            let circle = |t: f64| (0.07 * (t / 0.8).cos() - 0.07, 0.07 * (t / 0.8).sin());
+            let mut drawn = 0;
+            for k in 1..6000u64 {
+                // Samples every 10 ticks; targets every 5 (the odd ones repeat the last sample).
+                if k % 5 == 0 && k <= 5000 {
+                    if k % 10 == 0 {
+                        drawn = k;
+                    } else if !repeat {
+                        continue;
+                    }
+                    let (x, y) = circle(drawn as f64 * dt);
+                    rt.push(k, drawn * 1_000_000, at(x, y, true));
+                }
+                rt.step(k, false).unwrap();
+            }
+            rt.followed_tick()
+        };
+        let (once, repeated) = (run(false), run(true));
+        assert!(once > 4_900, "the clock reached {once} of 5000");
+        assert!((once as i64 - repeated as i64).abs() <= 10, "{repeated} with repeats against {once} without");
     }
 
     /// A sample time that goes back (a tablet's clock stepped) neither sends the clock back nor

@@ -420,6 +420,9 @@ pub struct ControllerFeedback {
     /// The operator's time the goal follows, ticks (the retimer's clock: the goal is where the
     /// operator's pen was then); 0 outside teleoperation.
     pub followed_tick: u64,
+    /// The same on the samples' own clock, ns (`TabletSample::time_ns` of the targets; for a
+    /// live tablet or the page, their event time): 0 outside teleoperation.
+    pub followed_sample_ns: u64,
 }
 
 /// The camera arm's next target, from the planner (30 Hz).
@@ -693,8 +696,9 @@ pub struct ConsolePen {
     /// Message header.
     pub header: Header,
     /// The sample. `time_ns` is when the pointer event happened on this host's CLOCK_MONOTONIC,
-    /// as the console reckons it from any browser: its arrival less the age the page gave it (the
-    /// page's own clock differences only, so another host's clock does not matter).
+    /// as the console reckons it from any browser: the page's event time through the least delay
+    /// its messages took (so another host's clock does not matter, and the transport's jitter
+    /// does not enter the spacing of the events).
     pub sample: TabletSample,
     /// The page's own count of its samples (a gap means samples the console dropped).
     pub seq: u64,

@@ -1,10 +1,9 @@
 //! Checks a receiver runs before it uses a message: every float finite, every enum known.
 
 use crate::messages::{
-    ConsolePen,
-    ArmState, CameraCondition, CameraReport, CameraTarget, ControllerFeedback, FrameStatus, INK_DELTA_MAX, InkDelta,
-    PaperCalibration, PenTarget, Phase, RobotMode, RobotState, SimTruth, StopReason, TabletSample, TorqueCommand,
-    ViewpointReport,
+    ArmState, CameraCondition, CameraReport, CameraTarget, ConsolePen, ControllerFeedback, FrameStatus, INK_DELTA_MAX,
+    InkDelta, PaperCalibration, PenTarget, Phase, RobotMode, RobotState, SimTruth, StopReason, TabletSample,
+    TorqueCommand, ViewpointReport,
 };
 
 /// Why a message was rejected. Carries no heap data, so it can be produced on the real-time path.

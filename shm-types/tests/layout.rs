@@ -41,7 +41,11 @@ fn console_pen_samples_are_checked_as_tablet_samples() {
     let p = ConsolePen { sample: s, seq: 7, ..Default::default() };
     assert!(p.validate().is_ok());
     let nan = ConsolePen { sample: TabletSample { x: f64::NAN, ..s }, ..p };
-    assert!(matches!(nan.validate(), Err(ValidationError::NonFinite { field: "sample.x", .. })), "{:?}", nan.validate());
+    assert!(
+        matches!(nan.validate(), Err(ValidationError::NonFinite { field: "sample.x", .. })),
+        "{:?}",
+        nan.validate()
+    );
     assert!(matches!(
         ConsolePen { finished: 2, ..p }.validate(),
         Err(ValidationError::UnknownEnum { field: "finished", value: 2 })
@@ -112,7 +116,7 @@ fn control_message_layouts_are_pinned() {
     assert_eq!((size_of::<TabletSample>(), align_of::<TabletSample>()), (56, 8));
     assert_eq!(size_of::<PenTarget>(), 16 + 8 + 128 + 8 + 8 + 56);
     assert_eq!(size_of::<PaperCalibration>(), 16 + 128 + 8 + 8);
-    assert_eq!(size_of::<ControllerFeedback>(), 16 + 8 + 8 + 24 + 24 + 32 + 32 + 8 * 7);
+    assert_eq!(size_of::<ControllerFeedback>(), 16 + 8 + 8 + 24 + 24 + 32 + 32 + 8 * 8);
     assert_eq!(size_of::<CameraTarget>(), 16 + 8 + 56 + 128 + 8 + 8);
     // header, tick, three f64 (quality, quality_target, clearance_arm_m), step_ns and five u64
     // counters, clearance_min_m, six u32 (the last the explicit padding): no implicit padding.

@@ -110,6 +110,7 @@ struct Running {
     name: String,
     exe: PathBuf,
     args: Vec<String>,
+    env: Vec<(String, String)>,
     terminal: bool,
     child: Child,
     status: Option<ExitStatus>,
@@ -138,11 +139,26 @@ impl Stack {
         terminal: bool,
         ready_timeout: Duration,
     ) -> Result<(), SpawnError> {
-        let child = self.start(name, exe, args, terminal, ready_timeout)?;
+        self.spawn_with_env(name, exe, args, &[], terminal, ready_timeout)
+    }
+
+    /// [`Stack::spawn`] with variables added to the child's environment (kept for a restart):
+    /// what must not show in `ps`, such as the console's session token.
+    pub fn spawn_with_env(
+        &mut self,
+        name: &str,
+        exe: &Path,
+        args: &[String],
+        env: &[(String, String)],
+        terminal: bool,
+        ready_timeout: Duration,
+    ) -> Result<(), SpawnError> {
+        let child = self.start(name, exe, args, env, terminal, ready_timeout)?;
         self.children.push(Running {
             name: name.to_string(),
             exe: exe.to_path_buf(),
             args: args.to_vec(),
+            env: env.to_vec(),
             terminal,
             child,
             status: None,
@@ -158,9 +174,9 @@ impl Stack {
             .iter()
             .position(|r| r.name == name && r.status.is_some())
             .ok_or_else(|| SpawnError::Io { name: name.to_string(), reason: "it is still running".into() })?;
-        let (exe, args, terminal) =
-            (self.children[i].exe.clone(), self.children[i].args.clone(), self.children[i].terminal);
-        let child = self.start(name, &exe, &args, terminal, ready_timeout)?;
+        let r = &self.children[i];
+        let (exe, args, env, terminal) = (r.exe.clone(), r.args.clone(), r.env.clone(), r.terminal);
+        let child = self.start(name, &exe, &args, &env, terminal, ready_timeout)?;
         self.children[i].child = child;
         self.children[i].status = None;
         Ok(())
@@ -171,6 +187,7 @@ impl Stack {
         name: &str,
         exe: &Path,
         args: &[String],
+        env: &[(String, String)],
         terminal: bool,
         ready_timeout: Duration,
     ) -> Result<Child, SpawnError> {
@@ -203,6 +220,7 @@ impl Stack {
         };
         let mut child = command
             .args(args)
+            .envs(env.iter().map(|(k, v)| (k, v)))
             .env(RUN_ID_ENV, &self.run_id)
             .env(SUPERVISOR_PID_ENV, supervisor.to_string())
             .stdin(if terminal { Stdio::inherit() } else { Stdio::null() })

@@ -20,12 +20,12 @@ use serde_json::json;
 use shm_types::buttons::IN_RANGE;
 use shm_types::ipc::{BlobReader, Ipc, Reader};
 use shm_types::services::{
-    CAMERA_REPORT, CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIDEO,
-    VIEWPOINT,
+    CAMERA_REPORT, CAMERA_TARGET, CONSOLE_PEN, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE,
+    SIM_TRUTH, VIDEO, VIEWPOINT,
 };
 use shm_types::{
-    CameraCondition, CameraReport, CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState,
-    SimTruth, StopReason, VideoHeader, ViewpointReport, WireBytes,
+    CameraCondition, CameraReport, CameraTarget, ConsolePen, ControllerFeedback, PaperCalibration, PenTarget, Phase,
+    RobotState, SimTruth, StopReason, VideoHeader, ViewpointReport, WireBytes,
 };
 
 use crate::children::{Stack, clean_dead_nodes, describe, sibling};
@@ -33,6 +33,9 @@ use crate::foxglove_topics::FoxgloveTopics;
 use crate::metrics::{arm_name, reason_name, stopped_arms};
 use crate::run_log::{Raw, RunLog};
 
+/// `PenTarget::source` from this on is live (2 a tablet, 3 the page): its sample carries its own
+/// time.
+const LIVE_SOURCE: u32 = 2;
 /// The drawing is over once the pen has been up this long after drawing, s.
 const PEN_UP_DONE_S: f64 = 2.0;
 /// ... or out of the tablet's range this long, s.
@@ -53,6 +56,14 @@ pub(crate) fn pose(m: &[f64; 16]) -> Isometry3<f64> {
 /// What the recorder keeps for the metrics.
 #[derive(Default)]
 pub(crate) struct Track {
+    /// The operator draws live on the console's page: the drawing is over when they say so, not
+    /// when the pen has been up or away for a while (a person thinks between strokes).
+    pub(crate) live: bool,
+    /// Page samples logged.
+    pub(crate) page_samples: u64,
+    /// Live targets (a tablet, the page): the first one's `tick - sample tick`, the base of their
+    /// operator ticks.
+    pub(crate) live_offset: Option<i64>,
     pub(crate) teleop_start_tick: Option<u64>,
     /// The operator's tick at which the drawing was over (pen up or away long enough).
     pub(crate) operator_done_tick: Option<u64>,
@@ -120,6 +131,14 @@ impl Track {
         t
     }
 
+    /// A live target's operator tick: its sample time `sample_ns` on the ticks of the first live
+    /// target (which arrived at `tick`).
+    fn live_tick(&mut self, sample_ns: u64, tick: u64, period_ns: u64) -> u64 {
+        let sample_tick = (sample_ns / period_ns) as i64;
+        let base = *self.live_offset.get_or_insert(tick as i64 - sample_tick);
+        (sample_tick + base).max(0) as u64
+    }
+
     fn note_tick(&mut self, topic: usize, tick: u64, step: u64) {
         if let Some(t) = self.last_ticks[topic]
             && tick > t + step
@@ -142,6 +161,7 @@ struct Recorder {
     viewpoints: Reader<ViewpointReport>,
     camera_reports: Reader<CameraReport>,
     video: BlobReader<VideoHeader>,
+    console_pens: Reader<ConsolePen>,
     period_ns: u64,
 }
 
@@ -162,6 +182,7 @@ impl Recorder {
             viewpoints: ipc.reader(&VIEWPOINT).map_err(reader)?,
             camera_reports: ipc.reader(&CAMERA_REPORT).map_err(reader)?,
             video: ipc.blob_reader(&VIDEO).map_err(reader)?,
+            console_pens: ipc.reader(&CONSOLE_PEN).map_err(reader)?,
             period_ns,
         })
     }
@@ -210,13 +231,20 @@ impl Recorder {
                 t.force_d.resize(k + 1, 0.0);
             }
             t.force_d[k] = f.force_d_n;
+            // The operator's time followed, on the targets' ticks (live: from its sample time).
+            let followed = match t.live_offset {
+                Some(base) if f.followed_sample_ns > 0 => {
+                    ((f.followed_sample_ns / self.period_ns) as i64 + base).max(0) as u64
+                }
+                _ => f.followed_tick,
+            };
             if t.teleop_start_tick.is_some() {
-                t.goals.push((f.tick, Vector3::from(f.p_br_pen_d), f.force_d_n > 0.0, f.followed_tick));
+                t.goals.push((f.tick, Vector3::from(f.p_br_pen_d), f.force_d_n > 0.0, followed));
             }
             // Done once rt-control's clock has reached the operator's end (it follows the path
             // at the pace the arm allows, up to seconds behind), or it has lifted and holds.
             if let (Some(end), None) = (t.operator_done_tick, t.done_tick)
-                && (f.followed_tick >= end || phase == Some(Phase::PenUpHold))
+                && (followed >= end || phase == Some(Phase::PenUpHold))
             {
                 t.done_tick = Some(f.tick);
             }
@@ -232,8 +260,15 @@ impl Recorder {
             self.log.record(Raw::PenTarget, p.tick, p.wire_bytes())?;
             self.foxglove.target(&mut self.log, &p)?;
             n += 1;
+            // The operator's tick of the target: its own for a shape or a recording (made for that
+            // tick); for a live tablet or the page, its sample's time, on the robot's ticks from
+            // the first such target (rt-control reports the sample time it follows on the same
+            // clock), so that the pen-up rules and the tracking judge the arm at the operator's
+            // time it followed, not at the target's arrival some milliseconds later.
+            let op_tick =
+                if p.source >= LIVE_SOURCE { t.live_tick(p.sample.time_ns, p.tick, self.period_ns) } else { p.tick };
             // Targets hold until the next one: fill the ticks since the previous target.
-            let (k, down) = (p.tick as usize, p.pen_down == 1);
+            let (k, down) = (op_tick as usize, p.pen_down == 1);
             let last = t.target_down.last().copied().unwrap_or(false);
             if t.target_down.len() <= k {
                 t.target_down.resize(k, last);
@@ -243,7 +278,7 @@ impl Recorder {
             if p.tick < t0 {
                 continue;
             }
-            t.operator.push((p.tick, Vector3::new(p.t_br_pen[3], p.t_br_pen[7], p.t_br_pen[11]), down));
+            t.operator.push((op_tick, Vector3::new(p.t_br_pen[3], p.t_br_pen[7], p.t_br_pen[11]), down));
             if down {
                 t.drew = true;
                 t.last_pen_down_tick = p.tick;
@@ -256,8 +291,18 @@ impl Recorder {
             let secs = |ticks: u64| ticks as f64 * self.period_ns as f64 * 1e-9;
             let up_long = t.drew && !down && secs(p.tick - t.last_pen_down_tick) >= PEN_UP_DONE_S;
             let away = t.drew && t.out_of_range_since.is_some_and(|s| secs(p.tick - s) >= OUT_OF_RANGE_DONE_S);
-            if (up_long || away) && t.operator_done_tick.is_none() {
+            if (up_long || away) && !t.live && t.operator_done_tick.is_none() {
                 t.operator_done_tick = Some(p.tick);
+            }
+        }
+        while let Some(p) = self.console_pens.try_next() {
+            let tick = t.last_state.map_or(0, |s| s.tick);
+            self.log.record(Raw::ConsolePen, tick, p.wire_bytes())?;
+            t.page_samples += 1;
+            n += 1;
+            // The operator finished on the page: the drawing is over at the latest target.
+            if p.finished == 1 && t.live && t.operator_done_tick.is_none() {
+                t.operator_done_tick = Some(t.target_down.len().saturating_sub(1) as u64);
             }
         }
         while let Some(c) = self.camera_targets.try_next() {
@@ -383,10 +428,66 @@ pub struct DrawArgs {
     no_video: bool,
 }
 
+/// `avatar console`: `avatar draw` with the operator's web page, and drawing live from it.
+#[derive(Debug, clap::Args)]
+pub struct ConsoleArgs {
+    /// live (the person draws on the page), or what `avatar draw` takes: line, square, triangle,
+    /// circle, or a tablet recording file (the page then watches).
+    #[arg(value_name = "live|SHAPE|RECORDING", default_value = "live")]
+    what: String,
+    /// (--mode: default realtime here, the operator's own time; lockstep is for shapes and
+    /// recordings.)
+    #[command(flatten)]
+    run: crate::run_dir::RunOptions,
+    /// The camera condition (te: the page's keys steer the camera).
+    #[arg(long, value_name = "COND", default_value = "au", value_parser = avatar_core::cli::camera())]
+    camera: CameraCondition,
+    /// A key script for --camera te instead of the page's keys.
+    #[arg(long, value_name = "KEYFILE")]
+    keys: Option<String>,
+    /// The page's address and port (default: console.listen of the config; port 0 picks a free
+    /// one). Anything but a loopback address needs the session token for every page.
+    #[arg(long, value_name = "ADDR:PORT")]
+    listen: Option<std::net::SocketAddr>,
+    /// Live drawing ends after this long at most (the simulator's cap), minutes.
+    #[arg(long, value_name = "MIN", default_value_t = 20.0, value_parser = positive_minutes)]
+    max_minutes: f64,
+}
+
+fn positive_minutes(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 600.0 => Ok(v),
+        _ => Err(format!("'{s}' is not a number of minutes in (0, 600]")),
+    }
+}
+
+/// What `avatar console` adds to a draw.
+struct Console {
+    listen: Option<std::net::SocketAddr>,
+    max_minutes: f64,
+}
+
 pub fn run(a: DrawArgs) -> Result<(), String> {
+    run_stack(a, None)
+}
+
+pub fn run_console(c: ConsoleArgs) -> Result<(), String> {
+    let ConsoleArgs { what, run, camera, keys, listen, max_minutes } = c;
+    run_stack(DrawArgs { what, run, camera, keys, no_video: false }, Some(Console { listen, max_minutes }))
+}
+
+/// A free TCP port on `ip` now (for `--listen ADDR:0`; the console binds it a moment later).
+fn free_port(ip: std::net::IpAddr) -> Result<std::net::SocketAddr, String> {
+    std::net::TcpListener::bind((ip, 0))
+        .and_then(|l| l.local_addr())
+        .map_err(|e| format!("console: no free port on {ip}: {e}"))
+}
+
+fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
     let DrawArgs { what, run, camera: condition, keys, no_video } = a;
     let crate::run_dir::RunOptions { config, mode, out: out_arg, force } = run;
     let camera = condition.as_str();
+    let live = console.is_some() && what == "live";
     if keys.is_some() && condition != CameraCondition::Teleoperated {
         return Err(format!("draw: --keys is for --camera te, not {camera}"));
     }
@@ -395,7 +496,7 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
     {
         return Err(format!("draw: --keys {k}: no such file"));
     }
-    let (source, shape) = source_arg(&what)?;
+    let (source, shape) = if live { ("console".to_string(), "live".to_string()) } else { source_arg(&what)? };
     let config = crate::run_dir::config_path(config)?;
     if let Some(k) = &keys {
         // Checked by the planner itself before anything starts, so that a bad script stops the
@@ -409,9 +510,29 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
     cfg.check_start_within(&model.position_limits()).map_err(|e| e.to_string())?;
     // The joints' velocity limits, as the simulator's reflex reads them, for the stop messages.
     let dq_max: Vec<f64> = model.joint_limits().map(|l| l.velocity).collect();
-    let mode = mode.unwrap_or(cfg.run.mode);
+    let mode = mode.unwrap_or(if console.is_some() { Mode::Realtime } else { cfg.run.mode });
     let mode_s = if mode == Mode::Lockstep { "lockstep" } else { "realtime" };
-    let source_s = check_source(&config, &source)?;
+    if live && mode == Mode::Lockstep {
+        return Err("console: live drawing runs in realtime (the robot keeps the operator's time); --mode lockstep \
+                    is for shapes and recordings"
+            .into());
+    }
+    let source_s = match &console {
+        Some(c) if live => c.max_minutes * 60.0,
+        _ => check_source(&config, &source)?,
+    };
+    let listen = match &console {
+        Some(c) => {
+            let a = match c.listen {
+                Some(a) => a,
+                None => {
+                    cfg.console.listen.parse().map_err(|e| format!("console.listen '{}': {e}", cfg.console.listen))?
+                }
+            };
+            Some(if a.port() == 0 { free_port(a.ip())? } else { a })
+        }
+        None => None,
+    };
     // The simulated-time cap follows the source: start allowance, the drawing, a margin.
     let max_s = START_ALLOWANCE_S + source_s + END_MARGIN_S;
     // Only now, with everything checked, the run folder: a new one, or --out as allowed.
@@ -431,6 +552,7 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
     let mut rec = Recorder::new(&ipc, &out.join("log.mcap"), &cfg).map_err(stopped)?;
     let target_period = ((1e6 / cfg.tablet.rate_hz) / cfg.run.period_us as f64).round().max(1.0) as u64;
     let mut track = Track::for_run(max_s, period_ns, target_period, cfg.planner.frame_ticks);
+    track.live = live;
     let (cfg_s, out_s) = (config.display().to_string(), out.display().to_string());
     let common = ["--config", cfg_s.as_str(), "--mode", mode_s];
     let mut stack = Stack::new(&run_id);
@@ -452,7 +574,12 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
     if let Some(k) = &keys {
         planner_args.extend(["--keys", k.as_str()]);
     }
-    let live_keys = condition == CameraCondition::Teleoperated && keys.is_none();
+    let teleop_keys = condition == CameraCondition::Teleoperated && keys.is_none();
+    // With the console the camera keys come from the page, not this terminal.
+    if teleop_keys && console.is_some() {
+        planner_args.push("--page-keys");
+    }
+    let live_keys = teleop_keys && console.is_none();
     // The planner puts the terminal in no-echo mode for live keys; a planner killed mid-run cannot
     // restore it, so the supervisor keeps the original and restores it at the end.
     let terminal = live_keys.then(saved_terminal).flatten();
@@ -467,11 +594,33 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
     stack
         .spawn("tablet-io", &sibling("tablet-io"), &tablet_args, false, Duration::from_secs(20))
         .map_err(|e| stopped(e.to_string()))?;
+    // The console last: the pages find the whole stack running, and it stops first.
+    if let Some(listen) = listen {
+        let token = avatar_core::token::new().map_err(stopped)?;
+        let listen_s = listen.to_string();
+        let label = if live { "the page".to_string() } else { shape.clone() };
+        let args: Vec<String> = common
+            .iter()
+            .map(|s| s.to_string())
+            .chain(["--out", &out_s, "--listen", &listen_s, "--camera", camera, "--source", &label].map(String::from))
+            .collect();
+        let env = [(avatar_core::token::TOKEN_ENV.to_string(), token.clone())];
+        stack
+            .spawn_with_env("console", &sibling("console"), &args, &env, false, Duration::from_secs(20))
+            .map_err(|e| stopped(e.to_string()))?;
+        println!("avatar: the operator's page: http://{listen}/?token={token}");
+        if live {
+            println!(
+                "avatar: draw on the page once the paper is calibrated; its Finish button (or Ctrl-C here) ends the \
+                 drawing"
+            );
+        }
+    }
 
     let wall0 = Instant::now();
     let mut last_progress = Instant::now();
     let mut last_child_check = Instant::now();
-    let (mut planner_restarts, mut camera_restarts) = (0u32, 0u32);
+    let (mut planner_restarts, mut camera_restarts, mut console_restarts) = (0u32, 0u32, 0u32);
     let failure: Option<String> = loop {
         let n = match rec.poll(&mut track) {
             Ok(n) => n,
@@ -500,6 +649,7 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
                 let restarts = match name.as_str() {
                     "planner" => &mut planner_restarts,
                     "camera" => &mut camera_restarts,
+                    "console" => &mut console_restarts,
                     _ => break Some(format!("{name} {}", describe(&status))),
                 };
                 if *restarts >= MAX_RESTARTS || shutdown::requested() {
@@ -510,7 +660,11 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
                 // without the camera process (the view pauses; rt-control stops waiting for it; a
                 // new camera starts from the simulator's canvas).
                 *restarts += 1;
-                let what = if name == "planner" { "the camera holds" } else { "the view pauses" };
+                let what = match name.as_str() {
+                    "planner" => "the camera holds",
+                    "camera" => "the view pauses",
+                    _ => "the pen lifts and the page reconnects",
+                };
                 println!(
                     "avatar: {name} {}; {what}; starting it again ({} of at most {MAX_RESTARTS})",
                     describe(&status),
@@ -575,6 +729,14 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
     let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
     let mut metrics = crate::metrics::metrics(&cfg, mode_s, camera, planner_restarts, &track, &shape, &out)?;
     metrics["camera_restarts"] = json!(camera_restarts);
+    if console.is_some() {
+        metrics["console_restarts"] = json!(console_restarts);
+        metrics["page_samples_logged"] = json!(track.page_samples);
+        metrics["console"] = std::fs::read_to_string(out.join("console_summary.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or(serde_json::Value::Null);
+    }
     metrics["outcome"] = outcome;
     crate::run_dir::write_metrics(&out, &metrics)?;
     if let Some(f) = failure {
@@ -617,6 +779,22 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
         m["planner_step_ms"]["max"].as_f64().unwrap_or(0.0),
     );
     println!("  {}", out.join("drawing.png").display());
+    if let Some(c) = m["console"].as_object() {
+        let ms = |k: &str, p: &str| c[k][p].as_f64().unwrap_or(0.0);
+        println!(
+            "  the console: {} page(s), {} pen samples, pen to robot p50/p99 {:.1}/{:.1} ms, glass to glass p50/p95 \
+             {:.0}/{:.0} ms ({} frames measured), input refused {} (no token) + {} (not driving)",
+            c["pages_connected"],
+            c["pen_samples"],
+            ms("pen_to_target_ms", "p50"),
+            ms("pen_to_target_ms", "p99"),
+            ms("glass_to_glass_ms", "p50"),
+            ms("glass_to_glass_ms", "p95"),
+            c["glass_to_glass_ms"]["count"],
+            c["refused"]["no_token"],
+            c["refused"]["not_driver"],
+        );
+    }
     if let Some(v) = m["video"].as_object() {
         println!(
             "  the camera's view: {} frames of {} x {}, {:.0} kbit/s, visible ink {:.1} % (min {:.1} %); \

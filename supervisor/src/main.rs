@@ -3,6 +3,7 @@
 //! ```text
 //! avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR [--force]] [--mode M]
 //!              [--camera au|st|te] [--keys KEYFILE]
+//! avatar console [live|SHAPE|RECORDING] [--listen ADDR:PORT] [--max-minutes M] [the draw options]
 //! avatar run   [--config FILE] [--out DIR [--force]] [--duration-s S] [--mode lockstep|realtime]
 //! avatar export video RUN_DIR [--out FILE.mp4]
 //! avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
@@ -40,6 +41,10 @@ enum Command {
     /// The stack draws a shape or a recording: calibration, handshake, drawing; writes a run
     /// folder (runs/<time>/, or --out DIR).
     Draw(draw_cmd::DrawArgs),
+    /// `draw` with the operator's web page: the camera's live video, the robot's state as plots,
+    /// the drawing input; `live` (the default) draws what the person draws on the page. Prints the
+    /// page's URL with its session token.
+    Console(draw_cmd::ConsoleArgs),
     /// The simulator alone, both arms holding still under their brakes; waits for it, reports.
     Run(run_cmd::RunArgs),
     /// Data from a run folder in a form other tools read: `export video` writes the camera's
@@ -54,6 +59,7 @@ fn main() -> ExitCode {
         Command::Model(a) => model_cmd::run(a),
         Command::Run(a) => run_cmd::run(a),
         Command::Draw(a) => draw_cmd::run(a),
+        Command::Console(a) => draw_cmd::run_console(a),
         Command::Export(a) => export_cmd::run(a),
     };
     match result {

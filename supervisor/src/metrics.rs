@@ -14,12 +14,14 @@ use crate::draw_cmd::{PEN_UP_GRACE_TICKS, Track, pose};
 
 /// Distance from each inked point to the commanded pen-down path (a polyline of the targets,
 /// searched within a quarter second around the ink's time, both in the operator's time),
-/// projected onto the paper plane.
+/// projected onto the paper plane. Consecutive targets more than `max_gap` ticks apart belong to
+/// different strokes.
 fn tracking_errors(
     commanded: &[(u64, Vector3<f64>)],
     inked: &[(u64, Vector3<f64>)],
     t_w_br: &Isometry3<f64>,
     t_br_paper: &Isometry3<f64>,
+    max_gap: u64,
 ) -> Vec<f64> {
     let to_plane = |p_br: &Vector3<f64>| {
         let q = t_br_paper.inverse_transform_point(&Point3::from(*p_br));
@@ -37,8 +39,7 @@ fn tracking_errors(
         let mut i = lo.saturating_sub(1);
         while i + 1 < path.len() && path[i].0 <= k + 250 {
             let (a, b) = (path[i].1, path[i + 1].1);
-            // Consecutive targets more than 20 ms apart belong to different strokes.
-            if path[i + 1].0 - path[i].0 <= 20 {
+            if path[i + 1].0 - path[i].0 <= max_gap {
                 let ab = b - a;
                 let s =
                     if ab.norm_squared() > 0.0 { ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
@@ -167,7 +168,11 @@ pub fn metrics(
     // The commanded path: the operator's pen-down targets.
     let commanded: Vec<(u64, Vector3<f64>)> = t.operator.iter().filter(|o| o.2).map(|o| (o.0, o.1)).collect();
     let inked_op = in_operator_time(&inked);
-    let errs = tracking_errors(&commanded, &inked_op, &t_w_br, &t_br_paper);
+    // Targets come every 5 ms: 20 ms without one is a new stroke. A live pen's targets are at its
+    // samples' times, which pause while the pen rests or its reports stall (a stroke ends there
+    // with a pen-up target, after the page's stale time at the latest).
+    let stroke_gap = if t.live_offset.is_some() { 250 } else { 20 };
+    let errs = tracking_errors(&commanded, &inked_op, &t_w_br, &t_br_paper, stroke_gap);
     // The shaped goal while pressing, against the operator's path (what the limits did not let the
     // arm follow), and the ink against the shaped goal's path (the controller's own error).
     let pressing: Vec<(u64, Vector3<f64>)> =
@@ -175,8 +180,8 @@ pub fn metrics(
     let pressing_w: Vec<(u64, Vector3<f64>)> =
         pressing.iter().map(|(k, p)| (*k, t_w_br.transform_point(&Point3::from(*p)).coords)).collect();
     let (shaped_rms, shaped_max) =
-        stats(&tracking_errors(&commanded, &in_operator_time(&pressing_w), &t_w_br, &t_br_paper));
-    let (ctl_rms, ctl_max) = stats(&tracking_errors(&in_operator_time(&pressing), &inked_op, &t_w_br, &t_br_paper));
+        stats(&tracking_errors(&commanded, &in_operator_time(&pressing_w), &t_w_br, &t_br_paper, stroke_gap));
+    let (ctl_rms, ctl_max) = stats(&tracking_errors(&in_operator_time(&pressing), &inked_op, &t_w_br, &t_br_paper, 20));
     let coverage = ink_coverage(cfg, &commanded, &t_w_br, &t_w_paper_true, &out.join("ink.png"));
     let lag = lag_behind_operator(t, t0, t1, &followed);
     let (rms, max) = stats(&errs);

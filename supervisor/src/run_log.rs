@@ -13,10 +13,12 @@ use std::path::{Path, PathBuf};
 
 use avatar_core::record_batch::{self, BatchEncoder};
 use shm_types::services::{
-    CAMERA_REPORT, CAMERA_TARGET, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE, SIM_TRUTH, VIEWPOINT,
+    CAMERA_REPORT, CAMERA_TARGET, CONSOLE_PEN, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE,
+    SIM_TRUTH, VIEWPOINT,
 };
 use shm_types::{
-    CameraReport, CameraTarget, ControllerFeedback, PaperCalibration, PenTarget, RobotState, SimTruth, ViewpointReport,
+    CameraReport, CameraTarget, ConsolePen, ControllerFeedback, PaperCalibration, PenTarget, RobotState, SimTruth,
+    ViewpointReport,
 };
 
 /// The raw channels, one per topic of the stack.
@@ -30,11 +32,12 @@ pub(crate) enum Raw {
     CameraTarget,
     Viewpoint,
     CameraReport,
+    ConsolePen,
 }
 
 /// Topic, Rust type, record size and records per batch (about 250 ms of the topic's rate; one for
 /// the calibration, a rare event).
-const RAW: [(Raw, &str, &str, usize, usize); 8] = [
+const RAW: [(Raw, &str, &str, usize, usize); 9] = [
     (Raw::State, ROBOT_STATE.name, "shm_types::RobotState", size_of::<RobotState>(), 250),
     (Raw::Truth, SIM_TRUTH.name, "shm_types::SimTruth", size_of::<SimTruth>(), 250),
     (Raw::PenTarget, PEN_TARGET.name, "shm_types::PenTarget", size_of::<PenTarget>(), 50),
@@ -43,6 +46,7 @@ const RAW: [(Raw, &str, &str, usize, usize); 8] = [
     (Raw::CameraTarget, CAMERA_TARGET.name, "shm_types::CameraTarget", size_of::<CameraTarget>(), 8),
     (Raw::Viewpoint, VIEWPOINT.name, "shm_types::ViewpointReport", size_of::<ViewpointReport>(), 8),
     (Raw::CameraReport, CAMERA_REPORT.name, "shm_types::CameraReport", size_of::<CameraReport>(), 8),
+    (Raw::ConsolePen, CONSOLE_PEN.name, "shm_types::ConsolePen", size_of::<ConsolePen>(), 50),
 ];
 
 /// An MCAP error as a person reads it: an I/O error is the OS's own message ("No space left on

@@ -46,10 +46,10 @@ impl ConsoleSource {
     /// A sample from the page (whatever its content: the check comes at [`Self::sample`]'s
     /// caller, as for every source).
     pub fn offer(&mut self, p: &ConsolePen) {
+        self.received += 1;
         if self.finished {
             return;
         }
-        self.received += 1;
         if let Some(last) = self.last_seq
             && p.seq > last + 1
         {
@@ -81,8 +81,8 @@ impl ConsoleSource {
         self.finished
     }
 
-    /// Samples received, samples the page numbered but that never arrived, and the times a stale
-    /// sample lifted the pen.
+    /// Samples received (after the end too), samples the page numbered but that never arrived,
+    /// and the times a stale sample lifted the pen.
     pub fn counts(&self) -> (u64, u64, u64) {
         (self.received, self.gaps, self.stale_lifts)
     }
@@ -142,5 +142,6 @@ mod tests {
         c.offer(&pen(7, 4, 0.9, true));
         let s = c.sample(5 * MS).unwrap();
         assert_eq!((s.x, s.buttons & TOUCH), (0.2, 0), "nothing after the end is drawn");
+        assert_eq!(c.counts().0, 4, "though every sample is counted");
     }
 }

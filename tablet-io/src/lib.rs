@@ -244,9 +244,9 @@ impl core::fmt::Display for CheckError {
                     p.display()
                 )
             }
-            Self::Console => {
-                f.write_str("--check: console is the operator's live page; only shapes, replay: and events: can be checked")
-            }
+            Self::Console => f.write_str(
+                "--check: console is the operator's live page; only shapes, replay: and events: can be checked",
+            ),
         }
     }
 }
@@ -398,6 +398,13 @@ pub fn calibrated_t_br_paper(c: &PaperCalibration) -> Result<Isometry3<f64>, Cal
     transform::from_row_major(&c.t_br_paper).map_err(CalibrationError::BadPose)
 }
 
+/// A live pen with no new sample for this long is where the person holds it, until now less this,
+/// ns: longer than a sample takes to arrive and than the gaps between samples while the pen moves
+/// (a shorter one would cut a moving stroke into steps: a page's samples reach tablet-io up to
+/// some 70 ms after their event on a loaded machine), short enough that a pen held still costs
+/// the robot's clock no more than this behind the person's.
+pub const LIVE_HOLD_NS: u64 = 250_000_000;
+
 /// The tablet process's algorithm: a source, the sample check, the space transformation.
 #[derive(Debug)]
 pub struct TabletIo {
@@ -412,6 +419,8 @@ pub struct TabletIo {
     last_in_range: TabletSample,
     rejected: u64,
     last_rejection: Option<SampleError>,
+    /// A live source: the time the last target carried.
+    last_time_ns: u64,
 }
 
 impl TabletIo {
@@ -437,6 +446,7 @@ impl TabletIo {
             last_in_range: centre,
             rejected: 0,
             last_rejection: None,
+            last_time_ns: 0,
         }
     }
 
@@ -465,8 +475,9 @@ impl TabletIo {
     ///
     /// A sample that fails [`validate`] is counted ([`Self::rejected`]) and the last good one is
     /// used instead. While the pen is out of range it stays up over its last in-range position;
-    /// after the source's end it is up. `sample.time_ns` is `time_ns`, except for a live tablet,
-    /// or the page, whose samples carry their event time. Before the page's first sample the pen
+    /// after the source's end it is up. `sample.time_ns` is `time_ns`, except for a live tablet
+    /// or the page: there it is the sample's event time, or `time_ns - LIVE_HOLD_NS` once that is
+    /// later (the pen held still), never going back. Before the page's first sample the pen
     /// waits as before any sample. The header is left for the writer. Allocation-free.
     pub fn step(&mut self, tick: u64, time_ns: u64, t_br_paper: &Isometry3<f64>) -> PenTarget {
         let t_s = self.source_time_s(time_ns);
@@ -479,14 +490,23 @@ impl TabletIo {
                 self.last_good
             }
         };
-        if !self.source.live() {
-            s.time_ns = time_ns;
-        }
+        let event_ns = s.time_ns;
         if self.finished(time_ns) {
             s.buttons &= !TOUCH;
             s.pressure = 0.0;
         }
         self.last_good = s;
+        s.time_ns = if self.source.live() {
+            // rt-control follows the person's timing on this clock (its retimer: a knot per
+            // target, a target of the same time replacing the last), so it runs as the person's
+            // does: the sample's event time while samples come; a pen held still (or awaited)
+            // for longer than [`LIVE_HOLD_NS`] is held there until now less that; never back in
+            // time (a sample that arrived after a later one takes its time), never after now.
+            event_ns.max(time_ns.saturating_sub(LIVE_HOLD_NS)).max(self.last_time_ns).min(time_ns)
+        } else {
+            time_ns
+        };
+        self.last_time_ns = s.time_ns;
         if s.buttons & IN_RANGE != 0 {
             self.last_in_range = s;
         }
@@ -696,6 +716,38 @@ mod tests {
         let t = io.step(10, 1_000 + 2_000_000_000, &paper());
         assert_eq!(t.sample.x, shape.sample_at(2.0).x);
         assert_eq!((t.pen_down, t.source), (1, SourceKind::Shape as u32));
+    }
+
+    #[test]
+    fn a_live_pen_keeps_the_persons_time_while_it_waits_or_holds_and_its_time_never_goes_back() {
+        let c = cfg();
+        let mut io = TabletIo::new(&c, Source::Console(ConsoleSource::new(100)));
+        let ms = 1_000_000;
+        let hold = LIVE_HOLD_NS / ms;
+        // Before the page's first sample: waiting, the time following now.
+        assert_eq!(io.step(0, 1_000 * ms, &paper()).sample.time_ns, (1_000 - hold) * ms);
+        assert_eq!(io.step(1, 1_005 * ms, &paper()).sample.time_ns, (1_005 - hold) * ms);
+        let page = |t_ms: u64, x: f64| shm_types::ConsolePen {
+            sample: TabletSample { time_ns: t_ms * ms, ..touching(x, 0.5, 0.5) },
+            ..Default::default()
+        };
+        // Moving: each sample's event time, the same for the targets between two samples.
+        io.console_mut().unwrap().offer(&page(1_003, 0.2));
+        let a = io.step(2, 1_010 * ms, &paper());
+        assert_eq!((a.sample.time_ns, a.pen_down), (1_003 * ms, 1));
+        assert_eq!(io.step(3, 1_015 * ms, &paper()).sample.time_ns, 1_003 * ms);
+        io.console_mut().unwrap().offer(&page(1_017, 0.3));
+        assert_eq!(io.step(4, 1_020 * ms, &paper()).sample.time_ns, 1_017 * ms);
+        // One that arrives after a later one takes the later one's time.
+        io.console_mut().unwrap().offer(&page(1_012, 0.31));
+        let late = io.step(5, 1_025 * ms, &paper());
+        assert_eq!((late.sample.time_ns, late.sample.x), (1_017 * ms, 0.31));
+        // Stale (over 100 ms since the page spoke): up over the same spot, at the same time.
+        let up = io.step(6, 1_200 * ms, &paper());
+        assert_eq!((up.pen_down, up.sample.time_ns, up.sample.x), (0, 1_017 * ms, 0.31));
+        // Held (here: up, waiting) longer than the hold: the time follows now, the hold behind.
+        let t = 1_017 + hold + 40;
+        assert_eq!(io.step(7, t * ms, &paper()).sample.time_ns, (t - hold) * ms);
     }
 
     #[test]

@@ -9,6 +9,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
+pub mod cdp;
+
 use avatar_core::record_batch::{self, Digest};
 use shm_types::ipc::{Ipc, Reader, Writer};
 use shm_types::services::{ROBOT_STATE, RUN_ID_ENV, TORQUE_COMMAND};
@@ -351,8 +353,13 @@ pub struct Draw {
 impl Draw {
     /// Starts `avatar draw ARGS` in `cwd`.
     pub fn start(args: &[&str], cwd: &Path) -> Draw {
+        Self::start_command("draw", args, cwd)
+    }
+
+    /// Starts `avatar COMMAND ARGS` in `cwd` (`draw`, `console`).
+    pub fn start_command(command: &str, args: &[&str], cwd: &Path) -> Draw {
         let mut child = Command::new(bin("avatar"))
-            .arg("draw")
+            .arg(command)
             .args(args)
             .current_dir(cwd)
             .stdin(Stdio::null())

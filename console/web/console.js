@@ -21,7 +21,7 @@ const token = new URLSearchParams(location.search).get('token');
 const avatar = window.avatar = {
   connected: false, role: null, config: null, phase: null, ended: null,
   framesShown: 0, stampedFrames: 0, plotUpdates: 0, statesReceived: 0, penSent: 0, refused: [], errors: [],
-  eventTimesReplaced: 0, lastBadEventAgeMs: null,
+  eventTimesReplaced: 0, lastBadEventAgeMs: null, longestFrameGapMs: 0, framesGapsOver200ms: 0,
   video: null, lastState: null, finish: () => finish(),
 };
 
@@ -160,9 +160,17 @@ function readFrameNumber(video) {
 function watchFrames() {
   const v = $('video');
   if (!('requestVideoFrameCallback' in HTMLVideoElement.prototype)) return;
+  let last = null;
   const onFrame = (now, meta) => {
     avatar.framesShown++;
     $('video-wait').hidden = true;
+    // The longest time between two frames presented: a freeze as the person sees it.
+    if (last !== null) {
+      const gap = meta.presentationTime - last;
+      avatar.longestFrameGapMs = Math.max(avatar.longestFrameGapMs, gap);
+      if (gap > 200) avatar.framesGapsOver200ms++;
+    }
+    last = meta.presentationTime;
     if (config && config.frame_stamp) {
       const n = readFrameNumber(v);
       if (n !== null) { avatar.stampedFrames++; shown.push([n, performance.timeOrigin + meta.presentationTime]); }

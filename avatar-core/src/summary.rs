@@ -195,6 +195,9 @@ pub struct PlannerSummary {
     pub stale_frames: u64,
     pub unreachable_frames: u64,
     pub refused_keys: u64,
+    /// `te`: key presses that stepped the camera's target.
+    #[serde(default)]
+    pub pressed_keys: u64,
     pub clearance_violations: u64,
     pub clearance_backoff_frames: u64,
     pub clearance_min_m: f64,

@@ -316,7 +316,7 @@ async fn leave(app: &App, id: u32, last_sample: Option<TabletSample>) {
         sample.buttons &= !TOUCH;
         sample.pressure = 0.0;
         sample.time_ns = shm_types::ipc::monotonic_ns();
-        let _ = app.to_robot.send(ToRobot::Pen(ConsolePen { sample, client: id, ..Default::default() }));
+        let _ = app.to_robot.send(ToRobot::Pen(ConsolePen { sample, client: id, left: 1, ..Default::default() }));
     }
     if was_driver {
         app.driver.send_replace(next);

@@ -203,6 +203,8 @@ pub struct CameraPlanner {
     pub unreachable_frames: u64,
     /// Key presses refused.
     pub refused_keys: u64,
+    /// `te`: key presses that stepped the target.
+    pub pressed_keys: u64,
     /// Frames whose measured clearance from the drawing arm was below the minimum.
     pub clearance_violations: u64,
     /// Smallest measured clearance from the drawing arm so far, m (capped at 0.5).
@@ -271,6 +273,7 @@ impl CameraPlanner {
             stale_frames: 0,
             unreachable_frames: 0,
             refused_keys: 0,
+            pressed_keys: 0,
             clearance_violations: 0,
             clearance_min_m: 0.5,
             backoff_frames: 0,
@@ -369,6 +372,7 @@ impl CameraPlanner {
         }
         self.q_target = q;
         self.t_target = t;
+        self.pressed_keys += 1;
         Ok(step)
     }
 

@@ -653,6 +653,7 @@ impl Task for PlannerProcess {
             stale_frames: self.cp.stale_frames,
             unreachable_frames: self.cp.unreachable_frames,
             refused_keys: self.cp.refused_keys,
+            pressed_keys: self.cp.pressed_keys,
             clearance_violations: self.cp.clearance_violations,
             clearance_backoff_frames: self.cp.backoff_frames,
             clearance_min_m: self.cp.clearance_min_m,

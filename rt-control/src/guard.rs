@@ -13,8 +13,9 @@
 //!
 //! The force of an accepted pen-down target is clamped to `[force_min_n, force_max_n]` (pen up: 0).
 //! The guard keeps the last good target; with no good one for `stale_ticks` ticks (100 = 100 ms at
-//! 1 kHz) [`TargetGuard::status`] reports [`TargetStatus::Stale`] and the caller lifts the pen and
-//! holds. The jump check compares with the last good target only while that one is fresh: the
+//! 1 kHz), or at once when a target says the operator's stream is lost ([`TargetGuard::expire`],
+//! `PenTarget::hold`: the page's connection dropped), [`TargetGuard::status`] reports
+//! [`TargetStatus::Stale`] and the caller lifts the pen and holds. The jump check compares with the last good target only while that one is fresh: the
 //! first target, and the first one after staleness, are accepted as a new start
 //! ([`Accepted::restart`]) and the caller reaches them with a handshake move, not a step.
 
@@ -35,6 +36,8 @@ pub struct PenTargetIn {
     /// When the person drew it (the tablet sample's time: simulated in lockstep, CLOCK_MONOTONIC
     /// in realtime, the device's for a tablet), ns: where it sits in the person's timing.
     pub sample_ns: u64,
+    /// The operator's stream is lost (`shm_types::PenTarget::hold`): no target, at once.
+    pub hold: bool,
 }
 
 /// Why a target was rejected.
@@ -133,13 +136,15 @@ pub struct TargetGuard {
     pub config: GuardConfig,
     last_good: Option<PenGoal>,
     last_good_tick: u64,
+    /// The stream was marked lost since the last good target ([`TargetGuard::expire`]).
+    expired: bool,
     rejections: [u64; Rejection::COUNT],
 }
 
 impl TargetGuard {
     /// A guard with no target yet.
     pub fn new(config: GuardConfig) -> Self {
-        Self { config, last_good: None, last_good_tick: 0, rejections: [0; Rejection::COUNT] }
+        Self { config, last_good: None, last_good_tick: 0, expired: false, rejections: [0; Rejection::COUNT] }
     }
 
     /// The last good target.
@@ -161,9 +166,17 @@ impl TargetGuard {
     pub fn status(&self, tick: u64) -> TargetStatus {
         match self.last_good {
             None => TargetStatus::None,
-            Some(_) if tick.saturating_sub(self.last_good_tick) >= self.config.stale_ticks => TargetStatus::Stale,
+            Some(_) if self.expired || tick.saturating_sub(self.last_good_tick) >= self.config.stale_ticks => {
+                TargetStatus::Stale
+            }
             Some(_) => TargetStatus::Fresh,
         }
+    }
+
+    /// The operator's stream is lost: it is stale from now on (as if no target had come for the
+    /// stale time), until a good target comes.
+    pub fn expire(&mut self) {
+        self.expired = true;
     }
 
     /// Checks `target` arriving at `tick`; on success it becomes the last good target.
@@ -199,6 +212,7 @@ impl TargetGuard {
         let goal = PenGoal { pose, twist: Vec6::zeros(), accel: Vec6::zeros(), pen_down: t.pen_down, force_n };
         self.last_good = Some(goal);
         self.last_good_tick = tick;
+        self.expired = false;
         Ok(Accepted { goal, restart })
     }
 }
@@ -210,7 +224,7 @@ mod tests {
     fn target(p: [f64; 3], down: bool, f: f64) -> PenTargetIn {
         // Pen pointing down (z along -z of the base): Rx(pi).
         let m = [1.0, 0.0, 0.0, p[0], 0.0, -1.0, 0.0, p[1], 0.0, 0.0, -1.0, p[2], 0.0, 0.0, 0.0, 1.0];
-        PenTargetIn { t_br_pen: m, force_n: f, pen_down: down, sample_ns: 0 }
+        PenTargetIn { t_br_pen: m, force_n: f, pen_down: down, sample_ns: 0, hold: false }
     }
 
     #[test]
@@ -251,6 +265,14 @@ mod tests {
         nan.force_n = f64::INFINITY;
         assert!(g.submit(105, &nan).is_err());
         assert_eq!(g.status(110), TargetStatus::Stale);
+        // A stream marked lost is stale at once, until a good target comes (a new start).
+        let mut lost = TargetGuard::new(GuardConfig::default());
+        lost.submit(10, &target([0.45, 0.0, 0.0], false, 0.0)).unwrap();
+        assert_eq!(lost.status(11), TargetStatus::Fresh);
+        lost.expire();
+        assert_eq!(lost.status(12), TargetStatus::Stale);
+        assert!(lost.submit(13, &target([0.45, 0.0, 0.0], false, 0.0)).unwrap().restart);
+        assert_eq!(lost.status(14), TargetStatus::Fresh);
         let a = g.submit(200, &target([0.6, 0.1, 0.0], false, 0.0)).unwrap();
         assert!(a.restart);
         assert_eq!(g.status(201), TargetStatus::Fresh);

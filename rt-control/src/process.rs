@@ -314,6 +314,7 @@ impl Task for Controller {
                     force_n: t.force_n,
                     pen_down: t.pen_down == 1,
                     sample_ns: t.sample.time_ns,
+                    hold: t.hold == 1,
                 }),
                 Err(error) => {
                     *invalid_messages += 1;

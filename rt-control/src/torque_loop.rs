@@ -405,9 +405,15 @@ impl TorqueLoop {
         let mut rejected = None;
         let mut accepted = None;
         if let Some(t) = &input.target {
-            match self.guard.submit(tick, t) {
-                Ok(a) => accepted = Some(a),
-                Err(r) => rejected = Some(r),
+            if t.hold {
+                // The operator's stream is lost: no target, now (the stale rule below lifts and
+                // holds), not a pen-up point at the end of the path still to be drawn.
+                self.guard.expire();
+            } else {
+                match self.guard.submit(tick, t) {
+                    Ok(a) => accepted = Some(a),
+                    Err(r) => rejected = Some(r),
+                }
             }
         }
         let mut calibrated = None;

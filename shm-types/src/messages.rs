@@ -317,6 +317,12 @@ pub struct PenTarget {
     /// Where the sample came from: 0 reference shape, 1 recording, 2 tablet device, 3 the
     /// operator's web page.
     pub source: u32,
+    /// 1: the operator's stream is lost (the page's connection dropped or stalled): rt-control
+    /// takes it as no target at all, at once (its stale rule: the pen lifts and holds), rather
+    /// than as a pen-up point at the end of the path it still has to follow.
+    pub hold: u32,
+    /// Explicit padding, always 0.
+    pub _pad: u32,
     /// The raw sample it was made from.
     pub sample: TabletSample,
 }
@@ -711,6 +717,10 @@ pub struct ConsolePen {
     pub finished: u32,
     /// The console's number of the connection that drew it.
     pub client: u32,
+    /// 1: the driving page's connection closed (the sample is its last, the pen lifted).
+    pub left: u32,
+    /// Explicit padding, always 0.
+    pub _pad: u32,
 }
 
 /// One camera key from the operator's page (console -> planner, condition `te`): the same keys as

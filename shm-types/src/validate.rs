@@ -234,6 +234,7 @@ impl Validate for PenTarget {
         within("force_n", &[self.force_n], 0.0, WRENCH_ABS_MAX)?;
         flag("pen_down", self.pen_down, 1)?;
         flag("source", self.source, 3)?;
+        flag("hold", self.hold, 1)?;
         self.sample.validate()
     }
 }
@@ -241,6 +242,7 @@ impl Validate for PenTarget {
 impl Validate for ConsolePen {
     fn validate(&self) -> Result<(), ValidationError> {
         flag("finished", self.finished, 1)?;
+        flag("left", self.left, 1)?;
         self.sample.validate()
     }
 }

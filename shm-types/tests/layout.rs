@@ -29,8 +29,8 @@ fn sizes_and_alignment_are_pinned() {
     assert_eq!((size_of::<TorqueCommand>(), align_of::<TorqueCommand>()), (144, 8));
     assert_eq!((size_of::<SimTruth>(), align_of::<SimTruth>()), (128, 8));
     // The console's messages (issue 11): header, the tablet sample (u64, five f64, two u32), seq,
-    // page_event_ns, two u32; no implicit padding.
-    assert_eq!((size_of::<ConsolePen>(), align_of::<ConsolePen>()), (16 + 56 + 8 + 8 + 4 * 2, 8));
+    // page_event_ns, four u32; no implicit padding.
+    assert_eq!((size_of::<ConsolePen>(), align_of::<ConsolePen>()), (16 + 56 + 8 + 8 + 4 * 4, 8));
     assert_eq!((size_of::<CameraKey>(), align_of::<CameraKey>()), (16 + 4 * 2, 8));
     assert_eq!((size_of::<KeyframeRequest>(), align_of::<KeyframeRequest>()), (16 + 8, 8));
 }
@@ -114,7 +114,7 @@ fn wire_bytes_round_trip() {
 #[test]
 fn control_message_layouts_are_pinned() {
     assert_eq!((size_of::<TabletSample>(), align_of::<TabletSample>()), (56, 8));
-    assert_eq!(size_of::<PenTarget>(), 16 + 8 + 128 + 8 + 8 + 56);
+    assert_eq!(size_of::<PenTarget>(), 16 + 8 + 128 + 8 + 4 * 4 + 56);
     assert_eq!(size_of::<PaperCalibration>(), 16 + 128 + 8 + 8);
     assert_eq!(size_of::<ControllerFeedback>(), 16 + 8 + 8 + 24 + 24 + 32 + 32 + 8 * 8);
     assert_eq!(size_of::<CameraTarget>(), 16 + 8 + 56 + 128 + 8 + 8);

@@ -7,10 +7,11 @@
 //! ([`ConsoleSource::sample`]); each is then checked and transformed as any other source's.
 //! Between samples the pen stays where the page last put it (a pen held still sends nothing new;
 //! the page repeats its last sample while the pen is on or over the surface, so that silence
-//! means a lost connection). A sample older than `[console] pen_stale_ms` lifts the pen over its
-//! last position and holds it there until the page speaks again: the pen is up within 150 ms of a
-//! connection that stalls or drops. Once the operator finishes ([`ConsolePen::finished`]) the pen
-//! is up for good.
+//! means a lost connection). A sample older than `[console] pen_stale_ms`, or the page's
+//! connection closing ([`ConsolePen::left`]), makes the stream *lost* ([`ConsoleSource::lost`]):
+//! tablet-io marks its targets `hold`, which rt-control takes as no target at once (its stale
+//! rule: it drops the path it has not drawn yet, lifts the pen and holds), until the page speaks
+//! again. Once the operator finishes ([`ConsolePen::finished`]) the pen is up for good.
 
 use shm_types::buttons::TOUCH;
 use shm_types::{ConsolePen, TabletSample};
@@ -21,6 +22,8 @@ pub struct ConsoleSource {
     latest: Option<TabletSample>,
     stale_ns: u64,
     finished: bool,
+    /// The page's connection closed (until it speaks again).
+    left: bool,
     received: u64,
     last_seq: Option<u64>,
     gaps: u64,
@@ -35,6 +38,7 @@ impl ConsoleSource {
             latest: None,
             stale_ns: stale_ms * 1_000_000,
             finished: false,
+            left: false,
             received: 0,
             last_seq: None,
             gaps: 0,
@@ -58,6 +62,14 @@ impl ConsoleSource {
         self.last_seq = Some(p.seq);
         self.latest = Some(p.sample);
         self.finished = p.finished == 1;
+        self.left = p.left == 1;
+    }
+
+    /// Whether the page's stream is lost at `now_ns`: its connection closed, or its newest sample
+    /// is stale (never before its first sample, nor after the end).
+    pub fn lost(&self, now_ns: u64) -> bool {
+        let Some(s) = self.latest else { return false };
+        !self.finished && (self.left || now_ns.saturating_sub(s.time_ns) > self.stale_ns)
     }
 
     /// The sample at `now_ns` (CLOCK_MONOTONIC): the latest from the page, lifted if it is stale
@@ -120,7 +132,9 @@ mod tests {
         c.offer(&pen(2, 1_010, 0.3, true));
         let s = c.sample(1_060 * MS).unwrap();
         assert_eq!((s.x, s.buttons & TOUCH, s.pressure), (0.3, TOUCH, 0.4));
-        // 101 ms after the last sample: up over the same spot, still in range.
+        assert!(!c.lost(1_110 * MS));
+        // 101 ms after the last sample: lost, up over the same spot, still in range.
+        assert!(c.lost(1_111 * MS));
         let up = c.sample(1_111 * MS).unwrap();
         assert_eq!((up.x, up.buttons, up.pressure), (0.3, IN_RANGE, 0.0));
         assert_eq!(c.sample(5_000 * MS).unwrap().buttons & TOUCH, 0);
@@ -128,6 +142,12 @@ mod tests {
         // The page speaks again: down again.
         c.offer(&pen(3, 5_001, 0.4, true));
         assert_eq!(c.sample(5_002 * MS).unwrap().buttons & TOUCH, TOUCH);
+        assert!(!c.lost(5_002 * MS));
+        // Its connection closes: lost at once, until it speaks again.
+        c.offer(&ConsolePen { left: 1, ..pen(4, 5_003, 0.4, false) });
+        assert!(c.lost(5_004 * MS));
+        c.offer(&pen(5, 6_000, 0.4, false));
+        assert!(!c.lost(6_001 * MS));
     }
 
     #[test]

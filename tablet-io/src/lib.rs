@@ -511,7 +511,9 @@ impl TabletIo {
             self.last_in_range = s;
         }
         let pose = if s.buttons & IN_RANGE != 0 { s } else { self.last_in_range };
-        let down = is_pen_down(&s);
+        // The page's stream lost: no target to follow, the pen up.
+        let hold = matches!(&self.source, Source::Console(c) if c.lost(time_ns));
+        let down = is_pen_down(&s) && !hold;
         let t_br_pen = t_br_paper * self.map.t_paper_pen(&pose, down);
         PenTarget {
             header: Default::default(),
@@ -520,6 +522,8 @@ impl TabletIo {
             force_n: if down { self.map.force_n(s.pressure) } else { 0.0 },
             pen_down: down as u32,
             source: self.kind as u32,
+            hold: hold as u32,
+            _pad: 0,
             sample: s,
         }
     }
@@ -742,9 +746,10 @@ mod tests {
         io.console_mut().unwrap().offer(&page(1_012, 0.31));
         let late = io.step(5, 1_025 * ms, &paper());
         assert_eq!((late.sample.time_ns, late.sample.x), (1_017 * ms, 0.31));
-        // Stale (over 100 ms since the page spoke): up over the same spot, at the same time.
+        // Stale (over 100 ms since the page spoke): up over the same spot, at the same time, and
+        // marked lost for rt-control.
         let up = io.step(6, 1_200 * ms, &paper());
-        assert_eq!((up.pen_down, up.sample.time_ns, up.sample.x), (0, 1_017 * ms, 0.31));
+        assert_eq!((up.pen_down, up.hold, up.sample.time_ns, up.sample.x), (0, 1, 1_017 * ms, 0.31));
         // Held (here: up, waiting) longer than the hold: the time follows now, the hold behind.
         let t = 1_017 + hold + 40;
         assert_eq!(io.step(7, t * ms, &paper()).sample.time_ns, (t - hold) * ms);

@@ -35,7 +35,10 @@ const UDP_PORT: u16 = 50_555;
 const TABLE: &str = "avatar_console_bench";
 
 fn nft(args: &str) -> String {
-    let o = Command::new("nft").args(args.split_whitespace()).output().expect("nft runs (bench/console_latency.sh installs nftables)");
+    let o = Command::new("nft")
+        .args(args.split_whitespace())
+        .output()
+        .expect("nft runs (bench/console_latency.sh installs nftables)");
     assert!(o.status.success(), "nft {args}: {}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
@@ -83,7 +86,17 @@ fn run(fec: bool, loss: u32, seconds: f64) -> Value {
     lossy(loss);
     let draw = Draw::start_command(
         "console",
-        &["live", "--camera", "st", "--listen", "127.0.0.1:0", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &[
+            "live",
+            "--camera",
+            "st",
+            "--listen",
+            "127.0.0.1:0",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
         &dir,
     );
     let line = draw.wait_for("avatar: the operator's page: ");

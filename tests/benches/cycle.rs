@@ -40,6 +40,7 @@ fn main() {
                 force_n: 3.0,
                 pen_down: down,
                 sample_ns: tick * 1_000_000,
+                hold: false,
             }
         });
         let input = LoopInput {

@@ -1,16 +1,21 @@
-//! The operator console (issue 11) in a real browser: `avatar console` runs the whole stack in
-//! realtime and serves the page; headless Chromium (tests::cdp) opens it with the session token
-//! and once without it. The page with the token drives: its WebRTC video decodes, its plots
-//! update, and a circle drawn on it with a pen (`Input.dispatchMouseEvent`, `pointerType: "pen"`)
-//! is drawn by the robot within the drawing targets of `avatar draw`. The page without the token
-//! watches: its pen is refused and counted, and nothing it does reaches the robot.
+//! The operator console (issue 11) in a real browser: `avatar console` runs the whole stack and
+//! serves the page; headless Chromium (tests::cdp) opens it with the session token and without.
+//! - Live, in realtime: the page with the token drives: its WebRTC video decodes, its plots
+//!   update, and a circle drawn on it with a pen (`Input.dispatchMouseEvent`, `pointerType:
+//!   "pen"`) is drawn by the robot within the drawing targets of `avatar draw`. The page without
+//!   the token watches: its pen is refused and counted, and nothing it does reaches the robot.
+//!   The page then goes away with the pen pressed: the pen lifts within 150 ms and holds; a new
+//!   page with the token drives again and finishes the drawing.
+//! - A shape in lockstep with `--camera te`: the driving page's camera keys steer the camera, a
+//!   second page with the token watches (its keys refused) until the first leaves, then drives.
 
 use std::f64::consts::TAU;
 use std::time::Duration;
 
-use serde_json::Value;
+use serde_json::{Value, json};
+use shm_types::{ControllerFeedback, PenTarget};
 use tests::cdp::Browser;
-use tests::{Draw, config, scratch};
+use tests::{Draw, config, log_records, scratch};
 
 const PAD_RECT: &str = "(() => { const r = document.getElementById('pad').getBoundingClientRect(); return [r.left, r.top, r.width, r.height]; })()";
 
@@ -21,7 +26,7 @@ fn rect(b: &mut Browser, tab: &tests::cdp::Tab) -> [f64; 4] {
 }
 
 #[test]
-fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_while_the_page_shows_its_video_and_state() {
+fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_the_pen() {
     let dir = scratch("console-live");
     let cfg = config(&dir, &[]);
     let out = dir.join("run");
@@ -91,22 +96,29 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_while_the_page_shows_its
     b.pen(&tab, "mousePressed", x0, y0, 0.6, (0.0, 0.0));
     let (start, round_s, turns) = (std::time::Instant::now(), 5.0, 1.05);
     let mut events = 0;
-    let end = loop {
+    loop {
         let a = TAU * (start.elapsed().as_secs_f64() / round_s).min(turns);
         let (x, y) = at(a);
         b.pen(&tab, "mouseMoved", x, y, 0.6, (0.0, 0.0));
         events += 1;
         if a >= TAU * turns {
-            break (x, y);
+            break;
         }
         std::thread::sleep(Duration::from_millis(10));
-    };
-    b.pen(&tab, "mouseReleased", end.0, end.1, 0.0, (0.0, 0.0));
-    std::thread::sleep(Duration::from_secs(3));
+    }
     let seen = b.eval(&tab, "avatar.penSent");
     assert!(seen.as_u64().unwrap() >= events, "the page sent {seen} pen samples for {events} events");
     b.screenshot(&tab, &dir.join("console.png"));
     eprintln!("the page: {}", dir.join("console.png").display());
+
+    // The page goes away with the pen still pressed (its person's laptop closed): the pen lifts
+    // and holds. Then a page with the token comes back, drives, and finishes the drawing.
+    let lost_ns = shm_types::ipc::monotonic_ns();
+    b.close(tab);
+    std::thread::sleep(Duration::from_secs(2));
+    let back_ns = shm_types::ipc::monotonic_ns();
+    let tab = b.open(&url);
+    b.wait_for(&tab, "window.avatar && avatar.role === 'driver'", Duration::from_secs(30), "a new page drives again");
     b.eval(&tab, "(avatar.finish(), avatar.finish())");
 
     let (status, stdout, stderr) = draw.finish(Duration::from_secs(120));
@@ -127,15 +139,17 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_while_the_page_shows_its
     assert!(f("tracking_samples") > 1000.0, "the circle was drawn: {m}");
     assert!(f("tracking_rms_mm") < 1.0, "tracking RMS {} mm", f("tracking_rms_mm"));
     assert!(f("tracking_max_mm") < 3.0, "tracking max {} mm", f("tracking_max_mm"));
-    // The recorded drawings' bound (draw.rs): a person's pen, in realtime on a shared machine.
-    assert!(f("force_rms_n") < 0.35, "force RMS {} N", f("force_rms_n"));
+    // Looser than lockstep's 0.3 N (draw.rs): a person's pen in realtime on two shared cores, with
+    // some hundreds of commands lost, measured 0.29-0.40 N over runs (a realtime shape at the same
+    // speed: 0.23 N).
+    assert!(f("force_rms_n") < 0.5, "force RMS {} N", f("force_rms_n"));
     assert!(f("ink_coverage") > 0.9, "ink on {} of the operator's path", f("ink_coverage"));
     assert_eq!(m["ink_while_pen_up_ticks"], 0);
 
     let c = &m["console"];
     eprintln!("console summary: {c}");
     assert!(c["finished_by_operator"].as_bool().unwrap(), "{c}");
-    assert_eq!(c["pages_connected"], 2, "{c}");
+    assert_eq!(c["pages_connected"], 3, "{c}");
     assert!(c["refused"]["no_token"].as_u64().unwrap() >= 1, "the page without the token was refused: {c}");
     assert!(c["pen_samples"].as_u64().unwrap() >= events, "{c}");
     assert!(c["pen_to_target_ms"]["count"].as_u64().unwrap() > 100, "{c}");
@@ -150,4 +164,94 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_while_the_page_shows_its
         serde_json::from_str(&std::fs::read_to_string(out.join("tablet_io_summary.json")).unwrap()).unwrap();
     assert_eq!(tablet["page"]["samples"], c["pen_samples"], "tablet-io got every sample the console sent: {tablet}");
     assert_eq!(tablet["rejected"], 0, "{tablet}");
+    let cam: Value = serde_json::from_str(&std::fs::read_to_string(out.join("camera_summary.json")).unwrap()).unwrap();
+    assert!(cam["requested_keyframes"].as_u64().unwrap() >= 1, "a joining page asked for an IDR: {cam}");
+
+    // The lost page: tablet-io's first pen-up target and rt-control's lifted goal within 150 ms
+    // of the page's going; the goal up until the new page came.
+    let log = out.join("log.mcap");
+    let up = log_records::<PenTarget>(&log, "tablet/pen_target")
+        .into_iter()
+        .find(|p| p.header.stamp_ns > lost_ns && p.pen_down == 0)
+        .expect("a pen-up target after the page went");
+    let fb = log_records::<ControllerFeedback>(&log, "control/feedback");
+    let lifted = fb.iter().find(|f| f.header.stamp_ns > lost_ns && f.force_d_n == 0.0).expect("the goal lifted");
+    let ms = |ns: u64| (ns - lost_ns) as f64 * 1e-6;
+    eprintln!(
+        "page lost: pen-up target after {:.1} ms, the goal lifted after {:.1} ms",
+        ms(up.header.stamp_ns),
+        ms(lifted.header.stamp_ns)
+    );
+    assert!(ms(up.header.stamp_ns) <= 150.0 && ms(lifted.header.stamp_ns) <= 150.0, "lifted late");
+    let pressed_again = fb
+        .iter()
+        .filter(|f| f.header.stamp_ns > lifted.header.stamp_ns && f.header.stamp_ns < back_ns)
+        .find(|f| f.force_d_n > 0.0);
+    assert!(pressed_again.is_none(), "the pen pressed again with no page: {pressed_again:?}");
+}
+
+#[test]
+fn the_drivers_camera_keys_steer_the_camera_and_a_second_holder_drives_once_the_first_leaves() {
+    let dir = scratch("console-keys");
+    let cfg = config(&dir, &[]);
+    let out = dir.join("run");
+    let (cfg_s, out_s) = (cfg.to_str().unwrap(), out.to_str().unwrap());
+    let draw = Draw::start_command(
+        "console",
+        &[
+            "circle",
+            "--camera",
+            "te",
+            "--mode",
+            "lockstep",
+            "--listen",
+            "127.0.0.1:0",
+            "--config",
+            cfg_s,
+            "--out",
+            out_s,
+        ],
+        &dir,
+    );
+    let line = draw.wait_for("avatar: the operator's page: ");
+    let url = line.split("page: ").nth(1).unwrap().trim().to_string();
+    let mut b = Browser::launch(&dir);
+    let first = b.open(&url);
+    b.wait_for(&first, "window.avatar && avatar.role === 'driver'", Duration::from_secs(30), "the first page drives");
+    let second = b.open(&url);
+    b.wait_for(&second, "window.avatar && avatar.role === 'holder'", Duration::from_secs(30), "the second watches");
+    b.wait_for(&first, "avatar.phase === 'teleoperation'", Duration::from_secs(120), "drawing");
+    let key = |b: &mut Browser, tab: &tests::cdp::Tab, k: &str| {
+        for kind in ["keyDown", "keyUp"] {
+            b.call(Some(tab), "Input.dispatchKeyEvent", json!({"type": kind, "key": k, "text": k})).unwrap();
+        }
+    };
+    // Up 6 cm from the first page, down 4 from the second (w s a d r f move the camera along
+    // world x, y, z; 1 cm each).
+    for _ in 0..6 {
+        key(&mut b, &first, "r");
+    }
+    key(&mut b, &second, "f");
+    b.wait_for(&second, "avatar.refused.length > 0", Duration::from_secs(10), "the holder's key is refused");
+    b.close(first);
+    b.wait_for(&second, "avatar.role === 'driver'", Duration::from_secs(10), "the holder drives once the driver left");
+    for _ in 0..4 {
+        key(&mut b, &second, "f");
+    }
+    let (status, stdout, stderr) = draw.finish(Duration::from_secs(180));
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert!(status.success(), "{stdout}\n{stderr}\nmetrics: {m}");
+    assert_eq!(m["camera"], "te");
+    let c = &m["console"];
+    assert_eq!(c["camera_keys"], 10, "{c}");
+    assert!(c["refused"]["not_driver"].as_u64().unwrap() >= 1, "{c}");
+    assert_eq!(c["pen_samples"], 0, "nobody drew on the pages: {c}");
+    let p: Value = serde_json::from_str(&std::fs::read_to_string(out.join("planner_summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        p["pressed_keys"].as_u64().unwrap() + p["refused_keys"].as_u64().unwrap(),
+        10,
+        "the planner took every key the pages sent: {p}"
+    );
+    let notes: Vec<&str> = stderr.lines().chain(stdout.lines()).filter(|l| l.contains("key")).collect();
+    assert!(p["pressed_keys"].as_u64().unwrap() >= 8, "most stepped the camera: {p}\n{notes:?}");
 }

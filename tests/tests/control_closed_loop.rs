@@ -94,7 +94,16 @@ fn sliding_ten_centimetres_at_three_centimetres_per_second_tracks_path_and_force
                 }
             }
             let a = guard
-                .submit(tick, &PenTargetIn { t_br_pen: t, force_n: 3.0, pen_down: true, sample_ns: tick * 1_000_000 })
+                .submit(
+                    tick,
+                    &PenTargetIn {
+                        t_br_pen: t,
+                        force_n: 3.0,
+                        pen_down: true,
+                        sample_ns: tick * 1_000_000,
+                        hold: false,
+                    },
+                )
                 .unwrap();
             if tick == 0 {
                 clock.start_at(tick, a.goal, &cell.t_br_paper);
@@ -157,7 +166,7 @@ fn a_nan_or_a_ten_centimetre_jump_is_rejected_and_the_arm_holds() {
                 t[4 * r + c] = m[(r, c)];
             }
         }
-        PenTargetIn { t_br_pen: t, force_n: 0.0, pen_down: false, sample_ns: 0 }
+        PenTargetIn { t_br_pen: t, force_n: 0.0, pen_down: false, sample_ns: 0, hold: false }
     };
     let good = to_in(hold);
     let mut nan = good;

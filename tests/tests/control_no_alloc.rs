@@ -66,6 +66,7 @@ fn the_torque_loop_allocates_nothing_per_tick() {
             force_n: 3.0,
             pen_down: tick % 6000 > 500,
             sample_ns: tick * 1_000_000,
+            hold: false,
         });
         let mut q_d = q_cam;
         q_d[0] += 0.05 * (tick as f64 * 1e-3).sin();

@@ -44,6 +44,7 @@ fn calibrate_handshake_draw_a_line_and_lift_when_the_stream_stops() {
                 force_n: 3.0,
                 pen_down: down,
                 sample_ns: tick * 1_000_000,
+                hold: false,
             }
         });
         let out = tl.step(&LoopInput {
@@ -182,6 +183,7 @@ fn hover_target(paper: &Isometry3<f64>, x: f64, y: f64, h: f64, down: bool) -> P
         force_n: 3.0,
         pen_down: down,
         sample_ns: 0,
+        hold: false,
     }
 }
 

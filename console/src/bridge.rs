@@ -38,8 +38,9 @@ use crate::{Shared, ToPages, ToRobot, VideoFrame};
 /// Once the robot side has published, this long without a state and no publisher left means it
 /// is gone.
 const ROBOT_SILENT: Duration = Duration::from_secs(5);
-/// The page's plots get every this many ticks of feedback and wrench (200 Hz at 1 kHz).
-const PLOT_EVERY_TICKS: u64 = 5;
+/// The page's plots get every this many ticks of feedback and wrench (100 Hz at 1 kHz: a point
+/// every 6 px of a 10 s plot 600 px wide, and half the drawing the page does each frame).
+const PLOT_EVERY_TICKS: u64 = 10;
 /// Published page samples remembered to match the pen targets made from them.
 const PEN_RING: usize = 512;
 /// `PenTarget::source` of the page's samples (tablet-io's `SourceKind::Console`).

@@ -21,7 +21,7 @@ const token = new URLSearchParams(location.search).get('token');
 const avatar = window.avatar = {
   connected: false, role: null, config: null, phase: null, ended: null,
   framesShown: 0, stampedFrames: 0, plotUpdates: 0, statesReceived: 0, penSent: 0, refused: [], errors: [],
-  eventTimesReplaced: 0, lastBadEventAgeMs: null, longestFrameGapMs: 0, framesGapsOver200ms: 0,
+  eventTimesReplaced: 0, lastBadEventAgeMs: null, longestFrameGapMs: 0, framesGapsOver200ms: 0, videoRetries: 0,
   video: null, lastState: null, finish: () => finish(),
 };
 
@@ -108,6 +108,17 @@ async function answer(offer) {
     setTimeout(resolve, 3000);
   });
   send({ t: 'answer', sdp: pc.localDescription.toJSON() });
+  // A handshake packet lost past its retries leaves the peer connection hanging: not connected
+  // and no frame after 10 s, start over (a new WebSocket, a new offer).
+  const shownBefore = avatar.framesShown;
+  setTimeout(() => {
+    const stuck = pc && pc.connectionState !== 'connected' && avatar.framesShown === shownBefore;
+    if (stuck && ws && ws.readyState === WebSocket.OPEN && !avatar.ended) {
+      avatar.videoRetries++;
+      notice('No video yet: connecting again.');
+      ws.close();
+    }
+  }, 10000);
 }
 
 function closePeer() { if (pc) { pc.close(); pc = null; } }
@@ -344,7 +355,13 @@ function sampleOf(e, rect) {
   return [++seq, t, clamp(x), clamp(y), pressure, altitude, azimuth, buttons];
 }
 
+// Moves come from pointerrawupdate where the browser has it (a secure context: https, or this
+// host): it fires as each report arrives, where pointermove waits for the next animation frame
+// (up to 17 ms more between the pen and the robot). Either way with the coalesced events.
+const RAW_MOVES = 'onpointerrawupdate' in window;
+
 function onPointer(e) {
+  if (RAW_MOVES && e.type === 'pointermove') return;
   if (role !== 'driver') {
     if (e.type === 'pointerdown') send({ t: 'pen', sent: pageNow(), s: [sampleOf(e, $('pad').getBoundingClientRect())] });
     return;
@@ -353,7 +370,8 @@ function onPointer(e) {
   const pad = $('pad');
   if (e.type === 'pointerdown') pad.setPointerCapture(e.pointerId);
   const rect = pad.getBoundingClientRect();
-  const events = (e.type === 'pointermove' && e.getCoalescedEvents) ? e.getCoalescedEvents() : [];
+  const move = e.type === 'pointermove' || e.type === 'pointerrawupdate';
+  const events = (move && e.getCoalescedEvents) ? e.getCoalescedEvents() : [];
   const samples = (events.length ? events : [e]).map((ev) => sampleOf(ev, rect));
   if (e.type === 'pointerup' || e.type === 'pointercancel') samples[samples.length - 1][7] &= ~TOUCH;
   if (e.type === 'pointerleave' && !(e.buttons & 1)) samples[samples.length - 1][7] = 0;
@@ -394,7 +412,7 @@ function finish() {
 
 // ---- Start -------------------------------------------------------------------------------------
 
-for (const t of ['pointerdown', 'pointermove', 'pointerup', 'pointercancel', 'pointerleave', 'pointerenter']) {
+for (const t of ['pointerdown', 'pointermove', 'pointerrawupdate', 'pointerup', 'pointercancel', 'pointerleave', 'pointerenter']) {
   $('pad').addEventListener(t, onPointer);
 }
 $('finish').addEventListener('click', () => finish());

@@ -103,7 +103,7 @@ fn run(fec: bool, loss: u32, seconds: f64) -> Value {
     let url = line.split("page: ").nth(1).unwrap().trim().to_string();
     let mut b = Browser::launch(&dir);
     let tab = b.open(&url);
-    b.wait_for(&tab, "avatar.phase === 'teleoperation'", Duration::from_secs(180), "ready to draw");
+    b.wait_for(&tab, "!!window.avatar && avatar.phase === 'teleoperation'", Duration::from_secs(180), "ready to draw");
     let [l, t, _, h] = pad(&mut b, &tab);
     let w = pad(&mut b, &tab)[2];
     let (cx, cy, r) = (l + 0.5 * w, t + 0.5 * h, 0.25 * h);

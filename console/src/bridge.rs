@@ -101,9 +101,14 @@ pub struct Bridge {
     last_heard: Option<Instant>,
     last_video_seq: Option<u64>,
     /// Published page samples (time zeroed) with their page event time, newest last.
-    pens: VecDeque<(TabletSample, u64)>,
+    /// ... and when the console published it, ns.
+    pens: VecDeque<(TabletSample, u64, u64)>,
     last_matched: Option<TabletSample>,
     pen_to_target: Histogram,
+    /// Its two parts: the pointer event to the console's publication (the browser, its main
+    /// thread, the WebSocket), and that to the pen target (shared memory, tablet-io's 5 ms step).
+    pen_to_console: Histogram,
+    console_to_target: Histogram,
     pen_samples: u64,
     pen_send_failures: u64,
     keys: u64,
@@ -150,6 +155,8 @@ impl Bridge {
             pens: VecDeque::with_capacity(PEN_RING),
             last_matched: None,
             pen_to_target: Histogram::new(10_000_000),
+            pen_to_console: Histogram::new(10_000_000),
+            console_to_target: Histogram::new(10_000_000),
             pen_samples: 0,
             pen_send_failures: 0,
             keys: 0,
@@ -171,7 +178,8 @@ impl Bridge {
                     if self.pens.len() == PEN_RING {
                         self.pens.pop_front();
                     }
-                    self.pens.push_back((TabletSample { time_ns: 0, ..p.sample }, p.page_event_ns));
+                    let published_ns = shm_types::ipc::monotonic_ns();
+                    self.pens.push_back((TabletSample { time_ns: 0, ..p.sample }, p.page_event_ns, published_ns));
                     if self.pen_out.send(p).is_err() {
                         self.pen_send_failures += 1;
                     }
@@ -263,11 +271,14 @@ impl Bridge {
             let values = TabletSample { time_ns: 0, ..*s };
             if t.source == PAGE_SOURCE
                 && self.last_matched != Some(values)
-                && let Some(&(_, event_ns)) = self.pens.iter().rev().find(|(v, _)| *v == values)
+                && let Some(&(_, event_ns, published_ns)) = self.pens.iter().rev().find(|(v, ..)| *v == values)
             {
                 self.last_matched = Some(values);
-                if event_ns > 0 && t.header.stamp_ns >= event_ns {
-                    self.pen_to_target.record_ns(t.header.stamp_ns - event_ns);
+                let stamp = t.header.stamp_ns;
+                if event_ns > 0 && stamp >= published_ns && published_ns >= event_ns {
+                    self.pen_to_target.record_ns(stamp - event_ns);
+                    self.pen_to_console.record_ns(published_ns - event_ns);
+                    self.console_to_target.record_ns(stamp - published_ns);
                 }
             }
         }
@@ -363,6 +374,8 @@ impl Task for Bridge {
             video_frames_missed: self.frames_missed,
             video_frames_sent: web.frames_sent,
             pen_to_target_ms: Latency::of(&self.pen_to_target),
+            pen_to_console_ms: Latency::of(&self.pen_to_console),
+            console_to_target_ms: Latency::of(&self.console_to_target),
             glass_to_glass_ms: Latency::of(&web.glass_to_glass),
             feedback_to_plot_ms: Latency::of(&web.plot),
             receiver: web.receiver.clone(),

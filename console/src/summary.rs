@@ -53,6 +53,10 @@ pub struct ConsoleSummary {
     pub video_frames_sent: u64,
     /// A pointer event on the page to the first pen target tablet-io published from it.
     pub pen_to_target_ms: Latency,
+    /// Its parts: the pointer event to the console's publication on `console/pen` (the browser and
+    /// the WebSocket), and that to the pen target (shared memory and tablet-io's 5 ms step).
+    pub pen_to_console_ms: Latency,
+    pub console_to_target_ms: Latency,
     /// A frame's render start to the page presenting it (`[camera] stamp_frame_number` on; the
     /// browser on this host).
     pub glass_to_glass_ms: Latency,

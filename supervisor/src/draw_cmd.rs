@@ -408,6 +408,20 @@ fn check_keys(config: &Path, keys: &str) -> Result<(), String> {
     Err(format!("draw: --keys {keys} was refused before anything started:\n{}", stderr.trim_end()))
 }
 
+/// What `avatar draw` and `avatar console` take alike.
+#[derive(Debug, clap::Args)]
+pub struct StackArgs {
+    #[command(flatten)]
+    run: crate::run_dir::RunOptions,
+    /// The camera condition (te: keys steer the camera, the terminal's, or the page's with
+    /// `avatar console`).
+    #[arg(long, value_name = "COND", default_value = "au", value_parser = avatar_core::cli::camera())]
+    camera: CameraCondition,
+    /// A key script for --camera te instead of live keys.
+    #[arg(long, value_name = "KEYFILE")]
+    keys: Option<String>,
+}
+
 /// `avatar draw`: the stack draws a shape or a recording in simulation.
 #[derive(Debug, clap::Args)]
 pub struct DrawArgs {
@@ -415,13 +429,7 @@ pub struct DrawArgs {
     #[arg(value_name = "SHAPE|RECORDING")]
     what: String,
     #[command(flatten)]
-    run: crate::run_dir::RunOptions,
-    /// The camera condition.
-    #[arg(long, value_name = "COND", default_value = "au", value_parser = avatar_core::cli::camera())]
-    camera: CameraCondition,
-    /// A key script for --camera te instead of the terminal.
-    #[arg(long, value_name = "KEYFILE")]
-    keys: Option<String>,
+    stack: StackArgs,
     /// Run without the camera process: no rendered view, no video in the log (for a machine
     /// short of CPU, or to measure what the camera costs the rest).
     #[arg(long)]
@@ -438,13 +446,7 @@ pub struct ConsoleArgs {
     /// (--mode: default realtime here, the operator's own time; lockstep is for shapes and
     /// recordings.)
     #[command(flatten)]
-    run: crate::run_dir::RunOptions,
-    /// The camera condition (te: the page's keys steer the camera).
-    #[arg(long, value_name = "COND", default_value = "au", value_parser = avatar_core::cli::camera())]
-    camera: CameraCondition,
-    /// A key script for --camera te instead of the page's keys.
-    #[arg(long, value_name = "KEYFILE")]
-    keys: Option<String>,
+    stack: StackArgs,
     /// The page's address and port (default: console.listen of the config; port 0 picks a free
     /// one). Anything but a loopback address needs the session token for every page.
     #[arg(long, value_name = "ADDR:PORT")]
@@ -472,8 +474,8 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
 }
 
 pub fn run_console(c: ConsoleArgs) -> Result<(), String> {
-    let ConsoleArgs { what, run, camera, keys, listen, max_minutes } = c;
-    run_stack(DrawArgs { what, run, camera, keys, no_video: false }, Some(Console { listen, max_minutes }))
+    let ConsoleArgs { what, stack, listen, max_minutes } = c;
+    run_stack(DrawArgs { what, stack, no_video: false }, Some(Console { listen, max_minutes }))
 }
 
 /// A free TCP port on `ip` now (for `--listen ADDR:0`; the console binds it a moment later).
@@ -484,7 +486,7 @@ fn free_port(ip: std::net::IpAddr) -> Result<std::net::SocketAddr, String> {
 }
 
 fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
-    let DrawArgs { what, run, camera: condition, keys, no_video } = a;
+    let DrawArgs { what, stack: StackArgs { run, camera: condition, keys }, no_video } = a;
     let crate::run_dir::RunOptions { config, mode, out: out_arg, force } = run;
     let camera = condition.as_str();
     let live = console.is_some() && what == "live";

@@ -135,6 +135,8 @@ fn run(fec: bool, loss: u32, seconds: f64) -> Value {
         "fec": fec, "loss_percent": loss,
         "glass_to_glass_ms": c["glass_to_glass_ms"],
         "pen_to_target_ms": c["pen_to_target_ms"],
+        "pen_to_console_ms": c["pen_to_console_ms"],
+        "console_to_target_ms": c["console_to_target_ms"],
         "feedback_to_plot_ms": c["feedback_to_plot_ms"],
         "longest_frame_gap_ms": page["longestFrameGapMs"],
         "frame_gaps_over_200ms": page["framesGapsOver200ms"],

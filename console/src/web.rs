@@ -110,7 +110,15 @@ async fn page(mut socket: WebSocket, app: App, id: u32, role: Role) {
     if !send(&mut socket, &hello).await {
         return leave(&app, id, None).await;
     }
-    let mut peer = match Peer::new(app.settings, events_tx.clone()).await {
+    // `console.udp_port` is one socket: the first page's; another page's video takes any port.
+    let made = match Peer::new(app.settings, events_tx.clone()).await {
+        Err(_) if app.settings.udp.port() != 0 => {
+            let any = VideoSettings { udp: std::net::SocketAddr::new(app.settings.udp.ip(), 0), ..app.settings };
+            Peer::new(any, events_tx.clone()).await
+        }
+        r => r,
+    };
+    let mut peer = match made {
         Ok(p) => p,
         Err(e) => {
             let _ = send(&mut socket, &json!({"t": "error", "why": format!("no video: {e}")})).await;

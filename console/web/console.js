@@ -362,6 +362,8 @@ const RAW_MOVES = 'onpointerrawupdate' in window;
 
 function onPointer(e) {
   if (RAW_MOVES && e.type === 'pointermove') return;
+  // A shape or a recording draws itself: the pad only shows it.
+  if (!config || config.source !== 'the page') return;
   if (role !== 'driver') {
     if (e.type === 'pointerdown') send({ t: 'pen', sent: pageNow(), s: [sampleOf(e, $('pad').getBoundingClientRect())] });
     return;

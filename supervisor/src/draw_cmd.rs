@@ -531,7 +531,15 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
                     cfg.console.listen.parse().map_err(|e| format!("console.listen '{}': {e}", cfg.console.listen))?
                 }
             };
-            Some(if a.port() == 0 { free_port(a.ip())? } else { a })
+            if a.port() == 0 {
+                Some(free_port(a.ip())?)
+            } else {
+                // Taken (another avatar console?): say so now, before anything starts.
+                std::net::TcpListener::bind(a).map_err(|e| {
+                    format!("console: cannot serve the page on {a}: {e} (another avatar console? choose with --listen ADDR:PORT)")
+                })?;
+                Some(a)
+            }
         }
         None => None,
     };

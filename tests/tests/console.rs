@@ -17,6 +17,11 @@ use shm_types::{ControllerFeedback, PenTarget};
 use tests::cdp::Browser;
 use tests::{Draw, config, log_records, scratch};
 
+/// One stack at a time in this file: the live test runs in realtime, and a lockstep stack beside
+/// it on two cores starves the page's renderer for over 100 ms at a time, which is a lost
+/// connection (the pen lifts, by design).
+static ONE_STACK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 const PAD_RECT: &str = "(() => { const r = document.getElementById('pad').getBoundingClientRect(); return [r.left, r.top, r.width, r.height]; })()";
 
 fn rect(b: &mut Browser, tab: &tests::cdp::Tab) -> [f64; 4] {
@@ -27,6 +32,7 @@ fn rect(b: &mut Browser, tab: &tests::cdp::Tab) -> [f64; 4] {
 
 #[test]
 fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_the_pen() {
+    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("console-live");
     let cfg = config(&dir, &[]);
     let out = dir.join("run");
@@ -164,6 +170,7 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
         serde_json::from_str(&std::fs::read_to_string(out.join("tablet_io_summary.json")).unwrap()).unwrap();
     assert_eq!(tablet["page"]["samples"], c["pen_samples"], "tablet-io got every sample the console sent: {tablet}");
     assert_eq!(tablet["rejected"], 0, "{tablet}");
+    eprintln!("stale lifts (the page silent over 100 ms): {}", tablet["page"]["stale_lifts"]);
     let cam: Value = serde_json::from_str(&std::fs::read_to_string(out.join("camera_summary.json")).unwrap()).unwrap();
     assert!(cam["requested_keyframes"].as_u64().unwrap() >= 1, "a joining page asked for an IDR: {cam}");
 
@@ -192,6 +199,7 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
 
 #[test]
 fn the_drivers_camera_keys_steer_the_camera_and_a_second_holder_drives_once_the_first_leaves() {
+    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("console-keys");
     let cfg = config(&dir, &[]);
     let out = dir.join("run");

@@ -64,6 +64,8 @@ pub(crate) struct Track {
     /// Live targets (a tablet, the page): the first one's `tick - sample tick`, the base of their
     /// operator ticks.
     pub(crate) live_offset: Option<i64>,
+    /// Live: the last (robot tick, operator tick) rt-control reported following.
+    pub(crate) last_followed: Option<(u64, u64)>,
     pub(crate) teleop_start_tick: Option<u64>,
     /// The operator's tick at which the drawing was over (pen up or away long enough).
     pub(crate) operator_done_tick: Option<u64>,
@@ -231,11 +233,16 @@ impl Recorder {
                 t.force_d.resize(k + 1, 0.0);
             }
             t.force_d[k] = f.force_d_n;
-            // The operator's time followed, on the targets' ticks (live: from its sample time).
-            let followed = match t.live_offset {
-                Some(base) if f.followed_sample_ns > 0 => {
-                    ((f.followed_sample_ns / self.period_ns) as i64 + base).max(0) as u64
+            // The operator's time followed, on the targets' ticks (live: from its sample time;
+            // while rt-control follows none, lifting and holding after a lost stream or reaching
+            // the next target, it runs on from the last on the robot's clock, in the same basis).
+            let followed = match (t.live_offset, t.last_followed) {
+                (Some(base), _) if f.followed_sample_ns > 0 => {
+                    let k = ((f.followed_sample_ns / self.period_ns) as i64 + base).max(0) as u64;
+                    t.last_followed = Some((f.tick, k));
+                    k
                 }
+                (Some(_), Some((tick, k))) => k + f.tick.saturating_sub(tick),
                 _ => f.followed_tick,
             };
             if t.teleop_start_tick.is_some() {

@@ -39,7 +39,7 @@ fn tracking_errors(
         let mut i = lo.saturating_sub(1);
         while i + 1 < path.len() && path[i].0 <= k + 250 {
             let (a, b) = (path[i].1, path[i + 1].1);
-            if path[i + 1].0 - path[i].0 <= max_gap {
+            if path[i + 1].0.saturating_sub(path[i].0) <= max_gap {
                 let ab = b - a;
                 let s =
                     if ab.norm_squared() > 0.0 { ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };

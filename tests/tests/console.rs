@@ -30,22 +30,25 @@ fn rect(b: &mut Browser, tab: &tests::cdp::Tab) -> [f64; 4] {
     [f(0), f(1), f(2), f(3)]
 }
 
-#[test]
-fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_the_pen() {
-    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = scratch("console-live");
+/// `avatar console ARGS` on a free port with the test config, in a scratch folder named by `tag`:
+/// the run, the page's URL (with its token), the folder and the run folder.
+fn console(tag: &str, args: &[&str]) -> (Draw, String, std::path::PathBuf, std::path::PathBuf) {
+    let dir = scratch(tag);
     let cfg = config(&dir, &[]);
     let out = dir.join("run");
-    let (cfg_s, out_s) = (cfg.to_str().unwrap(), out.to_str().unwrap());
-    let draw = Draw::start_command(
-        "console",
-        &["live", "--camera", "st", "--listen", "127.0.0.1:0", "--config", cfg_s, "--out", out_s],
-        &dir,
-    );
+    let mut all = args.to_vec();
+    all.extend(["--listen", "127.0.0.1:0", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let draw = Draw::start_command("console", &all, &dir);
     let line = draw.wait_for("avatar: the operator's page: ");
     let url = line.split("page: ").nth(1).unwrap().trim().to_string();
     assert!(url.starts_with("http://127.0.0.1:") && url.contains("?token="), "{url}");
+    (draw, url, dir, out)
+}
 
+#[test]
+fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_the_pen() {
+    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
+    let (draw, url, dir, out) = console("console-live", &["live", "--camera", "st"]);
     let mut b = Browser::launch(&dir);
     let tab = b.open(&url);
     b.wait_for(
@@ -200,29 +203,7 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
 #[test]
 fn the_drivers_camera_keys_steer_the_camera_and_a_second_holder_drives_once_the_first_leaves() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = scratch("console-keys");
-    let cfg = config(&dir, &[]);
-    let out = dir.join("run");
-    let (cfg_s, out_s) = (cfg.to_str().unwrap(), out.to_str().unwrap());
-    let draw = Draw::start_command(
-        "console",
-        &[
-            "circle",
-            "--camera",
-            "te",
-            "--mode",
-            "lockstep",
-            "--listen",
-            "127.0.0.1:0",
-            "--config",
-            cfg_s,
-            "--out",
-            out_s,
-        ],
-        &dir,
-    );
-    let line = draw.wait_for("avatar: the operator's page: ");
-    let url = line.split("page: ").nth(1).unwrap().trim().to_string();
+    let (draw, url, dir, out) = console("console-keys", &["circle", "--camera", "te", "--mode", "lockstep"]);
     let mut b = Browser::launch(&dir);
     let first = b.open(&url);
     b.wait_for(&first, "window.avatar && avatar.role === 'driver'", Duration::from_secs(30), "the first page drives");

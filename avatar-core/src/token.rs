@@ -4,12 +4,17 @@
 /// command line, which every user of the machine can read in `ps`).
 pub const TOKEN_ENV: &str = "AVATAR_CONSOLE_TOKEN";
 
-/// A new token: 128 bits from the kernel's random source, as 32 hex digits.
-pub fn new() -> Result<String, String> {
-    let mut b = [0u8; 16];
+/// `N` bytes from the kernel's random source.
+pub fn random_bytes<const N: usize>() -> Result<[u8; N], String> {
+    let mut b = [0u8; N];
     let mut f = std::fs::File::open("/dev/urandom").map_err(|e| format!("/dev/urandom: {e}"))?;
     std::io::Read::read_exact(&mut f, &mut b).map_err(|e| format!("/dev/urandom: {e}"))?;
-    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+    Ok(b)
+}
+
+/// A new token: 128 bits from the kernel's random source, as 32 hex digits.
+pub fn new() -> Result<String, String> {
+    Ok(random_bytes::<16>()?.iter().map(|x| format!("{x:02x}")).collect())
 }
 
 #[cfg(test)]

@@ -206,13 +206,9 @@ impl Bridge {
         let mut seqs = Vec::new();
         while let Some(seq) = self.video.try_next(|h, bytes| {
             let _ = tx.send(Arc::new(VideoFrame {
-                tick: h.tick,
                 number: h.tick / frame_ticks,
                 rendered_ns: h.rendered_ns,
-                published_ns: h.header.stamp_ns,
                 keyframe: h.keyframe == 1,
-                width: h.width,
-                height: h.height,
                 data: Bytes::copy_from_slice(bytes),
             }));
             h.header.seq

@@ -43,15 +43,11 @@ pub enum ToRobot {
 /// One access unit of the camera, as it goes to the pages.
 #[derive(Debug, Clone)]
 pub struct VideoFrame {
-    /// The robot tick of the frame and its number (tick / frame ticks: what the camera stamps).
-    pub tick: u64,
+    /// The frame's number (its tick / frame ticks: what the camera stamps).
     pub number: u64,
-    /// When the camera began rendering it and when it published it, CLOCK_MONOTONIC ns.
+    /// When the camera began rendering it, CLOCK_MONOTONIC ns.
     pub rendered_ns: u64,
-    pub published_ns: u64,
     pub keyframe: bool,
-    pub width: u32,
-    pub height: u32,
     /// The Annex B access unit.
     pub data: Bytes,
 }

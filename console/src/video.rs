@@ -38,7 +38,7 @@ use rtc::rtp_transceiver::{PayloadType, SSRC};
 use rtc::sansio::Protocol;
 use tokio::sync::mpsc;
 use webrtc::media_stream::track_local::static_sample::TrackLocalStaticSample;
-use webrtc::media_stream::track_local::{TrackLocal, TrackLocalEvent};
+use webrtc::media_stream::track_local::TrackLocal;
 use webrtc::peer_connection::{
     PeerConnection, PeerConnectionBuilder, PeerConnectionEventHandler, RTCIceGatheringState, RTCPeerConnectionState,
 };
@@ -180,11 +180,7 @@ pub struct Peer {
 
 /// Randomness for the SSRCs, from the kernel.
 fn random_u32() -> u32 {
-    let mut b = [0u8; 4];
-    if let Ok(mut f) = std::fs::File::open("/dev/urandom") {
-        let _ = std::io::Read::read_exact(&mut f, &mut b);
-    }
-    u32::from_ne_bytes(b) | 1
+    u32::from_ne_bytes(avatar_core::token::random_bytes().unwrap_or([0; 4])) | 1
 }
 
 impl Peer {
@@ -294,12 +290,8 @@ impl Peer {
         self.pc.set_remote_description(sdp).await.map_err(|e| format!("the page's answer: {e}"))
     }
 
-    /// Waits for the track's next event (the keyframe requests the interceptor marked).
-    pub async fn next_track_event(track: &Arc<TrackLocalStaticSample>) -> Option<TrackLocalEvent> {
-        track.poll().await
-    }
-
-    /// The video track (for [`Self::next_track_event`] on a task of its own).
+    /// The video track (its events, the keyframe requests the interceptor marked, are read on a
+    /// task of their own).
     pub fn track(&self) -> Arc<TrackLocalStaticSample> {
         Arc::clone(&self.track)
     }

@@ -23,7 +23,7 @@ use serde_json::{Value, json};
 use shm_types::buttons::TOUCH;
 use shm_types::{ConsolePen, TabletSample};
 use tokio::sync::{broadcast, mpsc, watch};
-use webrtc::media_stream::track_local::TrackLocalEvent;
+use webrtc::media_stream::track_local::{TrackLocal, TrackLocalEvent};
 
 use crate::protocol::{Clocks, FromPage, PageClock, parse};
 use crate::session::{Refusal, Role};
@@ -130,7 +130,7 @@ async fn page(mut socket: WebSocket, app: App, id: u32, role: Role) {
     let track = peer.track();
     let keyframes = events_tx.clone();
     let track_events = tokio::spawn(async move {
-        while let Some(e) = Peer::next_track_event(&track).await {
+        while let Some(e) = track.poll().await {
             if matches!(e, TrackLocalEvent::OnRtcpPacket(_)) && keyframes.send(PeerEvent::KeyframeWanted).is_err() {
                 break;
             }

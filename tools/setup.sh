@@ -7,11 +7,20 @@
 #             it the build still works, with the C fallback.
 #   chromium  the browser the console's tests drive headless over the DevTools protocol
 #             (tests/tests/console.rs): the page, its WebRTC video, pen input.
+#   fonts-dejavu-core  the font of the study's figures (avatar study; resvg renders their labels
+#             with the system's fonts, and refuses to make a figure without one).
 set -euo pipefail
-packages=(nasm chromium)
+packages=(nasm chromium fonts-dejavu-core)
+# Each package is there when this command or file is.
+present() {
+  case "$1" in
+    fonts-dejavu-core) [ -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] ;;
+    *) command -v "$1" >/dev/null 2>&1 ;;
+  esac
+}
 missing=()
 for p in "${packages[@]}"; do
-  command -v "$p" >/dev/null 2>&1 || missing+=("$p")
+  present "$p" || missing+=("$p")
 done
 if [ ${#missing[@]} -eq 0 ]; then
   echo "setup: ${packages[*]} already installed"

@@ -410,6 +410,54 @@ pub struct ConsoleSection {
     pub fec_repair_packets: u32,
 }
 
+/// `[operator]`: the simulated operator of `avatar study sim` (tablet-io's `operator:SHAPE:SEED`
+/// source): a model of a person drawing a reference shape while watching the camera's view. Its
+/// sources are cited in `tablet-io/src/operator.rs`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorSection {
+    /// Median speed along the path over a trial, m/s; each trial's speed is this times
+    /// `exp(N(0, speed_log_sd))`.
+    pub speed_m_s: f64,
+    pub speed_log_sd: f64,
+    /// Each trial's size is the reference's times `N(1, size_sd)` (clamped to 0.7..1.15) ...
+    pub size_sd: f64,
+    /// ... and its centre is off the paper's by `N(0, position_sd_m)` per axis, m.
+    pub position_sd_m: f64,
+    /// Each stroke's log-time spread `sigma` of the sigma-lognormal model, drawn uniformly in
+    /// this range (Plamondon's strokes: 0.1-0.45).
+    pub stroke_sigma: [f64; 2],
+    /// Consecutive strokes overlap by this share of a stroke's duration (0: the pen stops at
+    /// every corner) ...
+    pub stroke_overlap: f64,
+    /// ... with a pause of `|N(0, stroke_pause_sd_s)|` between them, s.
+    pub stroke_pause_sd_s: f64,
+    /// Physiological tremor: amplitude (RMS per axis along the paper), m, and its band, Hz.
+    pub tremor_rms_m: f64,
+    pub tremor_band_hz: [f64; 2],
+    /// While the frame does not show the pen tip: the hand drifts at this speed (a direction
+    /// drawn for each time the view is lost), m/s ...
+    pub drift_speed_m_s: f64,
+    /// ... plus a random walk of this intensity, m/sqrt(s) (always, seen or not) ...
+    pub drift_noise_m_sqrt_s: f64,
+    /// ... and while it shows the tip, the error decays at this rate times the visible ink
+    /// fraction, 1/s.
+    pub correction_rate_per_s: f64,
+    /// The visual feedback delay: the operator acts on the frame this old, ms.
+    pub visual_delay_ms: f64,
+    /// `te`: the view counts as bad when the tip is not visible or less than this share of the
+    /// ink is; the operator then stops drawing and steers the camera.
+    pub view_ok_ink_fraction: f64,
+    /// `te`: reaction time before steering starts (and before drawing resumes), ms ...
+    pub reaction_time_ms: f64,
+    /// ... the time between two key presses, ms ...
+    pub key_interval_ms: f64,
+    /// ... at most this many keys per steering episode (then the operator draws on) ...
+    pub max_keys_per_episode: u32,
+    /// ... and at least this long between two episodes, ms.
+    pub steering_refractory_ms: f64,
+}
+
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -432,6 +480,8 @@ pub struct Config {
     pub camera: CameraSection,
     /// `[console]`.
     pub console: ConsoleSection,
+    /// `[operator]`.
+    pub operator: OperatorSection,
     /// The file it was read from (not in the file).
     #[serde(skip)]
     pub source: PathBuf,
@@ -578,7 +628,10 @@ impl Config {
         if p.grid.iter().any(|n| !(2..=256).contains(n)) {
             return bad("planner.grid", format!("{:?}: each must be within 2..=256", p.grid));
         }
-        positive("planner.memory_rate_per_s", p.memory_rate_per_s)?;
+        // 0: no memory (every drawn point weighs 1 however long unseen; the study's ablation).
+        if !(p.memory_rate_per_s.is_finite() && p.memory_rate_per_s >= 0.0) {
+            return bad("planner.memory_rate_per_s", format!("must be >= 0, is {}", p.memory_rate_per_s));
+        }
         if !(p.undrawn_weight.is_finite() && p.undrawn_weight >= 0.0) {
             return bad("planner.undrawn_weight", "must be >= 0".into());
         }
@@ -626,7 +679,43 @@ impl Config {
             );
         }
         self.check_console()?;
+        self.check_operator()?;
         self.check_physical()
+    }
+
+    fn check_operator(&self) -> Result<(), ConfigError> {
+        let o = &self.operator;
+        let within = |key: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid {
+                    file: self.source.clone(),
+                    key: format!("operator.{key}"),
+                    reason: format!("{v} is outside [{lo}, {hi}]"),
+                })
+            }
+        };
+        within("speed_m_s", o.speed_m_s, 0.005, 1.0)?;
+        within("speed_log_sd", o.speed_log_sd, 0.0, 1.0)?;
+        within("size_sd", o.size_sd, 0.0, 0.3)?;
+        within("position_sd_m", o.position_sd_m, 0.0, 0.05)?;
+        within("stroke_sigma[0]", o.stroke_sigma[0], 0.05, 1.0)?;
+        within("stroke_sigma[1]", o.stroke_sigma[1], o.stroke_sigma[0], 1.0)?;
+        within("stroke_overlap", o.stroke_overlap, 0.0, 0.9)?;
+        within("stroke_pause_sd_s", o.stroke_pause_sd_s, 0.0, 2.0)?;
+        within("tremor_rms_m", o.tremor_rms_m, 0.0, 0.005)?;
+        within("tremor_band_hz[0]", o.tremor_band_hz[0], 0.5, 40.0)?;
+        within("tremor_band_hz[1]", o.tremor_band_hz[1], o.tremor_band_hz[0], 40.0)?;
+        within("drift_speed_m_s", o.drift_speed_m_s, 0.0, 0.1)?;
+        within("drift_noise_m_sqrt_s", o.drift_noise_m_sqrt_s, 0.0, 0.05)?;
+        within("correction_rate_per_s", o.correction_rate_per_s, 0.0, 100.0)?;
+        within("visual_delay_ms", o.visual_delay_ms, 0.0, 1000.0)?;
+        within("view_ok_ink_fraction", o.view_ok_ink_fraction, 0.0, 1.0)?;
+        within("reaction_time_ms", o.reaction_time_ms, 0.0, 2000.0)?;
+        within("key_interval_ms", o.key_interval_ms, 33.0, 5000.0)?;
+        within("max_keys_per_episode", o.max_keys_per_episode as f64, 1.0, 1000.0)?;
+        within("steering_refractory_ms", o.steering_refractory_ms, 0.0, 60_000.0)
     }
 
     fn check_console(&self) -> Result<(), ConfigError> {

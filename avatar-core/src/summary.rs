@@ -283,6 +283,9 @@ pub struct TabletIoSummary {
     /// and the times a stale sample (a stalled connection) lifted the pen; `None` otherwise.
     #[serde(default)]
     pub page: Option<PageInput>,
+    /// `--source operator:..`: what the simulated operator drew and did; `None` otherwise.
+    #[serde(default)]
+    pub operator: Option<OperatorInput>,
     /// Heap allocations in the loop's cycles after the first hundred (`cycles_counted` of them),
     /// outside the transport's sends.
     pub cycle_allocations: u64,
@@ -297,6 +300,30 @@ pub struct PageInput {
     pub samples: u64,
     pub missing: u64,
     pub stale_lifts: u64,
+}
+
+/// What the simulated operator did (`TabletIoSummary::operator`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OperatorInput {
+    /// This trial's speed along the path, m/s, and size against the reference.
+    pub speed_m_s: f64,
+    pub scale: f64,
+    /// Its drawing without pauses, s.
+    pub nominal_duration_s: f64,
+    /// Whether it steered the camera (`te`).
+    pub steering: bool,
+    /// Camera keys pressed (and sent), steering episodes, and the time they kept it from drawing, s.
+    pub keys: u64,
+    pub keys_sent: u64,
+    pub episodes: u64,
+    pub steering_s: f64,
+    /// Drawing time the frame did not show the pen tip, s.
+    pub unseen_s: f64,
+    /// The hand's largest distance from its reference, m.
+    pub max_error_m: f64,
+    /// Lockstep: frames that came too late to be seen on time; camera reports that failed their check.
+    pub views_late: u64,
+    pub invalid_reports: u64,
 }
 
 impl Summary for TabletIoSummary {
@@ -322,6 +349,20 @@ mod tests {
             send_failures: 0,
             long_gaps: 0,
             page: Some(PageInput { samples: 10, missing: 1, stale_lifts: 0 }),
+            operator: Some(OperatorInput {
+                speed_m_s: 0.05,
+                scale: 1.02,
+                nominal_duration_s: 12.5,
+                steering: true,
+                keys: 12,
+                keys_sent: 12,
+                episodes: 2,
+                steering_s: 4.5,
+                unseen_s: 1.25,
+                max_error_m: 0.004,
+                views_late: 0,
+                invalid_reports: 0,
+            }),
             cycle_allocations: 0,
             transport_allocations: 300,
             cycles_counted: 1400,

@@ -316,6 +316,7 @@ impl CameraProcess {
         self.scene.render(&mut self.img, &state.arms[DRAWING_ARM].q, &t_w_cam, &self.ink.canvas);
         let t_cam_paper = t_w_cam.inverse() * self.t_w_paper;
         let visible = self.ink.visible_fraction(&self.img, self.scene.intrinsics(), &t_cam_paper, self.pixel_m, 4096);
+        let (pen_tip, pen_tip_px, arm_px) = self.scene.pen_tip_view(&self.img, &t_w_cam);
         if self.stamp_frame_number {
             crate::stamp::write(&mut self.img.rgb, self.img.width, self.img.height, tick / self.frame_ticks);
         }
@@ -378,6 +379,9 @@ impl CameraProcess {
             skipped_frames: self.skipped_frames,
             ink_gaps: self.ink.missed,
             keyframe: keyframe as u32,
+            pen_tip: pen_tip as u32,
+            pen_tip_px,
+            arm_px,
             ..Default::default()
         };
         let reports = &mut self.reports;

@@ -24,8 +24,10 @@ pub enum Surface {
     Sheet = 2,
     /// A link of the drawing arm.
     DrawingArm = 3,
-    /// The pen.
+    /// The pen's barrel.
     Pen = 4,
+    /// The pen's cone, up to its tip.
+    PenTip = 5,
 }
 
 /// A pinhole camera: focal lengths and principal point in pixels, the image size, the near plane.

@@ -5,6 +5,7 @@
 use avatar_core::config::Config;
 use nalgebra::{Isometry3, Point3, Vector3};
 use robot_model::{Data, FrameId, Model, PackagePaths, fk};
+use shm_types::PenTipView;
 
 use crate::raster::{self, Fill, Image, Intrinsics, Surface, Texture, Vertex};
 
@@ -49,6 +50,8 @@ pub struct Scene {
     /// The sheet's size in canvas pixels (texture coordinates of its far corner).
     sheet_texels: [f32; 2],
     intrinsics: Intrinsics,
+    /// The pen's tip beyond the flange along its z, m.
+    pen_length_m: f64,
     palette: [[u8; 3]; 256],
     /// Triangles drawn in the last frame (after clipping away those behind the camera).
     pub triangles_drawn: usize,
@@ -89,16 +92,25 @@ impl Scene {
         let g = robot_model::CollisionGeometry::z_cylinder(flange, pen.barrel_radius_m, barrel);
         let mesh = g.shape.mesh().map_err(|e| e.to_string())?;
         let origin = g.origin.to_isometry();
-        let mut vertices: Vec<Point3<f64>> = mesh.vertices.iter().map(|v| origin * v).collect();
-        let mut triangles = mesh.triangles.clone();
-        let (n, base) = (24u32, vertices.len() as u32);
-        for i in 0..n {
-            let a = i as f64 / n as f64 * std::f64::consts::TAU;
-            vertices.push(Point3::new(pen.barrel_radius_m * a.cos(), pen.barrel_radius_m * a.sin(), barrel));
-        }
+        let vertices: Vec<Point3<f64>> = mesh.vertices.iter().map(|v| origin * v).collect();
+        parts.push(Part {
+            frame: flange,
+            vertices,
+            triangles: mesh.triangles.clone(),
+            rgb: PEN_RGB,
+            surface: Surface::Pen,
+        });
+        // The cone, a surface of its own: what shows of it shows the tip's place.
+        let n = 24u32;
+        let mut vertices: Vec<Point3<f64>> = (0..n)
+            .map(|i| {
+                let a = i as f64 / n as f64 * std::f64::consts::TAU;
+                Point3::new(pen.barrel_radius_m * a.cos(), pen.barrel_radius_m * a.sin(), barrel)
+            })
+            .collect();
         vertices.push(Point3::new(0.0, 0.0, pen.length_m));
-        triangles.extend((0..n).map(|i| [base + i, base + (i + 1) % n, base + n]));
-        parts.push(Part { frame: flange, vertices, triangles, rgb: PEN_RGB, surface: Surface::Pen });
+        let triangles = (0..n).map(|i| [i, (i + 1) % n, n]).collect();
+        parts.push(Part { frame: flange, vertices, triangles, rgb: PEN_RGB, surface: Surface::PenTip });
         let most = parts.iter().map(|p| p.vertices.len()).max().unwrap_or(0);
         let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
         let t_w_bl = cfg.scene.camera_arm.base.to_isometry();
@@ -123,6 +135,7 @@ impl Scene {
             sheet_w,
             sheet_texels: [canvas_size.0 as f32, canvas_size.1 as f32],
             intrinsics,
+            pen_length_m: pen.length_m,
             palette: raster::palette(INK_RGB, PAPER_RGB),
             triangles_drawn: 0,
         })
@@ -187,4 +200,46 @@ impl Scene {
         }
         img.fill_background(BACKGROUND_RGB);
     }
+
+    /// What `img`, just rendered by [`Scene::render`] from `t_w_cam`, shows of the pen tip, and
+    /// where the tip projects (pixels; 0 behind the camera). What the tip's pixel shows decides:
+    /// the pen's cone or the sheet under it is the tip seen (from above the pen, the cone's end is
+    /// what a person sees of a tip); the drawing arm or the pen's barrel hides it.
+    ///
+    /// Also the centroid of the drawing arm's and the barrel's pixels within a tenth of the
+    /// image's width of the tip (`[0, 0]` when none is): the side the arm covers the tip from.
+    pub fn pen_tip_view(&self, img: &Image, t_w_cam: &Isometry3<f64>) -> (PenTipView, [f64; 2], [f64; 2]) {
+        let t_w_flange = self.t_w_br * self.data.o_m_i[self.flange].to_isometry();
+        let tip_cam = t_w_cam.inverse() * t_w_flange * Point3::new(0.0, 0.0, self.pen_length_m);
+        let Some((x, y)) = self.intrinsics.project(&tip_cam.coords) else {
+            return (PenTipView::OutOfView, [0.0; 2], [0.0; 2]);
+        };
+        let arm = arm_centroid(img, x, y, img.width as f64 / 10.0);
+        if !(x >= 0.0 && y >= 0.0 && (x as usize) < img.width && (y as usize) < img.height) {
+            return (PenTipView::OutOfView, [x, y], arm);
+        }
+        let s = img.surface_at(x as usize, y as usize);
+        let hidden = s == Surface::DrawingArm as u8 || s == Surface::Pen as u8;
+        (if hidden { PenTipView::Hidden } else { PenTipView::Visible }, [x, y], arm)
+    }
+}
+
+/// The centroid of the arm's and the barrel's pixels within `r` pixels of `(x, y)`; `[0, 0]`
+/// without one.
+fn arm_centroid(img: &Image, x: f64, y: f64, r: f64) -> [f64; 2] {
+    let clamp = |v: f64, n: usize| v.clamp(0.0, n as f64) as usize;
+    let (x0, x1) = (clamp(x - r, img.width), clamp(x + r + 1.0, img.width));
+    let (y0, y1) = (clamp(y - r, img.height), clamp(y + r + 1.0, img.height));
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0u64);
+    for row in y0..y1 {
+        for col in x0..x1 {
+            let s = img.surface[row * img.width + col];
+            if s == Surface::DrawingArm as u8 || s == Surface::Pen as u8 {
+                sx += col as f64 + 0.5;
+                sy += row as f64 + 0.5;
+                n += 1;
+            }
+        }
+    }
+    if n == 0 { [0.0; 2] } else { [sx / n as f64, sy / n as f64] }
 }

@@ -19,6 +19,7 @@
 
 pub mod bridge;
 pub mod protocol;
+pub mod questionnaire;
 pub mod session;
 pub mod summary;
 pub mod video;

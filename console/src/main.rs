@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! console [--config FILE] [--run-id ID] [--out DIR] [--mode lockstep|realtime] [--listen ADDR:PORT]
-//!         [--camera au|st|te] [--source TEXT]
+//!         [--camera au|st|te] [--source TEXT] [--reference PNG] [--questionnaire FILE] [--session]
 //! ```
 //! The session token comes from `AVATAR_CONSOLE_TOKEN` (the supervisor's), or is made here and
 //! printed with the page's URL. At the end it writes `console_summary.json` into `--out`.
@@ -47,6 +47,18 @@ struct Options {
     /// What the stack draws, as the page shows it ("the page", a shape, a recording's name).
     #[arg(long, value_name = "TEXT", default_value = "the page")]
     source: String,
+    /// The reference drawing the person copies, shown faintly on the drawing pad (an 8-bit
+    /// grayscale PNG of the paper, as `tablet-io --reference-png` writes it).
+    #[arg(long, value_name = "PNG")]
+    reference: Option<PathBuf>,
+    /// A questionnaire the page shows once the drawing is finished (`console::questionnaire`);
+    /// the answers go to --out as questionnaire.json.
+    #[arg(long, value_name = "FILE")]
+    questionnaire: Option<PathBuf>,
+    /// More drawings follow on this URL (`avatar study human`): once this run has ended, the page
+    /// waits for the next console and reloads itself into it.
+    #[arg(long)]
+    session: bool,
 }
 
 fn main() -> ExitCode {
@@ -54,10 +66,22 @@ fn main() -> ExitCode {
 }
 
 fn run() -> Result<(), String> {
-    let Options { common, out, listen, camera, source } = Options::parse();
+    let Options { common, out, listen, camera, source, reference, questionnaire, session } = Options::parse();
     let run_id = common.run_id.ok_or("--run-id ID (or AVATAR_RUN_ID) is required")?;
     let cfg = Config::load(&common.config).map_err(|e| e.to_string())?;
     let mode = common.mode.unwrap_or(cfg.run.mode);
+    let questionnaire = questionnaire.map(|p| console::questionnaire::Questionnaire::load(&p)).transpose()?;
+    let reference = match &reference {
+        Some(p) => {
+            let bytes = std::fs::read(p).map_err(|e| format!("--reference {}: {e}", p.display()))?;
+            if !bytes.starts_with(b"\x89PNG") {
+                return Err(format!("--reference {}: not a PNG", p.display()));
+            }
+            use base64::Engine as _;
+            Some(format!("data:image/png;base64,{}", base64::engine::general_purpose::STANDARD.encode(bytes)))
+        }
+        None => None,
+    };
     let listen = match listen {
         Some(a) => a,
         None => cfg.console.listen.parse().map_err(|e| format!("console.listen '{}': {e}", cfg.console.listen))?,
@@ -100,6 +124,10 @@ fn run() -> Result<(), String> {
         "state_rate_hz": cfg.console.state_rate_hz,
         "fec": cfg.console.fec,
         "camera_keys": "wsadrfqeikjl",
+        "reference": reference,
+        "questionnaire": questionnaire,
+        "run": run_id,
+        "session": session,
     });
     let app = App {
         shared: Arc::clone(&shared),
@@ -114,6 +142,7 @@ fn run() -> Result<(), String> {
             fec_repair_packets: cfg.console.fec_repair_packets,
         },
         page_config: Arc::new(page_config),
+        questionnaire: questionnaire.map(|q| Arc::new((q, out.clone()))),
     };
     let bridge =
         Bridge::new(&cfg, mode, &run_id, listen.to_string(), WebSide { from_web, video_tx, state_tx, shared })?;

@@ -30,6 +30,8 @@ pub enum FromPage {
     Plot { ms: Vec<f64> },
     /// The page's `getStats()` inbound video figures, as it read them.
     Stats { s: serde_json::Map<String, serde_json::Value> },
+    /// The questionnaire's answers, by item (`--questionnaire`).
+    Answers { a: serde_json::Map<String, serde_json::Value> },
 }
 
 /// One pen sample as the page sends it: `[seq, t, x, y, pressure, altitude, azimuth, buttons]`,

@@ -4,7 +4,8 @@
 //! `GET /ws?token=...` opens the page's WebSocket. On it the console says hello (the page's role
 //! and what it needs to lay itself out), sends its WebRTC offer once ICE gathering is done, then
 //! the state messages and any refusals; the page answers the offer and sends its pen samples,
-//! keys, the finish, and what it measured (frames shown, plot latencies, its receiver's
+//! keys, the finish, the questionnaire's answers (`--questionnaire`, checked and saved by
+//! [`crate::questionnaire`]), and what it measured (frames shown, plot latencies, its receiver's
 //! statistics). Every page has its own peer connection; all of them carry the same access units.
 
 use std::collections::{HashMap, VecDeque};
@@ -53,6 +54,8 @@ pub struct App {
     pub settings: VideoSettings,
     /// What the page is told in its hello (paper size, condition, source, ...).
     pub page_config: Arc<Value>,
+    /// The questionnaire the page shows after the drawing, and where its answers go.
+    pub questionnaire: Option<Arc<(crate::questionnaire::Questionnaire, std::path::PathBuf)>>,
 }
 
 /// The routes.
@@ -168,7 +171,8 @@ async fn page(mut socket: WebSocket, app: App, id: u32, role: Role) {
                         continue;
                     }
                 };
-                let drives = matches!(msg, FromPage::Pen { .. } | FromPage::Finish | FromPage::Key { .. });
+                let drives =
+                    matches!(msg, FromPage::Pen { .. } | FromPage::Finish | FromPage::Key { .. } | FromPage::Answers { .. });
                 if drives {
                     let verdict = app.shared.sessions.lock().map(|mut s| s.may_drive(id)).unwrap_or(Err(Refusal::NoToken));
                     if let Err(why) = verdict {
@@ -239,6 +243,16 @@ async fn page(mut socket: WebSocket, app: App, id: u32, role: Role) {
                                 w.plot.record_ns((v * 1e6) as u64);
                             }
                         }
+                    }
+                    FromPage::Answers { a } => {
+                        let reply = match app.questionnaire.as_deref() {
+                            None => json!({"t": "error", "why": "this run has no questionnaire"}),
+                            Some((q, dir)) => match q.check(&a).and_then(|ok| crate::questionnaire::save(dir, q, &ok, id)) {
+                                Ok(_) => json!({"t": "answers_saved"}),
+                                Err(why) => json!({"t": "error", "why": why}),
+                            },
+                        };
+                        let _ = send(&mut socket, &reply).await;
                     }
                     FromPage::Stats { s } => {
                         if let Ok(mut w) = app.shared.web.lock() {

@@ -22,7 +22,7 @@ const avatar = window.avatar = {
   connected: false, role: null, config: null, phase: null, ended: null,
   framesShown: 0, stampedFrames: 0, plotUpdates: 0, statesReceived: 0, penSent: 0, refused: [], errors: [],
   eventTimesReplaced: 0, lastBadEventAgeMs: null, longestFrameGapMs: 0, framesGapsOver200ms: 0, videoRetries: 0,
-  video: null, lastState: null, finish: () => finish(),
+  video: null, lastState: null, finish: () => finish(), answersSaved: false, questionnaireShown: false,
 };
 
 let ws = null, pc = null, config = null, role = 'viewer';
@@ -36,6 +36,24 @@ function send(msg) {
 }
 
 // ---- The connection --------------------------------------------------------------------------
+
+// A session of drawings on one URL (avatar study human): once this run has ended, ask every second
+// for the console's hello, and reload into the next run when one answers (a new run id).
+function followSession() {
+  const ask = () => {
+    const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
+    const probe = new WebSocket(`${scheme}://${location.host}/ws` + (token ? `?token=${encodeURIComponent(token)}` : ''));
+    probe.onmessage = (e) => {
+      let m = null;
+      try { m = JSON.parse(e.data); } catch (err) { /* not a hello */ }
+      probe.close();
+      if (m && m.t === 'hello' && m.config.run !== config.run) location.reload();
+      else setTimeout(ask, 1000);
+    };
+    probe.onerror = () => setTimeout(ask, 1000);
+  };
+  setTimeout(ask, 1000);
+}
 
 function connect() {
   const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
@@ -64,10 +82,15 @@ function handle(m) {
     case 'offer': answer(m.sdp).catch((err) => { avatar.errors.push(String(err)); notice('No video: ' + err); }); break;
     case 'state': onState(m); break;
     case 'refused': avatar.refused.push(m.why); notice(m.why); break;
-    case 'error': avatar.errors.push(m.why); notice(m.why); break;
+    case 'error': avatar.errors.push(m.why); notice(m.why); $('q-status').textContent = m.why; break;
+    case 'answers_saved':
+      avatar.answersSaved = true; $('q-status').textContent = 'Saved. Thank you.'; $('q-submit').disabled = true;
+      setTimeout(() => { $('questionnaire').hidden = true; }, 1500); break;
     case 'ended':
-      avatar.ended = m.why; notice(`The run has ended (${m.why}). The video and the plots stop here.`);
-      $('finish').hidden = true; break;
+      avatar.ended = m.why; $('finish').hidden = true;
+      if (config && config.session) { notice('This drawing is over. The next one starts here in a moment.'); followSession(); }
+      else notice(`The run has ended (${m.why}). The video and the plots stop here.`);
+      break;
     default: avatar.errors.push('unknown message ' + m.t);
   }
 }
@@ -300,12 +323,69 @@ function drawPlots() {
 
 // ---- The drawing input -------------------------------------------------------------------------
 
+// The reference shape the person copies, faintly under their strokes.
+let referenceImage = null;
+
+// The questionnaire after the drawing: each item a row of choices between its anchors.
+function showQuestionnaire() {
+  const q = config && config.questionnaire;
+  if (!q || avatar.questionnaireShown || role !== 'driver') return;
+  avatar.questionnaireShown = true;
+  $('q-title').textContent = q.title;
+  const box = $('q-items');
+  box.textContent = '';
+  for (const item of q.items) {
+    const div = document.createElement('div');
+    div.className = 'q-item';
+    const p = document.createElement('p');
+    p.textContent = item.text;
+    div.appendChild(p);
+    const scale = document.createElement('div');
+    scale.className = 'q-scale';
+    const low = document.createElement('span'); low.className = 'q-anchor'; low.textContent = item.low;
+    scale.appendChild(low);
+    for (let v = item.min; v <= item.max; v += item.step) {
+      const l = document.createElement('label');
+      const r = document.createElement('input');
+      r.type = 'radio'; r.name = item.id; r.value = String(v);
+      r.addEventListener('change', checkAnswered);
+      l.appendChild(r); l.appendChild(document.createTextNode(String(v)));
+      scale.appendChild(l);
+    }
+    const high = document.createElement('span'); high.className = 'q-anchor high'; high.textContent = item.high;
+    scale.appendChild(high);
+    div.appendChild(scale);
+    box.appendChild(div);
+  }
+  $('questionnaire').hidden = false;
+}
+
+function answers() {
+  const a = {};
+  for (const item of config.questionnaire.items) {
+    const r = document.querySelector(`input[name="${item.id}"]:checked`);
+    if (r) a[item.id] = Number(r.value);
+  }
+  return a;
+}
+
+function checkAnswered() {
+  $('q-submit').disabled = Object.keys(answers()).length !== config.questionnaire.items.length;
+}
+
+$('q-form').addEventListener('submit', (e) => {
+  e.preventDefault();
+  $('q-status').textContent = 'Sending';
+  if (!send({ t: 'answers', a: answers() })) $('q-status').textContent = 'Not connected: try again in a moment.';
+});
+
 function layout() {
   const pad = $('pad');
   const [w, h] = config.paper_m;
   pad.style.aspectRatio = `${w} / ${h}`;
   $('pad-info').textContent = `${(w * 1000).toFixed(0)} x ${(h * 1000).toFixed(0)} mm of paper`;
   $('what').textContent = `${config.source}, camera ${config.camera}, ${config.mode}` + (config.fec ? ', FEC on' : '');
+  if (config.reference && !referenceImage) { referenceImage = new Image(); referenceImage.src = config.reference; }
   setRole(role);
 }
 
@@ -315,6 +395,9 @@ function drawPad() {
   if (c.width !== W || c.height !== H) { c.width = W; c.height = H; }
   const g = c.getContext('2d');
   g.clearRect(0, 0, W, H);
+  if (referenceImage && referenceImage.complete) {
+    g.globalAlpha = 0.3; g.drawImage(referenceImage, 0, 0, W, H); g.globalAlpha = 1;
+  }
   g.strokeStyle = '#1b2a44'; g.lineCap = 'round'; g.lineJoin = 'round';
   for (const s of strokes) {
     for (let i = 1; i < s.length; i++) {
@@ -409,7 +492,9 @@ function finish() {
   }
   clearTimeout(finishArmed); finishArmed = null;
   b.textContent = 'Finishing'; b.disabled = true;
-  return send({ t: 'finish' });
+  const sent = send({ t: 'finish' });
+  if (sent) showQuestionnaire();
+  return sent;
 }
 
 // ---- Start -------------------------------------------------------------------------------------

@@ -320,6 +320,29 @@ impl CameraPlanner {
         self.t_target = t0;
     }
 
+    /// Joints that put the camera at `t_w_cam`, case-consistent with `q_near` (its q7 kept),
+    /// within the joint limits less the planner's margin (no deeper into it than the stationary
+    /// pose is); no speed bound (for a search offline, [`crate::hindsight`]).
+    pub fn solve_pose(&self, t_w_cam: &Isometry3<f64>, q_near: &[f64; 7]) -> Option<[f64; 7]> {
+        let t_base_cam = self.arm.t_w_base.inverse() * t_w_cam;
+        let q = self.ik.solve_tool_case_consistent(&t_base_cam, &self.arm.t_flange_cam, q_near[6], q_near).ok()?;
+        self.planner.keeps_joint_margin(&q, &self.q_stationary).then_some(q)
+    }
+
+    /// Whether camera-arm joints `q` keep the table clearance, and the camera arm's distance to
+    /// the drawing arm's last pose, m; `None` without a clearance model.
+    pub fn clearances(&mut self, q: &[f64; 7]) -> Option<(bool, f64)> {
+        let cl = self.planner.clearance_mut()?;
+        let (arm, table) = cl.distances(q);
+        Some((table >= cl.config().min_table_m, arm))
+    }
+
+    /// The distance to the drawing arm below which the planner's decisions back the camera off:
+    /// `planner.clearance_arm_m` plus the guard, m.
+    pub fn arm_band_m(&self) -> f64 {
+        self.planner.clearance().map_or(0.0, |c| c.config().min_arm_m + c.config().guard_arm_m)
+    }
+
     /// The calibrated paper (`T_bR_paper`): the canvas moves onto it, keeping its memory.
     pub fn set_paper(&mut self, t_br_paper: &Isometry3<f64>) {
         self.grid.set_paper_pose(self.t_w_br * t_br_paper);

@@ -11,6 +11,7 @@
 //! | reachability by analytical IK and the argmax | [`plan`] |
 //! | keyboard teleoperation and key scripts (condition `te`) | [`teleop`] |
 //! | one camera frame of the process, in every condition | [`frame`] |
+//! | the best fixed pose in hindsight over a recorded drawing (the study's ST-best) | [`hindsight`] |
 //! | the `planner` process: ports, clock, keys, canvas memory, summary | [`process`] |
 //!
 //! Frames (DESIGN.md): `w` world, `bR` drawing arm base, `bL` camera arm base, `flange`, `cam`
@@ -24,6 +25,7 @@
 pub mod candidates;
 pub mod clearance;
 pub mod frame;
+pub mod hindsight;
 pub mod occlusion;
 pub mod plan;
 pub mod process;

@@ -5,6 +5,7 @@
 //! planner [--config FILE] [--run-id ID] [--out DIR] [--mode lockstep|realtime]
 //!         [--camera st|te|au] [--keys FILE | --page-keys]
 //! planner --check [--config FILE] [--camera te --keys FILE]
+//! planner --hindsight RUN_DIR [--config FILE] [--stride N]
 //! ```
 //! At the end it writes `planner_summary.json` into `--out`.
 
@@ -42,6 +43,13 @@ struct Options {
     /// exit (no shared memory).
     #[arg(long)]
     check: bool,
+    /// The best fixed camera pose in hindsight over the finished run in RUN_DIR (its log.mcap and
+    /// metrics.json; `planner::hindsight`): prints one JSON line and exits (no shared memory).
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["check", "keys", "page_keys"])]
+    hindsight: Option<PathBuf>,
+    /// --hindsight: score every N-th camera frame while searching (the winner is scored on all).
+    #[arg(long, value_name = "N", default_value_t = 4, requires = "hindsight")]
+    stride: usize,
 }
 
 /// Counts the loop's allocations (only while the loop thread counts): the summary reports them.
@@ -53,7 +61,24 @@ fn main() -> ExitCode {
 }
 
 fn run() -> Result<(), String> {
-    let Options { common, out, camera, keys, page_keys, check } = Options::parse();
+    let Options { common, out, camera, keys, page_keys, check, hindsight, stride } = Options::parse();
+    if let Some(run) = hindsight {
+        let cfg = Config::load(&common.config).map_err(|e| e.to_string())?;
+        let rec = planner::hindsight::read_run(&cfg, &run)?;
+        let best = planner::hindsight::Hindsight::new(&cfg, &rec)?.best(stride)?;
+        let e = |v: &planner::hindsight::Evaluation| serde_json::json!({"quality": v.quality, "clearance_min_m": v.clearance_min_m, "frames": v.frames});
+        println!(
+            "{}",
+            serde_json::json!({
+                "q": best.q,
+                "position_m": best.t_w_cam.translation.vector.as_slice(),
+                "best": e(&best.value),
+                "stationary": e(&best.stationary),
+                "evaluated": best.evaluated,
+            })
+        );
+        return Ok(());
+    }
     if keys.is_some() && camera != CameraCondition::Teleoperated {
         return Err(format!("--keys only applies to --camera te, not {}", camera.as_str()));
     }

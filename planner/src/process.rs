@@ -312,7 +312,8 @@ pub struct PlannerProcess {
     condition: CameraCondition,
     mode: Mode,
     keys: Keys,
-    pending: VecDeque<u8>,
+    /// Keys not taken yet, with the tick they were pressed at (0: take at once).
+    pending: VecDeque<(u8, u64)>,
     canvas: CanvasSaver,
     _ipc: Ipc,
     states: Reader<RobotState>,
@@ -491,17 +492,21 @@ impl PlannerProcess {
     }
 
     /// Keys queue up and take effect one per frame (30 steps/s however fast they come), so a
-    /// burst never asks the camera arm for a jump.
-    fn press_next_key(&mut self, now_s: f64, cycle: &mut Cycle<'_, Note>) {
+    /// burst never asks the camera arm for a jump. A key stamped with the tick it was pressed at
+    /// (a simulated operator's) waits for a frame at least a frame after it: by then, in
+    /// lockstep, every key of that time has arrived, so the run repeats exactly.
+    fn press_next_key(&mut self, frame: u64, now_s: f64, cycle: &mut Cycle<'_, Note>) {
         match &mut self.keys {
             Keys::None => {}
-            Keys::Script(script) => self.pending.extend(script.due(now_s)),
-            Keys::Live(rx, _) => self.pending.extend(rx.try_iter()),
+            Keys::Script(script) => self.pending.extend(script.due(now_s).map(|k| (k, 0))),
+            Keys::Live(rx, _) => self.pending.extend(rx.try_iter().map(|k| (k, 0))),
             Keys::Page(reader) => {
-                self.pending.extend(std::iter::from_fn(|| reader.try_next()).map(|k| k.key.min(255) as u8))
+                self.pending.extend(std::iter::from_fn(|| reader.try_next()).map(|k| (k.key.min(255) as u8, k.tick)))
             }
         }
-        if let Some(key) = self.pending.pop_front()
+        let due = |&(_, tick): &(u8, u64)| tick == 0 || tick + self.frame_ticks <= frame;
+        if self.pending.front().is_some_and(due)
+            && let Some((key, _)) = self.pending.pop_front()
             && let Err(why) = self.cp.press(key)
         {
             cycle.note(Note::KeyRefused { key, why });
@@ -525,7 +530,7 @@ impl PlannerProcess {
         let dt = self.period_ns as f64 * 1e-9;
         self.read_drawing(cycle, dt);
         let now_s = frame as f64 * dt;
-        self.press_next_key(now_s, cycle);
+        self.press_next_key(frame, now_s, cycle);
         let drawing = &state.arms[DRAWING_ARM];
         let o = self.cp.frame(&FrameInput {
             now_s,

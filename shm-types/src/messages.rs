@@ -315,7 +315,7 @@ pub struct PenTarget {
     /// 1 while the pen should touch the paper.
     pub pen_down: u32,
     /// Where the sample came from: 0 reference shape, 1 recording, 2 tablet device, 3 the
-    /// operator's web page.
+    /// operator's web page, 4 the simulated operator (`avatar study`).
     pub source: u32,
     /// 1: the operator's stream is lost (the page's connection dropped or stalled): rt-control
     /// takes it as no target at all, at once (its stale rule: the pen lifts and holds), rather
@@ -664,10 +664,40 @@ pub struct CameraReport {
     pub skipped_frames: u64,
     /// Ink messages missed so far (the canvas copy lacks their pixels).
     pub ink_gaps: u64,
+    /// Where the pen tip projects in the frame, pixels (x right, y down, from the top-left
+    /// corner); 0 when it is behind the camera.
+    pub pen_tip_px: [f64; 2],
+    /// The centroid of the drawing arm's and the barrel's pixels within a tenth of the image's
+    /// width around the tip, pixels: which way the arm covers the tip (0 when none is near).
+    pub arm_px: [f64; 2],
     /// 1 if the access unit is an IDR.
     pub keyframe: u32,
-    /// Explicit padding, always 0.
-    pub _pad: u32,
+    /// [`PenTipView`] as u32: what the frame shows of the pen tip.
+    pub pen_tip: u32,
+}
+
+/// What a rendered frame shows of the pen tip ([`CameraReport::pen_tip`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum PenTipView {
+    /// Outside the field of view, or behind the camera.
+    OutOfView = 0,
+    /// In the field of view, hidden by the drawing arm or the pen's own barrel.
+    Hidden = 1,
+    /// In view and unhidden.
+    Visible = 2,
+}
+
+impl PenTipView {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => Self::OutOfView,
+            1 => Self::Hidden,
+            2 => Self::Visible,
+            _ => return None,
+        })
+    }
 }
 
 /// The header of one H.264 access unit on `camera/video` (the bytes follow as the blob).
@@ -735,6 +765,11 @@ pub struct CameraKey {
     pub key: u32,
     /// The console's number of the connection that pressed it.
     pub client: u32,
+    /// The robot tick the key was pressed at, or 0: take it as soon as it arrives (a person on the
+    /// page). A simulated operator in lockstep stamps its keys, and the planner takes a key only
+    /// on a frame at least a frame after it (then every key of that time is in, and the run
+    /// repeats exactly).
+    pub tick: u64,
 }
 
 /// A viewer lost video and asks for a keyframe (console -> camera, on an RTCP PLI or FIR): the

@@ -2,8 +2,8 @@
 
 use crate::messages::{
     ArmState, CameraCondition, CameraReport, CameraTarget, ConsolePen, ControllerFeedback, FrameStatus, INK_DELTA_MAX,
-    InkDelta, PaperCalibration, PenTarget, Phase, RobotMode, RobotState, SimTruth, StopReason, TabletSample,
-    TorqueCommand, ViewpointReport,
+    InkDelta, PaperCalibration, PenTarget, PenTipView, Phase, RobotMode, RobotState, SimTruth, StopReason,
+    TabletSample, TorqueCommand, ViewpointReport,
 };
 
 /// Why a message was rejected. Carries no heap data, so it can be produced on the real-time path.
@@ -233,7 +233,7 @@ impl Validate for PenTarget {
         rigid("t_br_pen", &self.t_br_pen)?;
         within("force_n", &[self.force_n], 0.0, WRENCH_ABS_MAX)?;
         flag("pen_down", self.pen_down, 1)?;
-        flag("source", self.source, 3)?;
+        flag("source", self.source, 4)?;
         flag("hold", self.hold, 1)?;
         self.sample.validate()
     }
@@ -288,6 +288,11 @@ impl Validate for CameraReport {
     fn validate(&self) -> Result<(), ValidationError> {
         rigid("t_w_cam", &self.t_w_cam)?;
         within("visible_ink_fraction", &[self.visible_ink_fraction], 0.0, 1.0)?;
+        finite("pen_tip_px", &self.pen_tip_px)?;
+        finite("arm_px", &self.arm_px)?;
+        if PenTipView::from_u32(self.pen_tip).is_none() {
+            return Err(ValidationError::UnknownEnum { field: "pen_tip", value: self.pen_tip });
+        }
         flag("keyframe", self.keyframe, 1)
     }
 }

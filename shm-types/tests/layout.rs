@@ -31,7 +31,7 @@ fn sizes_and_alignment_are_pinned() {
     // The console's messages (issue 11): header, the tablet sample (u64, five f64, two u32), seq,
     // page_event_ns, four u32; no implicit padding.
     assert_eq!((size_of::<ConsolePen>(), align_of::<ConsolePen>()), (16 + 56 + 8 + 8 + 4 * 4, 8));
-    assert_eq!((size_of::<CameraKey>(), align_of::<CameraKey>()), (16 + 4 * 2, 8));
+    assert_eq!((size_of::<CameraKey>(), align_of::<CameraKey>()), (16 + 4 * 2 + 8, 8));
     assert_eq!((size_of::<KeyframeRequest>(), align_of::<KeyframeRequest>()), (16 + 8, 8));
 }
 
@@ -126,7 +126,7 @@ fn control_message_layouts_are_pinned() {
     assert_eq!(std::mem::offset_of!(ViewpointReport, condition), 16 + 8 + 8 * 3 + 8 * 6 + 8);
     // The camera's messages (issue 10): no implicit padding either.
     assert_eq!(size_of::<InkDelta>(), 16 + 8 + 8 + 4 * 4 + 4 * INK_DELTA_MAX);
-    assert_eq!(size_of::<CameraReport>(), 16 + 8 + 128 + 8 * 7 + 4 * 2);
+    assert_eq!(size_of::<CameraReport>(), 16 + 8 + 128 + 8 * 7 + 8 * 4 + 4 * 2);
     assert_eq!(size_of::<VideoHeader>(), 16 + 8 + 8 + 4 * 4);
     assert_eq!(size_of::<ImageHeader>(), 16 + 8 + 128 + 4 * 2);
     assert_eq!(size_of::<CanvasHeader>(), 16 + 8 + 8 + 4 * 2);

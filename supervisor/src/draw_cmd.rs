@@ -10,7 +10,7 @@
 //! during the run it is started again (the drawing goes on, the camera holds meanwhile); any other
 //! child's death stops the run.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use avatar_core::config::{Config, Mode};
@@ -33,9 +33,11 @@ use crate::foxglove_topics::FoxgloveTopics;
 use crate::metrics::{arm_name, reason_name, stopped_arms};
 use crate::run_log::{Raw, RunLog};
 
-/// `PenTarget::source` from this on is live (2 a tablet, 3 the page): its sample carries its own
-/// time.
-const LIVE_SOURCE: u32 = 2;
+/// Whether a `PenTarget::source` is live (2 a tablet, 3 the page): its sample carries its own
+/// time. (4, the simulated operator, is made for its tick, as a shape or a recording is.)
+fn live_source(source: u32) -> bool {
+    matches!(source, 2 | 3)
+}
 /// The drawing is over once the pen has been up this long after drawing, s.
 const PEN_UP_DONE_S: f64 = 2.0;
 /// ... or out of the tablet's range this long, s.
@@ -273,7 +275,7 @@ impl Recorder {
             // clock), so that the pen-up rules and the tracking judge the arm at the operator's
             // time it followed, not at the target's arrival some milliseconds later.
             let op_tick =
-                if p.source >= LIVE_SOURCE { t.live_tick(p.sample.time_ns, p.tick, self.period_ns) } else { p.tick };
+                if live_source(p.source) { t.live_tick(p.sample.time_ns, p.tick, self.period_ns) } else { p.tick };
             // Targets hold until the next one: fill the ticks since the previous target.
             let (k, down) = (op_tick as usize, p.pen_down == 1);
             let last = t.target_down.last().copied().unwrap_or(false);
@@ -350,15 +352,23 @@ fn run_stamp() -> String {
 /// What `avatar draw` was asked to draw, as tablet-io's `--source`.
 fn source_arg(what: &str) -> Result<(String, String), String> {
     match what {
-        "line" | "square" | "triangle" | "circle" => Ok((what.to_string(), what.to_string())),
+        "line" | "square" | "triangle" | "circle" | "star" | "spiral" | "signature" => {
+            Ok((what.to_string(), what.to_string()))
+        }
+        // A simulated operator (`avatar study sim`): tablet-io checks the shape and the seed.
+        op if op.starts_with("operator:") => {
+            let shape = op.trim_start_matches("operator:").split(':').next().unwrap_or("").to_string();
+            Ok((op.to_string(), shape))
+        }
         path if Path::new(path).is_file() => {
             let kind = if path.ends_with(".events") { "events" } else { "replay" };
             let name = Path::new(path).file_stem().map_or("recording".into(), |s| s.to_string_lossy().into_owned());
             Ok((format!("{kind}:{path}"), name))
         }
-        other => {
-            Err(format!("draw: '{other}' is neither a shape (line, square, triangle, circle) nor a recording file"))
-        }
+        other => Err(format!(
+            "draw: '{other}' is neither a shape (line, square, triangle, circle, star, spiral, signature), a simulated operator \
+                 (operator:SHAPE:SEED) nor a recording file"
+        )),
     }
 }
 
@@ -432,7 +442,8 @@ pub struct StackArgs {
 /// `avatar draw`: the stack draws a shape or a recording in simulation.
 #[derive(Debug, clap::Args)]
 pub struct DrawArgs {
-    /// line, square, triangle, circle, or a tablet recording file.
+    /// line, square, triangle, circle, star, spiral, signature, a tablet recording file, or
+    /// operator:SHAPE:SEED (a simulated operator drawing SHAPE, as `avatar study sim` runs it).
     #[arg(value_name = "SHAPE|RECORDING")]
     what: String,
     #[command(flatten)]
@@ -461,6 +472,18 @@ pub struct ConsoleArgs {
     /// Live drawing ends after this long at most (the simulator's cap), minutes.
     #[arg(long, value_name = "MIN", default_value_t = 20.0, value_parser = positive_minutes)]
     max_minutes: f64,
+    /// A shape the person copies, shown faintly on the page's drawing pad (its reference
+    /// drawing, as the study's shape distance compares against).
+    #[arg(long, value_name = "SHAPE")]
+    reference: Option<String>,
+    /// A questionnaire the page shows once the drawing is finished (JSON, see
+    /// console::questionnaire); the run waits for the answers (RUN_DIR/questionnaire.json).
+    #[arg(long, value_name = "FILE")]
+    questionnaire: Option<PathBuf>,
+    /// More drawings follow on the same URL: the page waits for the next one and reloads into it
+    /// (`avatar study human`).
+    #[arg(long)]
+    session: bool,
 }
 
 fn positive_minutes(s: &str) -> Result<f64, String> {
@@ -474,6 +497,9 @@ fn positive_minutes(s: &str) -> Result<f64, String> {
 struct Console {
     listen: Option<std::net::SocketAddr>,
     max_minutes: f64,
+    reference: Option<String>,
+    questionnaire: Option<PathBuf>,
+    session: bool,
 }
 
 pub fn run(a: DrawArgs) -> Result<(), String> {
@@ -481,12 +507,20 @@ pub fn run(a: DrawArgs) -> Result<(), String> {
 }
 
 pub fn run_console(c: ConsoleArgs) -> Result<(), String> {
-    let ConsoleArgs { what, stack, listen, max_minutes } = c;
-    run_stack(DrawArgs { what, stack, no_video: false }, Some(Console { listen, max_minutes }))
+    let ConsoleArgs { what, stack, listen, max_minutes, reference, questionnaire, session } = c;
+    if let Some(q) = &questionnaire
+        && !q.is_file()
+    {
+        return Err(format!("console: --questionnaire {}: no such file", q.display()));
+    }
+    run_stack(
+        DrawArgs { what, stack, no_video: false },
+        Some(Console { listen, max_minutes, reference, questionnaire, session }),
+    )
 }
 
 /// A free TCP port on `ip` now (for `--listen ADDR:0`; the console binds it a moment later).
-fn free_port(ip: std::net::IpAddr) -> Result<std::net::SocketAddr, String> {
+pub(crate) fn free_port(ip: std::net::IpAddr) -> Result<std::net::SocketAddr, String> {
     std::net::TcpListener::bind((ip, 0))
         .and_then(|l| l.local_addr())
         .map_err(|e| format!("console: no free port on {ip}: {e}"))
@@ -592,11 +626,13 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
         planner_args.extend(["--keys", k.as_str()]);
     }
     let teleop_keys = condition == CameraCondition::Teleoperated && keys.is_none();
-    // With the console the camera keys come from the page, not this terminal.
-    if teleop_keys && console.is_some() {
+    // With the console the camera keys come from the page, not this terminal; a simulated
+    // operator presses its own (through the same topic).
+    let simulated = source.starts_with("operator:");
+    if teleop_keys && (console.is_some() || simulated) {
         planner_args.push("--page-keys");
     }
-    let live_keys = teleop_keys && console.is_none();
+    let live_keys = teleop_keys && console.is_none() && !simulated;
     // The planner puts the terminal in no-echo mode for live keys; a planner killed mid-run cannot
     // restore it, so the supervisor keeps the original and restores it at the end.
     let terminal = live_keys.then(saved_terminal).flatten();
@@ -607,20 +643,46 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
         .iter()
         .map(|s| s.to_string())
         .chain(["--source".into(), source.clone(), "--out".into(), out_s.clone()])
+        .chain((simulated && teleop_keys).then(|| "--steer-camera".to_string()))
         .collect();
     stack
         .spawn("tablet-io", &sibling("tablet-io"), &tablet_args, false, Duration::from_secs(20))
         .map_err(|e| stopped(e.to_string()))?;
     // The console last: the pages find the whole stack running, and it stops first.
-    if let Some(listen) = listen {
-        let token = avatar_core::token::new().map_err(stopped)?;
+    if let (Some(listen), Some(c)) = (listen, &console) {
+        // A token given in the environment (`avatar study human`: one URL for all its drawings)
+        // or a new one.
+        let token = match std::env::var(avatar_core::token::TOKEN_ENV) {
+            Ok(t) if t.len() >= 16 && t.bytes().all(|b| b.is_ascii_alphanumeric()) => t,
+            _ => avatar_core::token::new().map_err(stopped)?,
+        };
         let listen_s = listen.to_string();
         let label = if live { "the page".to_string() } else { shape.clone() };
-        let args: Vec<String> = common
+        let mut args: Vec<String> = common
             .iter()
             .map(|s| s.to_string())
             .chain(["--out", &out_s, "--listen", &listen_s, "--camera", camera, "--source", &label].map(String::from))
             .collect();
+        if let Some(shape) = &c.reference {
+            let png = out.join("reference.png");
+            let o = std::process::Command::new(sibling("tablet-io"))
+                .args(["--reference-png", &png.display().to_string(), "--source", shape, "--config", &cfg_s])
+                .output()
+                .map_err(|e| stopped(format!("tablet-io --reference-png: {e}")))?;
+            if !o.status.success() {
+                return Err(stopped(format!(
+                    "console --reference {shape}: {}",
+                    String::from_utf8_lossy(&o.stderr).trim()
+                )));
+            }
+            args.extend(["--reference".to_string(), png.display().to_string()]);
+        }
+        if let Some(q) = &c.questionnaire {
+            args.extend(["--questionnaire".to_string(), q.display().to_string()]);
+        }
+        if c.session {
+            args.push("--session".into());
+        }
         let env = [(avatar_core::token::TOKEN_ENV.to_string(), token.clone())];
         stack
             .spawn_with_env("console", &sibling("console"), &args, &env, false, Duration::from_secs(20))
@@ -638,6 +700,7 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
     let mut last_progress = Instant::now();
     let mut last_child_check = Instant::now();
     let (mut planner_restarts, mut camera_restarts, mut console_restarts) = (0u32, 0u32, 0u32);
+    let mut waiting_for_answers = false;
     let failure: Option<String> = loop {
         let n = match rec.poll(&mut track) {
             Ok(n) => n,
@@ -650,7 +713,17 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
             break Some("interrupted".into());
         }
         if track.done_tick.is_some() {
-            break None;
+            // With a questionnaire the page asks it once the drawing is done: the run waits for
+            // the answers (Ctrl-C ends it without them).
+            match console.as_ref().and_then(|c| c.questionnaire.as_ref()) {
+                Some(_) if !out.join("questionnaire.json").is_file() => {
+                    if !waiting_for_answers {
+                        println!("avatar: the drawing is done; waiting for the questionnaire's answers on the page");
+                        waiting_for_answers = true;
+                    }
+                }
+                _ => break None,
+            }
         }
         if let Some(cause) = track.last_state.as_ref().and_then(|s| robot_stop(s, period_ns, &dq_max)) {
             break Some(cause);

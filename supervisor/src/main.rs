@@ -1,11 +1,14 @@
 //! `avatar`: the command users run.
 //!
 //! ```text
-//! avatar draw  line|square|triangle|circle|RECORDING [--config FILE] [--out DIR [--force]] [--mode M]
+//! avatar draw  SHAPE|RECORDING|operator:SHAPE:SEED [--config FILE] [--out DIR [--force]] [--mode M]
 //!              [--camera au|st|te] [--keys KEYFILE]
 //! avatar console [live|SHAPE|RECORDING] [--listen ADDR:PORT] [--max-minutes M] [the draw options]
 //! avatar run   [--config FILE] [--out DIR [--force]] [--duration-s S] [--mode lockstep|realtime]
 //! avatar export video RUN_DIR [--out FILE.mp4]
+//! avatar study sim [--trials N] [--seed S] [--out DIR [--force]] [--shapes LIST] [--conditions LIST]
+//! avatar study human --participant ID [--out DIR] [--shapes LIST] [--conditions LIST] [--training SHAPE] [--tlx]
+//! avatar study report DIR... [--out DIR]
 //! avatar model --urdf PATH [--package-path DIR]... --frame NAME --q q1,..,qn [--dq dq1,..,dqn]
 //! ```
 //! Options go in any order; `avatar --help`, `avatar draw --help` and so on list them.
@@ -17,11 +20,13 @@ mod children;
 mod draw_cmd;
 mod export_cmd;
 mod foxglove_topics;
+mod gray_png;
 mod metrics;
 mod model_cmd;
 mod run_cmd;
 mod run_dir;
 mod run_log;
+mod study_cmd;
 
 use std::process::ExitCode;
 
@@ -52,6 +57,9 @@ enum Command {
     Export(export_cmd::ExportArgs),
     /// Pose, Jacobian, mass matrix, gravity and Coriolis torques of a frame, as one JSON object.
     Model(model_cmd::ModelArgs),
+    /// The evaluation: `study sim` runs every shape under every camera condition with a simulated
+    /// operator and writes trials.csv, summary.md and figures; `study report` remakes them.
+    Study(study_cmd::StudyArgs),
 }
 
 fn main() -> ExitCode {
@@ -61,6 +69,7 @@ fn main() -> ExitCode {
         Command::Draw(a) => draw_cmd::run(a),
         Command::Console(a) => draw_cmd::run_console(a),
         Command::Export(a) => export_cmd::run(a),
+        Command::Study(a) => study_cmd::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -183,6 +183,9 @@ pub fn metrics(
         stats(&tracking_errors(&commanded, &in_operator_time(&pressing_w), &t_w_br, &t_br_paper, stroke_gap));
     let (ctl_rms, ctl_max) = stats(&tracking_errors(&in_operator_time(&pressing), &inked_op, &t_w_br, &t_br_paper, 20));
     let coverage = ink_coverage(cfg, &commanded, &t_w_br, &t_w_paper_true, &out.join("ink.png"));
+    // The drawing alone, the calibration touches left out (the study's shape distance): a missing
+    // canvas leaves no strokes.png, and the metrics say so with `files.strokes` null.
+    let strokes = write_strokes(cfg, &inked, &t_w_paper_true, &out.join("ink.png"), &out.join("strokes.png"));
     let lag = lag_behind_operator(t, t0, t1, &followed);
     let (rms, max) = stats(&errs);
     // tablet-io's samples left out (read from a recording, or rejected while streaming).
@@ -288,8 +291,60 @@ pub fn metrics(
         "pen_lift_max_ms": lift_max as f64 * dt * 1e3,
         "cycle_compute_us": rt.as_ref().map(|r| r.cycle_compute_us),
         "wakeup_latency_us": rt.as_ref().map(|r| r.wakeup_latency_us),
-        "files": {"drawing": "drawing.png", "log": "log.mcap"},
+        "operator": tablet.as_ref().and_then(|t| t.operator),
+        "teleoperation_start_s": t.teleop_start_tick.map(|k| k as f64 * dt),
+        "files": {"drawing": "drawing.png", "strokes": strokes.then_some("strokes.png"), "log": "log.mcap"},
     }))
+}
+
+/// Writes `out_png`: the canvas `ink_png` with only the ink within the pen's width (and 2 pixels)
+/// of where the tip inked during the drawing (`inked`: tick, tip in the world), so the
+/// calibration's touches are left out. Whether it was written.
+fn write_strokes(
+    cfg: &Config,
+    inked: &[(u64, Vector3<f64>)],
+    t_w_paper_true: &Isometry3<f64>,
+    ink_png: &Path,
+    out_png: &Path,
+) -> bool {
+    let Ok((mut buf, w, h)) = crate::gray_png::read(ink_png) else { return false };
+    let px = cfg.sim.canvas_pixel_m;
+    let r = (cfg.scene.pen.width_m / px).ceil() as i64 + 2;
+    let mut keep = vec![false; buf.len()];
+    let t_paper_w = t_w_paper_true.inverse();
+    let mut last = (i64::MIN, i64::MIN);
+    for (_, p_w) in inked {
+        let p = t_paper_w.transform_point(&Point3::from(*p_w));
+        let (c, row) = ((p.x / px).floor() as i64, (p.y / px).floor() as i64);
+        if (c, row) == last {
+            continue;
+        }
+        last = (c, row);
+        for dr in -r..=r {
+            for dc in -r..=r {
+                let (cc, rr) = (c + dc, row + dr);
+                if dc * dc + dr * dr <= r * r && (0..w as i64).contains(&cc) && (0..h as i64).contains(&rr) {
+                    keep[rr as usize * w + cc as usize] = true;
+                }
+            }
+        }
+    }
+    for (v, k) in buf.iter_mut().zip(&keep) {
+        if !k {
+            *v = 255;
+        }
+    }
+    let write = || -> Result<(), String> {
+        let bytes = crate::gray_png::encode(&buf, w, h)?;
+        std::fs::write(out_png, bytes).map_err(|e| e.to_string())
+    };
+    match write() {
+        Ok(()) => true,
+        Err(e) => {
+            eprintln!("avatar: writing {}: {e}", out_png.display());
+            false
+        }
+    }
 }
 
 /// The share of the operator's pen-down path (during teleoperation, consecutive targets at most
@@ -302,14 +357,8 @@ fn ink_coverage(
     t_w_paper_true: &Isometry3<f64>,
     ink_png: &Path,
 ) -> Option<f64> {
-    let file = std::fs::File::open(ink_png).ok()?;
-    let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().ok()?;
-    let mut buf = vec![0; reader.output_buffer_size()?];
-    let info = reader.next_frame(&mut buf).ok()?;
-    if info.color_type != png::ColorType::Grayscale || info.bit_depth != png::BitDepth::Eight {
-        return None;
-    }
-    let (w, h) = (info.width as i64, info.height as i64);
+    let (buf, w, h) = crate::gray_png::read(ink_png).ok()?;
+    let (w, h) = (w as i64, h as i64);
     let px = cfg.sim.canvas_pixel_m;
     let radius_px = (cfg.scene.pen.width_m / px).ceil() as i64;
     let inked = |x: f64, y: f64| {

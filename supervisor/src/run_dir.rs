@@ -9,8 +9,8 @@
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 
-/// Files whose presence says that a folder is a run's (what `--force` may replace).
-const RUN_FILES: [&str; 3] = ["metrics.json", "log.mcap", "sim_summary.json"];
+/// Files whose presence says that a folder is a run's or a study's (what `--force` may replace).
+const RUN_FILES: [&str; 4] = ["metrics.json", "log.mcap", "sim_summary.json", "study.json"];
 
 /// Bytes reserved for `metrics.json` when the run folder is created, so that a full disk cannot
 /// take the metrics: the final file is written in place over the reservation.

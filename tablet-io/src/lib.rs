@@ -10,8 +10,10 @@
 
 pub mod console;
 pub mod evdev;
+pub mod operator;
 pub mod process;
 pub mod recording;
+pub mod reference;
 pub mod sample;
 pub mod shapes;
 pub mod transform;
@@ -24,6 +26,7 @@ use shm_types::{PaperCalibration, PenTarget, TabletSample};
 
 use crate::console::ConsoleSource;
 use crate::evdev::{DeviceError, DeviceSource, EventsFileError};
+use crate::operator::OperatorSource;
 use crate::recording::{Recording, RecordingError, RecordingSource};
 use crate::sample::{IN_RANGE, SampleError, TOUCH, validate};
 use crate::shapes::{ReferenceShape, ShapeError, ShapeSource};
@@ -41,6 +44,8 @@ pub enum SourceKind {
     Device = 2,
     /// The operator's web page (the console).
     Console = 3,
+    /// A simulated operator (`avatar study sim`).
+    Operator = 4,
 }
 
 /// Where the samples come from.
@@ -54,6 +59,8 @@ pub enum Source {
     Device(Box<DeviceSource>),
     /// The operator's web page: the console's samples, handed in as they arrive.
     Console(ConsoleSource),
+    /// A simulated operator, handed the camera's views as they become old enough to act on.
+    Operator(Box<OperatorSource>),
 }
 
 impl Source {
@@ -64,14 +71,18 @@ impl Source {
             Self::Recording(_) => SourceKind::Recording,
             Self::Device(_) => SourceKind::Device,
             Self::Console(_) => SourceKind::Console,
+            Self::Operator(_) => SourceKind::Operator,
         }
     }
 
-    /// When the source ends, s from its start; `None` for a live tablet or the page.
+    /// When the source ends, s from its start; `None` for a live tablet or the page. A
+    /// simulated operator: at most then (its drawing without pauses, twice, and a minute for
+    /// steering the camera).
     pub fn duration_s(&self) -> Option<f64> {
         match self {
             Self::Shape(s) => Some(s.duration_s()),
             Self::Recording(r) => Some(r.duration_s()),
+            Self::Operator(o) => Some(2.0 * o.nominal_duration_s() + OPERATOR_STEERING_ALLOWANCE_S),
             Self::Device(_) | Self::Console(_) => None,
         }
     }
@@ -90,9 +101,13 @@ impl Source {
             Self::Recording(r) => Some(r.sample_at(t_s)),
             Self::Device(d) => Some(d.poll()),
             Self::Console(c) => c.sample(now_ns),
+            Self::Operator(o) => Some(o.sample_at(t_s)),
         }
     }
 }
+
+/// What a simulated operator's source allows, beyond twice its drawing, for steering, s.
+pub const OPERATOR_STEERING_ALLOWANCE_S: f64 = 60.0;
 
 /// The `--source` of the command line.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -107,6 +122,9 @@ pub enum SourceSpec {
     Events(PathBuf),
     /// `console`: the operator's web page (the console process's `console/pen`).
     Console,
+    /// `operator:SHAPE:SEED`: a simulated operator drawing a reference shape, its trial drawn
+    /// from the seed ([`operator`]).
+    Operator(ReferenceShape, u64),
 }
 
 /// A `--source` that is not one of the forms of [`SourceSpec`].
@@ -141,6 +159,9 @@ impl core::str::FromStr for SourceSpec {
             Ok(Self::Events(path(p)?))
         } else if s == "console" {
             Ok(Self::Console)
+        } else if let Some(rest) = s.strip_prefix("operator:") {
+            let (shape, seed) = rest.split_once(':').ok_or_else(bad)?;
+            Ok(Self::Operator(shape.parse().map_err(|_| bad())?, seed.parse().map_err(|_| bad())?))
         } else {
             s.parse().map(Self::Shape).map_err(|_| bad())
         }
@@ -197,6 +218,7 @@ impl OpenedSource {
         match &self.source {
             Source::Shape(s) => Some((s.duration_s() * rate_hz + 1e-9).floor() as u64 + 1),
             Source::Recording(r) => Some(r.len() as u64),
+            Source::Operator(_) => self.source.duration_s().map(|d| (d * rate_hz).floor() as u64 + 1),
             Source::Device(_) | Source::Console(_) => None,
         }
     }
@@ -343,6 +365,22 @@ impl SourceSpec {
                 );
                 Ok(OpenedSource { source: Source::Device(Box::new(d)), description, rejected: vec![], notes: vec![] })
             }
+            Self::Operator(shape, seed) => {
+                let o = OperatorSource::new(*shape, *seed, false, cfg).map_err(OpenSourceError::Shape)?;
+                let c = o.counts();
+                Ok(OpenedSource {
+                    description: format!(
+                        "simulated operator drawing a {} (seed {seed}: {:.3} m/s, size x{:.3}, {:.1} s without pauses)",
+                        shape.as_str(),
+                        c.speed_m_s,
+                        c.scale,
+                        o.nominal_duration_s()
+                    ),
+                    source: Source::Operator(Box::new(o)),
+                    rejected: vec![],
+                    notes: vec![],
+                })
+            }
             Self::Console => Ok(OpenedSource {
                 source: Source::Console(ConsoleSource::new(cfg.console.pen_stale_ms)),
                 description: format!(
@@ -466,6 +504,7 @@ impl TabletIo {
     pub fn finished(&self, time_ns: u64) -> bool {
         match &self.source {
             Source::Console(c) => c.finished(),
+            Source::Operator(o) => o.finished(),
             _ => self.duration_s.is_some_and(|d| self.source_time_s(time_ns) > d),
         }
     }
@@ -546,6 +585,15 @@ impl TabletIo {
     /// The source.
     pub fn source(&self) -> &Source {
         &self.source
+    }
+
+    /// The simulated operator, to hand it the views and take its keys (`None` for any other
+    /// source).
+    pub fn operator_mut(&mut self) -> Option<&mut OperatorSource> {
+        match &mut self.source {
+            Source::Operator(o) => Some(o),
+            _ => None,
+        }
     }
 
     /// The page's source, to hand it the console's samples (`None` for any other source).

@@ -4,8 +4,10 @@
 //!
 //! ```text
 //! tablet-io [--config FILE] [--run-id ID] [--mode lockstep|realtime] [--duration-s S] [--out DIR]
-//!           [--source line|square|triangle|circle|replay:FILE|device:/dev/input/eventN|events:FILE|console]
+//!           [--source line|square|triangle|circle|replay:FILE|device:/dev/input/eventN|events:FILE|console|operator:SHAPE:SEED]
+//!           [--steer-camera]
 //! tablet-io --check [--config FILE] --source SRC
+//! tablet-io --reference-png FILE [--config FILE] --source SHAPE
 //! ```
 //! `--check` loads and validates the source as a run would, opens no shared memory, prints one
 //! line `source ok: <N> samples, <D> s` and exits 0, or exits 2 with the error on stderr.
@@ -40,9 +42,18 @@ struct Options {
     check: bool,
     /// line, square, triangle, circle, replay:FILE (a recording), device:/dev/input/eventN (a
     /// tablet), events:FILE (a captured event stream, decoded as the device's are), console (the
-    /// operator's web page, from `avatar console`; realtime only).
+    /// operator's web page, from `avatar console`; realtime only), operator:SHAPE:SEED (a simulated
+    /// operator drawing SHAPE, watching the camera's view; `avatar study sim`).
     #[arg(long, value_name = "SRC", default_value = "line")]
     source: SourceSpec,
+    /// Write the reference drawing of --source (a shape, or a simulated operator's shape) as a
+    /// PNG the simulator's canvas size, inked with the pen's width, and exit (no shared memory).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["check", "mode", "duration_s", "out"])]
+    reference_png: Option<PathBuf>,
+    /// A simulated operator (--source operator:SHAPE:SEED) steers the camera with keys (`te`;
+    /// the planner reads them with --page-keys).
+    #[arg(long, conflicts_with = "check")]
+    steer_camera: bool,
     /// Stop after this much (simulated or wall) time, s.
     #[arg(long, value_name = "S", value_parser = seconds, allow_hyphen_values = true)]
     duration_s: Option<f64>,
@@ -71,6 +82,16 @@ fn run() -> Result<(), String> {
         println!("{}", c.line());
         return Ok(());
     }
+    if let Some(path) = &opts.reference_png {
+        let shape = match &opts.source {
+            SourceSpec::Shape(s) | SourceSpec::Operator(s, _) => *s,
+            other => return Err(format!("--reference-png needs a shape as --source, not {other:?}")),
+        };
+        let layout = tablet_io::shapes::ShapeSource::from_config(shape, &cfg).map_err(|e| e.to_string())?;
+        tablet_io::reference::write_png(&tablet_io::reference::reference_image(&layout, &cfg), path)?;
+        println!("reference {}: {}", shape.as_str(), path.display());
+        return Ok(());
+    }
     let mode = opts.common.mode.unwrap_or(cfg.run.mode);
     if let Some(out) = &opts.out
         && !out.is_dir()
@@ -78,6 +99,6 @@ fn run() -> Result<(), String> {
         return Err(format!("--out {}: not a directory", out.display()));
     }
     shutdown::install();
-    let task = Tablet::new(&cfg, mode, &run_id, &opts.source, opts.duration_s)?;
+    let task = Tablet::new(&cfg, mode, &run_id, &opts.source, opts.duration_s, opts.steer_camera)?;
     runtime::run(task, &run_id, mode, &cfg.tablet.process.rt_request(mode), opts.out.as_deref()).map(|_| ())
 }

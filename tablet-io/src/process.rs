@@ -2,30 +2,49 @@
 //! in use and what it counts; lockstep on the simulator's tick, realtime on its own
 //! CLOCK_MONOTONIC period.
 
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use avatar_core::alloc_count::CycleAllocations;
 use avatar_core::config::{Config, Mode};
 use avatar_core::runtime::{Cycle, Ended, Flow, Task};
-use avatar_core::summary::{PageInput, TabletIoSummary};
+use avatar_core::summary::{OperatorInput, PageInput, TabletIoSummary};
 use avatar_core::{rt, shutdown};
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Vector3};
 use shm_types::ipc::{Ipc, Reader, Writer};
-use shm_types::services::{CONSOLE_PEN, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE};
-use shm_types::{ConsolePen, ControllerFeedback, PaperCalibration, PenTarget, Phase, RobotState};
+use shm_types::services::{
+    CAMERA_KEYS, CAMERA_REPORT, CONSOLE_PEN, CONTROLLER_FEEDBACK, PAPER_CALIBRATION, PEN_TARGET, ROBOT_STATE,
+};
+use shm_types::{
+    CameraKey, CameraReport, ConsolePen, ControllerFeedback, PaperCalibration, PenTarget, PenTipView, Phase,
+    RobotState, Validate,
+};
 
+use crate::operator::View;
 use crate::sample::SampleError;
 use crate::{CalibrationError, SourceSpec, TabletIo, calibrated_t_br_paper};
 
 /// What a cycle has to say (formatted by the runtime's log thread, not in the cycle).
 #[derive(Debug)]
 pub enum Note {
-    SampleRejected { error: SampleError, so_far: u64 },
-    CalibratedPaper { rms_residual_m: f64 },
+    SampleRejected {
+        error: SampleError,
+        so_far: u64,
+    },
+    CalibratedPaper {
+        rms_residual_m: f64,
+    },
     CalibrationIgnored(CalibrationError),
     NominalPaper,
-    RobotGone { silent_s: f64 },
+    RobotGone {
+        silent_s: f64,
+    },
     SourceEnded,
+    /// Lockstep: the camera's frame the simulated operator needed did not come in time.
+    ViewLate {
+        tick: u64,
+        frame: u64,
+    },
 }
 
 impl std::fmt::Display for Note {
@@ -41,6 +60,11 @@ impl std::fmt::Display for Note {
             Self::NominalPaper => write!(f, "no paper calibration yet: using the nominal paper from the config"),
             Self::RobotGone { silent_s } => write!(f, "the robot side is gone (silent for {silent_s:.1} s); ending"),
             Self::SourceEnded => write!(f, "the source ended; holding the pen up at its last position"),
+            Self::ViewLate { tick, frame } => write!(
+                f,
+                "tick {tick}: the camera's frame {frame} was not in after {} ms; the operator acts on an older one",
+                VIEW_WAIT.as_millis()
+            ),
         }
     }
 }
@@ -95,6 +119,74 @@ impl Paper {
 /// (`avatar_core::lifecycle::peer_gone`).
 const ROBOT_SILENT: Duration = Duration::from_secs(5);
 
+/// Lockstep: how long the simulated operator waits for the camera frame it is due to see.
+const VIEW_WAIT: Duration = Duration::from_millis(1000);
+/// Camera reports kept for the simulated operator (a visual delay's worth and more).
+const VIEWS_KEPT: usize = 64;
+
+/// The simulated operator's eyes and hand on the camera: the camera's reports, delayed by the
+/// visual feedback delay, and (`te`) the keys it presses.
+struct Eyes {
+    reports: Reader<CameraReport>,
+    keys: Option<Writer<CameraKey>>,
+    /// Reports received, oldest first, the newest `VIEWS_KEPT`.
+    views: VecDeque<View>,
+    delay_ticks: u64,
+    frame_ticks: u64,
+    late: u64,
+    invalid: u64,
+    keys_sent: u64,
+}
+
+impl Eyes {
+    fn take(&mut self) {
+        while let Some(r) = self.reports.try_next() {
+            if r.validate().is_err() {
+                self.invalid += 1;
+                continue;
+            }
+            if self.views.len() == VIEWS_KEPT {
+                self.views.pop_front();
+            }
+            let tip = PenTipView::from_u32(r.pen_tip).unwrap_or(PenTipView::OutOfView);
+            let m = &r.t_w_cam;
+            self.views.push_back(View {
+                tick: r.tick,
+                tip,
+                tip_px: r.pen_tip_px,
+                ink_fraction: r.visible_ink_fraction,
+                cam_position_m: Vector3::new(m[3], m[7], m[11]),
+                cam_axis: Vector3::new(m[2], m[6], m[10]),
+                cam_right: Vector3::new(m[0], m[4], m[8]),
+                cam_down: Vector3::new(m[1], m[5], m[9]),
+                arm_px: r.arm_px,
+            });
+        }
+    }
+
+    /// The newest frame at least the visual delay old at `tick`. In lockstep it is waited for
+    /// (while a camera is there): the frames' ticks, not their arrival, decide what the operator
+    /// sees, so a run repeats exactly.
+    fn view_at(&mut self, tick: u64, wait: bool, cycle: &mut Cycle<'_, Note>) -> Option<View> {
+        let seen_by = tick.checked_sub(self.delay_ticks)?;
+        let frame = seen_by / self.frame_ticks * self.frame_ticks;
+        self.take();
+        if wait && self.views.back().is_none_or(|v| v.tick < frame) {
+            let start = Instant::now();
+            while self.views.back().is_none_or(|v| v.tick < frame) && self.reports.publisher_count() > 0 {
+                if start.elapsed() >= VIEW_WAIT || shutdown::requested() {
+                    self.late += 1;
+                    cycle.note(Note::ViewLate { tick, frame });
+                    break;
+                }
+                self.reports.wait(Duration::from_millis(10));
+                self.take();
+            }
+        }
+        self.views.iter().rev().find(|v| v.tick <= seen_by).copied()
+    }
+}
+
 /// The tablet as a task of the runtime: the source, the ports, the paper and what it counts.
 pub struct Tablet {
     io: TabletIo,
@@ -114,6 +206,8 @@ pub struct Tablet {
     targets: Writer<PenTarget>,
     /// `--source console`: the page's samples.
     page: Option<Reader<ConsolePen>>,
+    /// `--source operator:..`: the camera's views, and the keys it presses (`--steer-camera`).
+    eyes: Option<Eyes>,
     paper: Paper,
     rejections: RejectionLog,
     rejected_at_load: u64,
@@ -143,6 +237,7 @@ impl Tablet {
         run_id: &str,
         source: &SourceSpec,
         duration_s: Option<f64>,
+        steer_camera: bool,
     ) -> Result<Self, String> {
         let opened = source.open(cfg).map_err(|e| e.to_string())?;
         for n in opened.notes.iter().chain(&opened.rejected) {
@@ -161,7 +256,14 @@ impl Tablet {
                         time is not the operator's"
                 .into());
         }
+        let simulated = matches!(opened.source, crate::Source::Operator(_));
+        if steer_camera && !simulated {
+            return Err("--steer-camera is for a simulated operator (--source operator:SHAPE:SEED)".into());
+        }
         let mut io = TabletIo::new(cfg, opened.source);
+        if let Some(o) = io.operator_mut() {
+            o.set_steering(steer_camera);
+        }
         io.start(u64::MAX);
         let ipc = Ipc::new(run_id, "tablet-io").map_err(|e| e.to_string())?;
         let port = |e: shm_types::ipc::IpcError| e.to_string();
@@ -181,6 +283,20 @@ impl Tablet {
             feedback: ipc.reader(&CONTROLLER_FEEDBACK).map_err(port)?,
             targets: ipc.writer(&PEN_TARGET).map_err(port)?,
             page: if from_page { Some(ipc.reader(&CONSOLE_PEN).map_err(port)?) } else { None },
+            eyes: if simulated {
+                Some(Eyes {
+                    reports: ipc.reader(&CAMERA_REPORT).map_err(port)?,
+                    keys: if steer_camera { Some(ipc.writer(&CAMERA_KEYS).map_err(port)?) } else { None },
+                    views: VecDeque::with_capacity(VIEWS_KEPT),
+                    delay_ticks: (cfg.operator.visual_delay_ms * 1000.0 / cfg.run.period_us as f64).round() as u64,
+                    frame_ticks: cfg.planner.frame_ticks,
+                    late: 0,
+                    invalid: 0,
+                    keys_sent: 0,
+                })
+            } else {
+                None
+            },
             _ipc: ipc,
             paper: Paper { t_br_paper: cfg.nominal_t_br_paper(), calibrated: false },
             rejections: RejectionLog { last_print: None, printed_count: 0 },
@@ -233,6 +349,27 @@ impl Tablet {
         }
     }
 
+    /// A simulated operator: hands it the frame it sees at `tick`.
+    fn operator_sees(&mut self, tick: u64, wait: bool, cycle: &mut Cycle<'_, Note>) {
+        if let (Some(eyes), Some(op)) = (self.eyes.as_mut(), self.io.operator_mut())
+            && let Some(v) = eyes.view_at(tick, wait, cycle)
+        {
+            op.see(v);
+        }
+    }
+
+    /// A simulated operator's camera key, sent before the target of the same tick (in lockstep
+    /// the planner takes it a frame later, when it is sure to be in).
+    fn operator_presses(&mut self, tick: u64, cycle: &mut Cycle<'_, Note>) {
+        if let (Some(eyes), Some(op)) = (self.eyes.as_mut(), self.io.operator_mut())
+            && let Some(key) = op.take_key()
+            && let Some(keys) = eyes.keys.as_mut()
+        {
+            let _ = cycle.send(|| keys.send(CameraKey { key: key as u32, tick: tick.max(1), ..Default::default() }));
+            eyes.keys_sent += 1;
+        }
+    }
+
     fn note_the_end(&mut self, time_ns: u64, cycle: &mut Cycle<'_, Note>) {
         self.rejections.report(&self.io, cycle);
         if !self.ended_reported && self.io.finished(time_ns) {
@@ -282,7 +419,9 @@ impl Task for Tablet {
                 }
                 self.maybe_start(k * self.period_ns);
                 let time_ns = k * self.period_ns;
+                self.operator_sees(k, true, cycle);
                 let target = self.io.step(k, time_ns, &self.paper.t_br_paper);
+                self.operator_presses(k, cycle);
                 self.publish(target, cycle);
                 self.next = k + self.every;
                 self.note_the_end(time_ns, cycle);
@@ -313,7 +452,9 @@ impl Task for Tablet {
                         source.offer(&p);
                     }
                 }
+                self.operator_sees(self.tick, false, cycle);
                 let target = self.io.step(self.tick, deadline, &self.paper.t_br_paper);
+                self.operator_presses(self.tick, cycle);
                 self.publish(target, cycle);
                 self.note_the_end(deadline, cycle);
                 self.n += 1;
@@ -337,6 +478,26 @@ impl Task for Tablet {
                 crate::Source::Console(c) => {
                     let (samples, missing, stale_lifts) = c.counts();
                     Some(PageInput { samples, missing, stale_lifts })
+                }
+                _ => None,
+            },
+            operator: match (self.io.source(), &self.eyes) {
+                (crate::Source::Operator(o), Some(eyes)) => {
+                    let c = o.counts();
+                    Some(OperatorInput {
+                        speed_m_s: c.speed_m_s,
+                        scale: c.scale,
+                        nominal_duration_s: o.nominal_duration_s(),
+                        steering: o.steers(),
+                        keys: c.keys,
+                        keys_sent: eyes.keys_sent,
+                        episodes: c.episodes,
+                        steering_s: c.steering_s,
+                        unseen_s: c.unseen_s,
+                        max_error_m: c.max_error_m,
+                        views_late: eyes.late,
+                        invalid_reports: eyes.invalid,
+                    })
                 }
                 _ => None,
             },

@@ -54,6 +54,13 @@ pub enum ReferenceShape {
     Triangle,
     /// A circle centred on the paper, starting on its +x side, counter-clockwise in paper x-y.
     Circle,
+    /// A five-pointed star ({5/2}: the five strokes of one unbroken line), centred, one point
+    /// toward +y. (The seed's future work: complex shapes.)
+    Star,
+    /// An Archimedean spiral of two and a half turns from the centre outward.
+    Spiral,
+    /// A signature-like stroke: four loops of a prolate trochoid along the paper's long edge.
+    Signature,
 }
 
 impl ReferenceShape {
@@ -64,8 +71,16 @@ impl ReferenceShape {
             Self::Square => "square",
             Self::Triangle => "triangle",
             Self::Circle => "circle",
+            Self::Star => "star",
+            Self::Spiral => "spiral",
+            Self::Signature => "signature",
         }
     }
+
+    /// The seed's four shapes.
+    pub const SEED: [Self; 4] = [Self::Line, Self::Square, Self::Triangle, Self::Circle];
+    /// The complex shapes the seed left as future work.
+    pub const COMPLEX: [Self; 3] = [Self::Star, Self::Spiral, Self::Signature];
 }
 
 /// A shape name that is not one of `line`, `square`, `triangle`, `circle`.
@@ -77,7 +92,7 @@ pub struct ParseShapeError {
 
 impl core::fmt::Display for ParseShapeError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(f, "'{}' is not a shape (line, square, triangle or circle)", self.name)
+        write!(f, "'{}' is not a shape (line, square, triangle, circle, star, spiral or signature)", self.name)
     }
 }
 
@@ -91,6 +106,9 @@ impl core::str::FromStr for ReferenceShape {
             "square" => Ok(Self::Square),
             "triangle" => Ok(Self::Triangle),
             "circle" => Ok(Self::Circle),
+            "star" => Ok(Self::Star),
+            "spiral" => Ok(Self::Spiral),
+            "signature" => Ok(Self::Signature),
             _ => Err(ParseShapeError { name: s.to_string() }),
         }
     }
@@ -128,8 +146,8 @@ impl core::fmt::Display for ShapeError {
 
 impl std::error::Error for ShapeError {}
 
-/// Corners of a polygonal path in paper metres (closed shapes repeat the first corner).
-const MAX_CORNERS: usize = 5;
+/// Points a curved path (spiral, signature) is sampled at.
+const CURVE_POINTS: usize = 720;
 
 /// The samples a person drawing a [`ReferenceShape`] would produce.
 #[derive(Debug, Clone, PartialEq)]
@@ -137,9 +155,12 @@ pub struct ShapeSource {
     shape: ReferenceShape,
     paper_size_m: [f64; 2],
     speed_m_s: f64,
-    /// Polygon corners, paper m (unused for the circle).
-    corners: [[f64; 2]; MAX_CORNERS],
-    corner_count: usize,
+    /// The path as a polyline (the polygons' corners, the curves densely sampled; unused for the
+    /// circle), paper m, and the arc length at each point, m.
+    points: Vec<[f64; 2]>,
+    arc_m: Vec<f64>,
+    /// Arc lengths where one stroke ends and the next begins, the ends included, m.
+    breaks_m: Vec<f64>,
     /// Circle centre, paper m, and radius, m.
     centre_m: [f64; 2],
     radius_m: f64,
@@ -166,38 +187,72 @@ impl ShapeSource {
             return Err(ShapeError::BadSpeed { speed_m_s });
         }
         let (cx, cy) = (w / 2.0, h / 2.0);
-        let mut corners = [[0.0; 2]; MAX_CORNERS];
-        let mut corner_count = 0;
+        let r = bw.min(bh) / 2.0;
         let mut radius_m = 0.0;
-        let mut push = |p: [f64; 2]| {
-            corners[corner_count] = p;
-            corner_count += 1;
-        };
-        match shape {
-            ReferenceShape::Line => {
-                push([margin_m, cy]);
-                push([w - margin_m, cy]);
-            }
+        // The polyline, and the indices of its points where strokes meet.
+        let (points, stroke_points): (Vec<[f64; 2]>, Vec<usize>) = match shape {
+            ReferenceShape::Line => (vec![[margin_m, cy], [w - margin_m, cy]], vec![0, 1]),
             ReferenceShape::Square => {
-                let a = bw.min(bh) / 2.0;
-                for p in [[-a, -a], [a, -a], [a, a], [-a, a], [-a, -a]] {
-                    push([cx + p[0], cy + p[1]]);
-                }
+                let p = [[-r, -r], [r, -r], [r, r], [-r, r], [-r, -r]].map(|p| [cx + p[0], cy + p[1]]);
+                (p.to_vec(), (0..5).collect())
             }
             ReferenceShape::Triangle => {
                 let height = bh.min(bw * 3f64.sqrt() / 2.0);
                 let half_side = height / 3f64.sqrt();
                 let (bottom, top) = (cy - height / 2.0, cy + height / 2.0);
-                for p in [[cx - half_side, bottom], [cx + half_side, bottom], [cx, top], [cx - half_side, bottom]] {
-                    push(p);
-                }
+                let p = [[cx - half_side, bottom], [cx + half_side, bottom], [cx, top], [cx - half_side, bottom]];
+                (p.to_vec(), (0..4).collect())
             }
-            ReferenceShape::Circle => radius_m = bw.min(bh) / 2.0,
+            ReferenceShape::Circle => {
+                radius_m = r;
+                (vec![], vec![])
+            }
+            ReferenceShape::Star => {
+                let p = (0..=5)
+                    .map(|k| {
+                        let a = FRAC_PI_2 + k as f64 * 4.0 * PI / 5.0;
+                        [cx + r * a.cos(), cy + r * a.sin()]
+                    })
+                    .collect();
+                (p, (0..=5).collect())
+            }
+            ReferenceShape::Spiral => {
+                // r(theta) = R theta / theta_end over 2.5 turns; a stroke a half turn.
+                let theta_end = 5.0 * PI;
+                let p = (0..=CURVE_POINTS)
+                    .map(|i| {
+                        let th = theta_end * i as f64 / CURVE_POINTS as f64;
+                        let rr = r * th / theta_end;
+                        [cx + rr * th.cos(), cy + rr * th.sin()]
+                    })
+                    .collect();
+                (p, (0..=5).map(|k| k * CURVE_POINTS / 5).collect())
+            }
+            ReferenceShape::Signature => {
+                // A prolate trochoid x = c t - d sin t, y = -1.4 d cos t (d > c: loops) over four
+                // turns, across 80 % of the room's width; a stroke a loop.
+                let (turns, length) = (4.0, 0.8 * bw);
+                let t_end = TAU * turns;
+                let c = length / t_end;
+                let d = 1.6 * c;
+                let p = (0..=CURVE_POINTS)
+                    .map(|i| {
+                        let t = t_end * i as f64 / CURVE_POINTS as f64;
+                        [cx - length / 2.0 + c * t - d * t.sin(), cy - 1.4 * d * t.cos()]
+                    })
+                    .collect();
+                (p, (0..=4).map(|k| k * CURVE_POINTS / 4).collect())
+            }
+        };
+        let mut arc_m: Vec<f64> = Vec::with_capacity(points.len());
+        for (i, p) in points.iter().enumerate() {
+            arc_m.push(if i == 0 { 0.0 } else { arc_m[i - 1] + dist(points[i - 1], *p) });
         }
-        let length_m = if shape == ReferenceShape::Circle {
-            TAU * radius_m
+        let length_m = if shape == ReferenceShape::Circle { TAU * radius_m } else { arc_m[arc_m.len() - 1] };
+        let breaks_m = if shape == ReferenceShape::Circle {
+            (0..=4).map(|i| length_m * i as f64 / 4.0).collect()
         } else {
-            corners[..corner_count].windows(2).map(|p| dist(p[0], p[1])).sum()
+            stroke_points.iter().map(|&i| arc_m[i]).collect()
         };
         let ramp_s = SPEED_RAMP_S.min(length_m / speed_m_s);
         let stroke_s = length_m / speed_m_s + ramp_s;
@@ -205,8 +260,9 @@ impl ShapeSource {
             shape,
             paper_size_m,
             speed_m_s,
-            corners,
-            corner_count,
+            points,
+            arc_m,
+            breaks_m,
             centre_m: [cx, cy],
             radius_m,
             length_m,
@@ -247,16 +303,24 @@ impl ShapeSource {
             let phi = s_m / self.radius_m;
             return [self.centre_m[0] + self.radius_m * phi.cos(), self.centre_m[1] + self.radius_m * phi.sin()];
         }
-        let mut rest = s_m;
-        for p in self.corners[..self.corner_count].windows(2) {
-            let l = dist(p[0], p[1]);
-            if rest <= l {
-                let u = if l > 0.0 { rest / l } else { 0.0 };
-                return [p[0][0] + u * (p[1][0] - p[0][0]), p[0][1] + u * (p[1][1] - p[0][1])];
-            }
-            rest -= l;
-        }
-        self.corners[self.corner_count - 1]
+        // The segment [i - 1, i] that holds s_m.
+        let i = self.arc_m.partition_point(|a| *a < s_m).clamp(1, self.points.len() - 1);
+        let (a, b) = (self.points[i - 1], self.points[i]);
+        let l = self.arc_m[i] - self.arc_m[i - 1];
+        let u = if l > 0.0 { ((s_m - self.arc_m[i - 1]) / l).clamp(0.0, 1.0) } else { 0.0 };
+        [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])]
+    }
+
+    /// Arc lengths where one stroke of a person drawing the shape ends and the next begins, the
+    /// start and the end included, m: the polygons' corners, the circle's quarters, the spiral's
+    /// half turns, the signature's loops.
+    pub fn stroke_breaks_m(&self) -> Vec<f64> {
+        self.breaks_m.clone()
+    }
+
+    /// The middle of the paper, where the shapes are centred, paper m.
+    pub fn centre_m(&self) -> [f64; 2] {
+        self.centre_m
     }
 
     /// `n >= 2` points evenly spaced along the ideal path, first and last included, paper m
@@ -288,31 +352,45 @@ impl ShapeSource {
         let (t0, t1) = self.stroke_interval_s();
         let touching = (t0..t1).contains(&t_s);
         let in_range = (0.0..self.duration_s()).contains(&t_s) || t_s < 0.0;
-        let pressure = if touching {
-            let tau = t_s - t0;
-            let envelope = smoothstep(tau / PRESSURE_RAMP_S).min(smoothstep((self.stroke_s - tau) / PRESSURE_RAMP_S));
+        pen_sample(t_s, touching.then_some((t_s - t0, self.stroke_s)), in_range, p, self.paper_size_m)
+    }
+}
+
+/// A person's pen at `p_m` (paper m) at source time `t_s`: in range or not; touching within a
+/// stroke at `tau_s` of its `stroke_s` (`Some((tau_s, stroke_s))`), the pressure rising after
+/// touch-down and falling before lift-off around `0.6 + 0.2 sin(2 pi tau / 3 s)`; a lean and an
+/// azimuth that vary slowly with `t_s`. (The reference shapes and the simulated operator alike.)
+pub fn pen_sample(
+    t_s: f64,
+    stroke: Option<(f64, f64)>,
+    in_range: bool,
+    p_m: [f64; 2],
+    paper_size_m: [f64; 2],
+) -> TabletSample {
+    let pressure = match stroke {
+        Some((tau, stroke_s)) => {
+            let envelope = smoothstep(tau / PRESSURE_RAMP_S).min(smoothstep((stroke_s - tau) / PRESSURE_RAMP_S));
             envelope * (PRESSURE_MEAN + PRESSURE_SWING * (TAU * tau / PRESSURE_PERIOD_S).sin())
-        } else {
-            0.0
-        };
-        let lean = LEAN_MEAN_RAD + LEAN_SWING_RAD * (TAU * t_s / LEAN_PERIOD_S).sin();
-        let azimuth = AZIMUTH_MEAN_RAD + AZIMUTH_SWING_RAD * (TAU * t_s / AZIMUTH_PERIOD_S).sin();
-        TabletSample {
-            time_ns: if t_s > 0.0 { (t_s * 1e9).round() as u64 } else { 0 },
-            x: p[0] / self.paper_size_m[0],
-            y: p[1] / self.paper_size_m[1],
-            pressure,
-            altitude_rad: FRAC_PI_2 - lean,
-            azimuth_rad: azimuth,
-            buttons: if touching {
-                TOUCH | IN_RANGE
-            } else if in_range {
-                IN_RANGE
-            } else {
-                0
-            },
-            _pad: 0,
         }
+        None => 0.0,
+    };
+    let lean = LEAN_MEAN_RAD + LEAN_SWING_RAD * (TAU * t_s / LEAN_PERIOD_S).sin();
+    let azimuth = AZIMUTH_MEAN_RAD + AZIMUTH_SWING_RAD * (TAU * t_s / AZIMUTH_PERIOD_S).sin();
+    TabletSample {
+        time_ns: if t_s > 0.0 { (t_s * 1e9).round() as u64 } else { 0 },
+        x: (p_m[0] / paper_size_m[0]).clamp(0.0, 1.0),
+        y: (p_m[1] / paper_size_m[1]).clamp(0.0, 1.0),
+        pressure,
+        altitude_rad: FRAC_PI_2 - lean,
+        azimuth_rad: azimuth,
+        buttons: if stroke.is_some() {
+            TOUCH | IN_RANGE
+        } else if in_range {
+            IN_RANGE
+        } else {
+            0
+        },
+        _pad: 0,
     }
 }
 
@@ -336,8 +414,39 @@ mod tests {
     const SPEED: f64 = 0.03;
 
     fn all() -> [ShapeSource; 4] {
-        [ReferenceShape::Line, ReferenceShape::Square, ReferenceShape::Triangle, ReferenceShape::Circle]
-            .map(|s| ShapeSource::new(s, PAPER, MARGIN, SPEED).unwrap())
+        ReferenceShape::SEED.map(|s| ShapeSource::new(s, PAPER, MARGIN, SPEED).unwrap())
+    }
+
+    fn complex() -> [ShapeSource; 3] {
+        ReferenceShape::COMPLEX.map(|s| ShapeSource::new(s, PAPER, MARGIN, SPEED).unwrap())
+    }
+
+    #[test]
+    fn the_complex_shapes_are_inside_the_margins_closed_where_they_should_be_and_in_strokes() {
+        let [star, spiral, signature] = complex();
+        for s in complex() {
+            assert_eq!(s.shape().as_str().parse::<ReferenceShape>().unwrap(), s.shape());
+            for p in s.polyline_m(5000) {
+                assert!((MARGIN - 1e-12..=PAPER[0] - MARGIN + 1e-12).contains(&p[0]), "{:?} {p:?}", s.shape());
+                assert!((MARGIN - 1e-12..=PAPER[1] - MARGIN + 1e-12).contains(&p[1]), "{:?} {p:?}", s.shape());
+            }
+            let b = s.stroke_breaks_m();
+            assert_eq!((b[0], *b.last().unwrap()), (0.0, s.path_length_m()), "{:?}", s.shape());
+            assert!(b.windows(2).all(|w| w[1] > w[0]));
+        }
+        // The star closes at its first point after five equal strokes; each is a chord of 144 deg.
+        let r = (PAPER[1] - 2.0 * MARGIN) / 2.0;
+        assert!(dist(star.path_point_m(0.0), star.path_point_m(star.path_length_m())) < 1e-12);
+        assert!((star.path_length_m() - 5.0 * 2.0 * r * (72f64.to_radians()).sin()).abs() < 1e-12);
+        // The spiral starts at the centre and ends on the circle of the room's radius.
+        let c = spiral.centre_m();
+        assert!(dist(spiral.path_point_m(0.0), c) < 1e-12);
+        assert!((dist(spiral.path_point_m(spiral.path_length_m()), c) - r).abs() < 1e-9);
+        assert_eq!(spiral.stroke_breaks_m().len(), 6);
+        // The signature loops: it goes back along x four times.
+        let pts = signature.polyline_m(4000);
+        let reversals = pts.windows(3).filter(|w| (w[1][0] - w[0][0]) * (w[2][0] - w[1][0]) < 0.0).count();
+        assert_eq!(reversals, 8, "two x-reversals a loop");
     }
 
     #[test]

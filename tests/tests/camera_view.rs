@@ -71,7 +71,9 @@ fn the_planners_visible_points_are_sheet_pixels_and_its_hidden_ones_arm_pixels()
                 let ok = if visible {
                     surface == Surface::Sheet as u8
                 } else {
-                    surface == Surface::DrawingArm as u8 || surface == Surface::Pen as u8
+                    surface == Surface::DrawingArm as u8
+                        || surface == Surface::Pen as u8
+                        || surface == Surface::PenTip as u8
                 };
                 total += 1;
                 hidden_total += !visible as usize;

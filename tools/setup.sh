@@ -9,12 +9,15 @@
 #             (tests/tests/console.rs): the page, its WebRTC video, pen input.
 #   fonts-dejavu-core  the font of the study's figures (avatar study; resvg renders their labels
 #             with the system's fonts, and refuses to make a figure without one).
+#   rt-tests  cyclictest, beside which `avatar jitter` measures the 1 kHz loop.
+#   stress-ng the load of `avatar jitter --load`.
 set -euo pipefail
-packages=(nasm chromium fonts-dejavu-core)
+packages=(nasm chromium fonts-dejavu-core rt-tests stress-ng)
 # Each package is there when this command or file is.
 present() {
   case "$1" in
     fonts-dejavu-core) [ -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] ;;
+    rt-tests) command -v cyclictest >/dev/null 2>&1 ;;
     *) command -v "$1" >/dev/null 2>&1 ;;
   esac
 }

@@ -458,6 +458,70 @@ pub struct OperatorSection {
     pub steering_refractory_ms: f64,
 }
 
+/// Which robot an arm is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RobotBackend {
+    /// The simulator, over shared memory (the default everywhere).
+    #[default]
+    Sim,
+    /// A Franka arm (or the simulator's FCI endpoint, `sim --fci`) over the Franka Control
+    /// Interface: TCP and UDP at `address`.
+    Fci,
+}
+
+/// `[arms.drawing]`, `[arms.camera]`: which robot the arm is, and where.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmRobotConfig {
+    /// `"sim"` or `"fci"`.
+    pub robot: RobotBackend,
+    /// The arm's FCI address, `IP` (port 1337, the robot's) or `IP:PORT`; used when
+    /// `robot = "fci"`, and where `sim --fci` serves the arm.
+    #[serde(deserialize_with = "fci_address")]
+    pub address: std::net::SocketAddr,
+}
+
+fn fci_address<'de, D: serde::Deserializer<'de>>(d: D) -> Result<std::net::SocketAddr, D::Error> {
+    let s = String::deserialize(d)?;
+    parse_fci_address(&s).map_err(serde::de::Error::custom)
+}
+
+/// `IP` (port 1337) or `IP:PORT` as a socket address.
+pub fn parse_fci_address(s: &str) -> Result<std::net::SocketAddr, String> {
+    if let Ok(ip) = s.parse::<std::net::IpAddr>() {
+        return Ok(std::net::SocketAddr::new(ip, 1337));
+    }
+    s.parse().map_err(|_| format!("'{s}' is not an IP address or IP:PORT"))
+}
+
+/// `[arms]`: the robot behind each arm. Absent: both simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmsSection {
+    /// The arm that draws.
+    pub drawing: ArmRobotConfig,
+    /// The arm that carries the camera.
+    pub camera: ArmRobotConfig,
+}
+
+impl Default for ArmsSection {
+    fn default() -> Self {
+        let at = |ip: [u8; 4]| std::net::SocketAddr::from((ip, 1337));
+        Self {
+            drawing: ArmRobotConfig { robot: RobotBackend::Sim, address: at([127, 0, 0, 1]) },
+            camera: ArmRobotConfig { robot: RobotBackend::Sim, address: at([127, 0, 0, 2]) },
+        }
+    }
+}
+
+impl ArmsSection {
+    /// Whether any arm is driven over FCI.
+    pub fn any_fci(&self) -> bool {
+        self.drawing.robot == RobotBackend::Fci || self.camera.robot == RobotBackend::Fci
+    }
+}
+
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -482,6 +546,9 @@ pub struct Config {
     pub console: ConsoleSection,
     /// `[operator]`.
     pub operator: OperatorSection,
+    /// `[arms]`: the robot behind each arm.
+    #[serde(default)]
+    pub arms: ArmsSection,
     /// The file it was read from (not in the file).
     #[serde(skip)]
     pub source: PathBuf,

@@ -23,6 +23,8 @@ pub struct Summary {
     pub p50: f64,
     /// 99th percentile.
     pub p99: f64,
+    /// 99.9th percentile.
+    pub p999: f64,
     /// Largest recorded.
     pub max: f64,
     /// Samples recorded.
@@ -108,11 +110,25 @@ impl Histogram {
         self.max_ns as f64 / 1000.0
     }
 
-    /// p50, p99 and max.
+    /// The non-empty buckets as `(upper edge in us, samples)`, ascending; the overflow last, at the
+    /// maximum. For plots (allocates).
+    pub fn bins_us(&self) -> Vec<(f64, u64)> {
+        let mut out: Vec<(f64, u64)> = (self.buckets.iter().enumerate())
+            .filter(|(_, n)| **n > 0)
+            .map(|(i, n)| (Self::upper_ns(i) as f64 / 1000.0, *n))
+            .collect();
+        if self.overflow > 0 {
+            out.push((self.max_ns as f64 / 1000.0, self.overflow));
+        }
+        out
+    }
+
+    /// p50, p99, p99.9 and max.
     pub fn summary(&self) -> Summary {
         Summary {
             p50: self.percentile_us(0.5),
             p99: self.percentile_us(0.99),
+            p999: self.percentile_us(0.999),
             max: self.max_ns as f64 / 1000.0,
             count: self.count,
         }
@@ -135,6 +151,11 @@ mod tests {
         assert!((s.p50 - 51.0).abs() < 0.11, "{s:?}");
         assert!((s.p99 - 100.0).abs() < 0.11, "{s:?}");
         assert_eq!(s.max, 5000.0);
+        assert!((s.p999 - 5000.0).abs() < 1e-9, "{s:?}");
+        let bins = h.bins_us();
+        assert_eq!(bins.len(), 101, "{bins:?}");
+        assert_eq!(bins.iter().map(|b| b.1).sum::<u64>(), 101);
+        assert_eq!(bins.last(), Some(&(5000.0, 1)), "the overflow at the maximum");
         assert_eq!(Histogram::new(1).summary(), Summary::default());
     }
 

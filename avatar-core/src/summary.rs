@@ -18,6 +18,9 @@ use crate::histogram;
 pub struct Percentiles {
     pub p50: f64,
     pub p99: f64,
+    /// 99.9th percentile (absent in summaries written before it existed).
+    #[serde(default)]
+    pub p999: f64,
     pub max: f64,
     /// Samples behind them.
     pub count: u64,
@@ -26,7 +29,7 @@ pub struct Percentiles {
 impl Percentiles {
     /// From a histogram's summary (microseconds), scaled by `scale` (1e-3 for milliseconds).
     pub fn scaled(s: histogram::Summary, scale: f64) -> Self {
-        Self { p50: s.p50 * scale, p99: s.p99 * scale, max: s.max * scale, count: s.count }
+        Self { p50: s.p50 * scale, p99: s.p99 * scale, p999: s.p999 * scale, max: s.max * scale, count: s.count }
     }
 }
 
@@ -169,6 +172,10 @@ pub struct RtControlSummary {
     pub retimer_holds_expired: u64,
     pub cycle_compute_us: Percentiles,
     pub wakeup_latency_us: Percentiles,
+    /// Realtime: the wake-up latencies as `(bin upper edge in us, samples)`, for `avatar jitter`'s
+    /// histogram (0.1 us bins to 100 us, 1 % above).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub wakeup_histogram_us: Vec<(f64, u64)>,
     /// Heap allocations in the loop's cycles after the first hundred (`cycles_counted` of them),
     /// from the wait for the state to the command sent, outside the transport's sends: 0.
     pub cycle_allocations: u64,

@@ -487,6 +487,7 @@ impl Task for Controller {
             retimer_holds_expired: tl.retimer().holds_expired(),
             cycle_compute_us: self.compute.summary().into(),
             wakeup_latency_us: self.wakeup.summary().into(),
+            wakeup_histogram_us: if self.mode == Mode::Realtime { self.wakeup.bins_us() } else { Vec::new() },
             cycle_allocations: allocations.allocations,
             transport_allocations: allocations.transport,
             cycles_counted: allocations.cycles,

@@ -37,6 +37,7 @@ mod box_plot;
 mod boxstats;
 mod colour;
 mod image_grid;
+mod latency;
 mod raster;
 mod svg;
 mod ticks;
@@ -44,6 +45,7 @@ mod ticks;
 pub use box_plot::{BoxPlot, BoxSeries, Panel, box_plot_svg};
 pub use colour::{Rgb, condition_colour};
 pub use image_grid::{GridImage, ImageGrid, image_grid_svg};
+pub use latency::{LatencyHistogram, LatencySeries, latency_histogram_svg};
 pub use raster::{FONT_PACKAGE, FigureError, svg_to_png};
 
 /// The font stack every figure asks for. DejaVu Sans comes first because the rasteriser's layout estimates are

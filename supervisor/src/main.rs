@@ -21,12 +21,14 @@ mod draw_cmd;
 mod export_cmd;
 mod foxglove_topics;
 mod gray_png;
+mod jitter_cmd;
 mod metrics;
 mod model_cmd;
 mod run_cmd;
 mod run_dir;
 mod run_log;
 mod study_cmd;
+mod tune_cmd;
 
 use std::process::ExitCode;
 
@@ -60,6 +62,12 @@ enum Command {
     /// The evaluation: `study sim` runs every shape under every camera condition with a simulated
     /// operator and writes trials.csv, summary.md and figures; `study report` remakes them.
     Study(study_cmd::StudyArgs),
+    /// The 1 kHz loop's wake-up latency beside cyclictest's on the same core, in one run:
+    /// p50/p99/p99.9/max, their ratios, and a latency histogram (PNG and SVG).
+    Jitter(jitter_cmd::JitterArgs),
+    /// Reads this machine and the config's core plan and says what to change for real-time use
+    /// (RT kernel, isolated cores, interrupts, governor, SMT, limits); changes nothing.
+    Tune(tune_cmd::TuneArgs),
 }
 
 fn main() -> ExitCode {
@@ -70,6 +78,13 @@ fn main() -> ExitCode {
         Command::Console(a) => draw_cmd::run_console(a),
         Command::Export(a) => export_cmd::run(a),
         Command::Study(a) => study_cmd::run(a),
+        Command::Jitter(a) => jitter_cmd::run(a),
+        // Exit 1 when a requirement the user asked for is missing (2 is for errors).
+        Command::Tune(a) => match tune_cmd::run(a) {
+            Ok(true) => Ok(()),
+            Ok(false) => return ExitCode::from(1),
+            Err(e) => Err(e),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

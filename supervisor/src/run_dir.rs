@@ -10,7 +10,7 @@ use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 
 /// Files whose presence says that a folder is a run's or a study's (what `--force` may replace).
-const RUN_FILES: [&str; 4] = ["metrics.json", "log.mcap", "sim_summary.json", "study.json"];
+const RUN_FILES: [&str; 5] = ["metrics.json", "log.mcap", "sim_summary.json", "study.json", "jitter.json"];
 
 /// Bytes reserved for `metrics.json` when the run folder is created, so that a full disk cannot
 /// take the metrics: the final file is written in place over the reservation.

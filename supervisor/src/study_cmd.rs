@@ -155,7 +155,7 @@ fn check_conditions(given: &[String]) -> Result<Vec<Condition>, String> {
 
 /// The study's copy of the configuration: paths made absolute, the camera's resolution (if
 /// given), for lockstep trials the scheduling below, and the condition's edits (`edit`).
-fn write_config(
+pub(crate) fn write_config(
     base: &Path,
     resolution: Option<[u32; 2]>,
     lockstep: bool,
@@ -202,7 +202,7 @@ fn write_config(
     avatar_core::config::Config::load(out).map(|_| ()).map_err(|e| e.to_string())
 }
 
-fn set(t: &mut toml::Table, path: &[&str], v: toml::Value) {
+pub(crate) fn set(t: &mut toml::Table, path: &[&str], v: toml::Value) {
     let mut at = t;
     for k in &path[..path.len() - 1] {
         at = at
@@ -360,7 +360,7 @@ fn run_trial(job: &Job, lay: &Layout, resolution: [u32; 2], reference: &[f64; 7]
     }
 }
 
-fn machine() -> String {
+pub(crate) fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|c| {

@@ -11,13 +11,16 @@
 #             with the system's fonts, and refuses to make a figure without one).
 #   rt-tests  cyclictest, beside which `avatar jitter` measures the 1 kHz loop.
 #   stress-ng the load of `avatar jitter --load`.
+#   python3-venv  the venv into which tests/tests/fci.rs installs franky-control (the real
+#             libfranka) from PyPI, to drive the simulator's FCI endpoint with it.
 set -euo pipefail
-packages=(nasm chromium fonts-dejavu-core rt-tests stress-ng)
+packages=(nasm chromium fonts-dejavu-core rt-tests stress-ng python3-venv)
 # Each package is there when this command or file is.
 present() {
   case "$1" in
     fonts-dejavu-core) [ -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] ;;
     rt-tests) command -v cyclictest >/dev/null 2>&1 ;;
+    python3-venv) /usr/bin/python3 -c 'import ensurepip, venv' >/dev/null 2>&1 ;;
     *) command -v "$1" >/dev/null 2>&1 ;;
   esac
 }

@@ -252,6 +252,10 @@ pub struct SimConfig {
     pub reflexes: bool,
     /// External force at the tool above which the collision reflex stops the arm, N.
     pub collision_force_n: f64,
+    /// Serve the arms that `[arms]` puts on FCI (`robot = "fci"`) over the Franka Control
+    /// Interface at their addresses, as the robots would (realtime only); `sim --fci` too.
+    #[serde(default)]
+    pub fci: bool,
 }
 
 /// `[tablet]`: the tablet process and the pressure-to-force map.

@@ -98,6 +98,21 @@ pub struct ArmSummary {
     pub lost_commands: u64,
     /// Share of the last 100 commands that arrived in time.
     pub success_rate: f64,
+    /// How the arm was commanded: `iceoryx2` (shared memory) or `fci` (the simulator's FCI
+    /// endpoint, `sim --fci`).
+    #[serde(default)]
+    pub transport: String,
+    /// Ticks of the control session whose command arrived in time (with `lost_commands`, the
+    /// loss per 10 000).
+    #[serde(default)]
+    pub commands_on_time: u64,
+    /// Commands that answered an older state than the last sent (dropped).
+    #[serde(default)]
+    pub commands_late: u64,
+    /// Realtime: from a state's send to the arrival of the command answering it (iceoryx2: to the
+    /// command's send stamp, the same clock), us.
+    #[serde(default)]
+    pub round_trip_us: Percentiles,
 }
 
 /// The canvas the simulator wrote.

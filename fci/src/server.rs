@@ -193,6 +193,9 @@ pub struct ArmServer {
     joint_impedance: [f64; 7],
     cartesian_impedance: [f64; 6],
     events: VecDeque<ArmEvent>,
+    /// When the last state went out, and how long its answer took to arrive.
+    published_at: Instant,
+    round_trip: Option<std::time::Duration>,
 }
 
 impl ArmServer {
@@ -244,6 +247,8 @@ impl ArmServer {
             joint_impedance: [3000.0, 3000.0, 3000.0, 2500.0, 2500.0, 2000.0, 2000.0],
             cartesian_impedance: [3000.0, 3000.0, 3000.0, 300.0, 300.0, 300.0],
             events: VecDeque::with_capacity(32),
+            published_at: Instant::now(),
+            round_trip: None,
         })
     }
 
@@ -265,6 +270,11 @@ impl ArmServer {
     /// What the arm should do now (the last applied command is held when a packet is lost).
     pub fn setpoint(&self) -> Setpoint {
         self.setpoint
+    }
+
+    /// Whether a motion is running and the answer to the last state has not arrived yet.
+    pub fn awaiting_command(&self) -> bool {
+        self.motion.is_some() && !self.answered && self.connected()
     }
 
     /// Modes and counters.
@@ -568,6 +578,30 @@ impl ArmServer {
         self.event(ArmEvent::MotionEnded(status));
     }
 
+    /// Stops the running motion with a reflex the caller's physics detected (a velocity limit, a
+    /// collision): `error` indexes [`ERROR_NAMES`]; out of range means `instability_detected`.
+    /// The client's final Move response says `ReflexAborted` and the state names the reason
+    /// until AutomaticErrorRecovery.
+    pub fn trigger_reflex(&mut self, error: usize) {
+        self.reflex(if error < ERROR_COUNT { error } else { INSTABILITY_DETECTED });
+    }
+
+    /// How long the answer to the last state took from its send to its arrival; taken once.
+    pub fn take_round_trip(&mut self) -> Option<std::time::Duration> {
+        self.round_trip.take()
+    }
+
+    /// Like [`ArmServer::publish`], with the state's `message_id` (the robot's clock, ms) set to
+    /// `message_id` when that is ahead of the last one sent: a simulator publishes its own tick,
+    /// so that the client's time is the simulation's. A `message_id` not ahead is ignored (the
+    /// next one follows the last).
+    pub fn publish_at(&mut self, message_id: u64, m: &Measured) -> io::Result<u64> {
+        if message_id > self.state.message_id + 1 && self.connected() {
+            self.state.message_id = message_id - 1;
+        }
+        self.publish(m)
+    }
+
     fn reflex(&mut self, error: usize) {
         self.state.errors[error] = true;
         self.state.robot_mode = RobotMode::Reflex;
@@ -608,6 +642,8 @@ impl ArmServer {
         s.encode(&mut self.tx);
         self.answered = false;
         self.udp.send_to(&self.tx, to)?;
+        self.published_at = Instant::now();
+        self.round_trip = None;
         self.status.states_sent += 1;
         Ok(self.state.message_id)
     }
@@ -653,14 +689,15 @@ impl ArmServer {
         result
     }
 
-    /// Like `receive`, but waits until the answer to the last state arrives or `deadline` passes.
+    /// Like `receive`, but waits until the answer to the last state arrives or `deadline` passes
+    /// (not at all while no motion runs: no answer is due).
     pub fn receive_until(&mut self, deadline: Instant) -> Option<Setpoint> {
         loop {
             if let Some(sp) = self.receive() {
                 return Some(sp);
             }
             let now = Instant::now();
-            if self.answered || now >= deadline {
+            if !self.awaiting_command() || now >= deadline {
                 return None;
             }
             let waited = self.udp.set_nonblocking(false).is_ok()
@@ -688,6 +725,7 @@ impl ArmServer {
             return None;
         }
         self.answered = true;
+        self.round_trip = Some(self.published_at.elapsed());
         self.status.commands_received += 1;
         if let Some(m) = self.motion.as_mut() {
             m.armed = true;

@@ -67,6 +67,14 @@ pub const ERROR_NAMES: [&str; ERROR_COUNT] = [
     "base_acceleration_initialization_timeout",
     "base_acceleration_invalid_reading",
 ];
+/// Index of `joint_velocity_violation`.
+pub const JOINT_VELOCITY_VIOLATION: usize = 3;
+/// Index of `cartesian_reflex` (a contact force above the collision threshold).
+pub const CARTESIAN_REFLEX: usize = 7;
+/// Index of `tau_J_range_violation`.
+pub const TAU_J_RANGE_VIOLATION: usize = 34;
+/// Index of `instability_detected`.
+pub const INSTABILITY_DETECTED: usize = 35;
 /// Index of `communication_constraints_violation` (20 lost commands in a row).
 pub const COMMUNICATION_CONSTRAINTS_VIOLATION: usize = 25;
 
@@ -745,6 +753,10 @@ mod tests {
         assert_eq!(ConnectRequest { version: 10, udp_port: 0x1234 }.encode(), [10, 0, 0x34, 0x12]);
         assert_eq!(ConnectResponse::decode(&[1, 10, 0]), Some(ConnectResponse { status: 1, version: 10 }));
         assert_eq!(ERROR_NAMES[COMMUNICATION_CONSTRAINTS_VIOLATION], "communication_constraints_violation");
+        assert_eq!(ERROR_NAMES[JOINT_VELOCITY_VIOLATION], "joint_velocity_violation");
+        assert_eq!(ERROR_NAMES[CARTESIAN_REFLEX], "cartesian_reflex");
+        assert_eq!(ERROR_NAMES[TAU_J_RANGE_VIOLATION], "tau_J_range_violation");
+        assert_eq!(ERROR_NAMES[INSTABILITY_DETECTED], "instability_detected");
         assert_eq!(status_name(Command::Move, 8), "ReflexAborted");
     }
 }

@@ -205,6 +205,20 @@ impl ArmSim {
     /// arrived in time; `f_b_tool` the force of the environment on the tool point, base frame, N.
     /// A first command starts a control session from Idle; `end_session` returns to Idle.
     pub fn step(&mut self, command: Option<&[f64; ARM_DOF]>, end_session: bool, f_b_tool: &Vector3<f64>, dt: f64) {
+        self.step_counted(command, command.is_some(), end_session, f_b_tool, dt);
+    }
+
+    /// [`ArmSim::step`], with whether this tick's command arrived in time given apart from the
+    /// torque: a robot's own joint impedance controller keeps applying torque towards the last
+    /// joint setpoint when a command is lost, and the loss still counts.
+    pub fn step_counted(
+        &mut self,
+        command: Option<&[f64; ARM_DOF]>,
+        on_time: bool,
+        end_session: bool,
+        f_b_tool: &Vector3<f64>,
+        dt: f64,
+    ) {
         // The state after this step is that of the next tick.
         self.ticks += 1;
         if end_session && self.mode == RobotMode::Move {
@@ -226,19 +240,14 @@ impl ArmSim {
             }
             (RobotMode::Move, _) => {}
         }
-        match command {
-            Some(c) => {
-                self.contract.record(true);
-                self.tau_d = Vec7::from(*c);
-            }
-            None => {
-                self.contract.record(false);
-                if self.contract.consecutive > self.opts.max_lost_in_a_row {
-                    let n = self.contract.consecutive as f64;
-                    self.stop_with(StopReason::CommunicationConstraintsViolation, 0, n);
-                    return;
-                }
-            }
+        self.contract.record(on_time);
+        if !on_time && self.contract.consecutive > self.opts.max_lost_in_a_row {
+            let n = self.contract.consecutive as f64;
+            self.stop_with(StopReason::CommunicationConstraintsViolation, 0, n);
+            return;
+        }
+        if let Some(c) = command {
+            self.tau_d = Vec7::from(*c);
         }
         if self.tau_d.iter().any(|t| !t.is_finite()) {
             self.stop(StopReason::NonFiniteCommand);
@@ -361,6 +370,55 @@ impl ArmSim {
             .map(|(b, o)| -b.inertial.mass * self.model.gravity.dot(&o.transform_point(&b.inertial.com)))
             .sum();
         kinetic + potential
+    }
+
+    /// Clears a stop (the robot's automatic error recovery): the arm is braked and idle, its
+    /// command book-keeping starts over with the next session.
+    pub fn recover(&mut self) {
+        if self.mode == RobotMode::Stopped {
+            self.mode = RobotMode::Idle;
+            self.stop_reason = StopReason::None;
+            self.stop_joint = 0;
+            self.stop_value = 0.0;
+            self.tau_d = Vec7::zeros();
+            self.tau_c = Vec7::zeros();
+            self.contract = CommandContract::default();
+        }
+    }
+
+    /// The flange pose in the base frame, 4 x 4 column-major (libfranka's `O_T_EE` with no
+    /// end effector configured).
+    #[rustfmt::skip]
+    pub fn o_t_flange(&self) -> [f64; 16] {
+        let p = self.p_b_tool - self.r_b_flange * self.p_flange_tool;
+        let r = &self.r_b_flange;
+        [
+            r[(0, 0)], r[(1, 0)], r[(2, 0)], 0.0,
+            r[(0, 1)], r[(1, 1)], r[(2, 1)], 0.0,
+            r[(0, 2)], r[(1, 2)], r[(2, 2)], 0.0,
+            p.x, p.y, p.z, 1.0,
+        ]
+    }
+
+    /// The torque of the robot's internal joint impedance controller (what a Panda runs for a
+    /// joint position or velocity motion), without gravity: `K (q_d - q) + D (dq_d - dq)` with
+    /// the commanded stiffness `k` (Nm/rad), capped per joint at the stiffness whose closed loop
+    /// the simulator's 1 kHz step and torque filter keep well damped (20 Hz on the joint's own
+    /// inertia; the real controller runs faster than 1 kHz), critically damped.
+    pub fn joint_impedance_torque(
+        &mut self,
+        q_d: &[f64; ARM_DOF],
+        dq_d: &[f64; ARM_DOF],
+        k: &[f64; ARM_DOF],
+    ) -> [f64; ARM_DOF] {
+        const BANDWIDTH_RAD_S: f64 = 2.0 * core::f64::consts::PI * 20.0;
+        let m = robot_model::crba(&self.model, &mut self.data, self.q.as_slice());
+        core::array::from_fn(|i| {
+            let inertia = m[(i, i)].max(1e-3);
+            let stiffness = k[i].clamp(0.0, inertia * BANDWIDTH_RAD_S * BANDWIDTH_RAD_S);
+            let damping = 2.0 * (stiffness * inertia).sqrt();
+            stiffness * (q_d[i] - self.q[i]) + damping * (dq_d[i] - self.dq[i])
+        })
     }
 
     /// The state message for this arm.

@@ -10,13 +10,23 @@ pub struct CommandContract {
     ok_in_window: u32,
     /// Lost since the session started.
     pub lost_total: u64,
+    /// Received in time since the session started.
+    pub on_time_total: u64,
     /// Lost in a row, up to now.
     pub consecutive: u32,
 }
 
 impl Default for CommandContract {
     fn default() -> Self {
-        Self { window: [false; 100], next: 0, filled: 0, ok_in_window: 0, lost_total: 0, consecutive: 0 }
+        Self {
+            window: [false; 100],
+            next: 0,
+            filled: 0,
+            ok_in_window: 0,
+            lost_total: 0,
+            on_time_total: 0,
+            consecutive: 0,
+        }
     }
 }
 
@@ -34,6 +44,7 @@ impl CommandContract {
         self.ok_in_window += on_time as u32;
         self.next = (self.next + 1) % self.window.len();
         if on_time {
+            self.on_time_total += 1;
             self.consecutive = 0;
         } else {
             self.lost_total += 1;

@@ -8,6 +8,7 @@
 mod arm;
 mod canvas;
 mod contract;
+pub mod fci_endpoint;
 mod pen;
 pub mod process;
 mod simulator;
@@ -16,4 +17,4 @@ pub use arm::{ArmOptions, ArmSim};
 pub use canvas::Canvas;
 pub use contract::CommandContract;
 pub use pen::{Contact, PenContact};
-pub use simulator::{SimError, Simulator};
+pub use simulator::{ArmInput, SimError, Simulator};

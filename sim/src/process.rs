@@ -2,6 +2,7 @@
 //! clock (lockstep: advance when the tick's command arrives; realtime: an absolute CLOCK_MONOTONIC
 //! period, catching up after a stall of its own) and what it counts.
 
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -14,9 +15,12 @@ use avatar_core::summary::{ArmSummary, CanvasFile, Published, SimSummary};
 use avatar_core::{rt, shutdown};
 use shm_types::ipc::{BlobWriter, Ipc, Reader, Writer};
 use shm_types::services::{CANVAS, CANVAS_EVERY_TICKS, INK, ROBOT_STATE, SIM_TRUTH, TORQUE_COMMAND};
-use shm_types::{CanvasHeader, INK_DELTA_MAX, InkDelta, RobotMode, RobotState, SimTruth, StopReason, TorqueCommand};
+use shm_types::{
+    ARM_COUNT, CanvasHeader, INK_DELTA_MAX, InkDelta, RobotMode, RobotState, SimTruth, StopReason, TorqueCommand,
+};
 
-use crate::Simulator;
+use crate::fci_endpoint::{self, FciArm};
+use crate::{ArmInput, Simulator};
 
 /// With an external controller: once it has answered, a controller silent this long (wall
 /// time; in lockstep this long after the lockstep timeout) whose command publisher is gone has
@@ -31,6 +35,8 @@ pub enum Note {
     NoCommand { tick: u64, waited_ms: u64 },
     /// The controller fell silent for good.
     ControllerGone { tick: u64, silent_s: f64 },
+    /// An arm served over FCI: a client, a motion, a reflex.
+    Fci(fci_endpoint::Event),
 }
 
 impl std::fmt::Display for Note {
@@ -43,6 +49,7 @@ impl std::fmt::Display for Note {
             Self::ControllerGone { tick, silent_s } => {
                 write!(f, "tick {tick}: the controller is gone (silent for {silent_s:.1} s); ending the run")
             }
+            Self::Fci(e) => write!(f, "{e}"),
         }
     }
 }
@@ -70,6 +77,12 @@ pub struct Sim {
     frame_ticks: u64,
     commands: Reader<TorqueCommand>,
     log: Digest,
+    /// The arms served over FCI (`sim --fci`); the others take `robot/command`.
+    fci: Vec<FciArm>,
+    /// When the last state went out on shared memory, and the answers' round trips.
+    state_sent_ns: u64,
+    ipc_round_trip: Histogram,
+    ipc_late: u64,
     compute: Histogram,
     wakeup: Histogram,
     rejected: u64,
@@ -85,7 +98,9 @@ pub struct Sim {
 impl Sim {
     /// The cell and its ports, before anything real-time.
     /// `max_ticks`: stop after this many ticks; `external_controller`: a controller process answers
-    /// every state (without one the arms stay braked).
+    /// every state (without one the arms stay braked); `fci`: the arms (index, address) served
+    /// over FCI instead, with `urdf` as the robot model (realtime only: the robot is the clock).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         sim: Simulator,
         cfg: &Config,
@@ -94,7 +109,16 @@ impl Sim {
         out: &Path,
         duration_s: Option<f64>,
         external_controller: bool,
+        fci: &[(usize, SocketAddr)],
+        urdf: &str,
     ) -> Result<Self, String> {
+        if !fci.is_empty() && mode != Mode::Realtime {
+            return Err("sim --fci runs in realtime only (--mode realtime): over FCI the robot's 1 kHz clock paces the client, there is no lockstep".into());
+        }
+        let fci = fci
+            .iter()
+            .map(|&(i, addr)| FciArm::bind(i, ["drawing", "camera"][i], addr, urdf))
+            .collect::<Result<Vec<_>, _>>()?;
         let period_ns = cfg.run.period_us * 1000;
         let timeout = Duration::from_millis(cfg.run.lockstep_timeout_ms);
         let ipc = Ipc::new(run_id, "sim").map_err(|e| e.to_string())?;
@@ -118,6 +142,10 @@ impl Sim {
             commands: ipc.reader(&TORQUE_COMMAND).map_err(port)?,
             ipc,
             log: Digest::default(),
+            fci,
+            state_sent_ns: 0,
+            ipc_round_trip: Histogram::new(100_000),
+            ipc_late: 0,
             compute: Histogram::new(10_000),
             wakeup: Histogram::new(10_000),
             rejected: 0,
@@ -134,6 +162,7 @@ impl Sim {
     fn publish(&mut self, cycle: &mut Cycle<'_, Note>) {
         let s = self.sim.robot_state();
         let (state_out, truth_out, truth) = (&mut self.state_out, &mut self.truth_out, self.sim.truth());
+        self.state_sent_ns = rt::now_ns();
         let _ = cycle.send(|| state_out.send(s));
         let _ = cycle.send(|| truth_out.send(truth));
         // What the run's log must hold (header aside: the transport stamps it as it sends).
@@ -205,7 +234,12 @@ impl Task for Sim {
     type Summary = SimSummary;
 
     fn ready_line(&self) -> String {
-        format!("services under {}", self.ipc.service_name(&ROBOT_STATE).trim_end_matches(ROBOT_STATE.name))
+        let mut line =
+            format!("services under {}", self.ipc.service_name(&ROBOT_STATE).trim_end_matches(ROBOT_STATE.name));
+        for a in &self.fci {
+            line += &format!("; the {} arm on FCI at {}", a.name, a.local_addr());
+        }
+        line
     }
 
     fn start(&mut self, cycle: &mut Cycle<'_, Note>) {
@@ -259,14 +293,28 @@ impl Task for Sim {
             Mode::Realtime => {
                 let deadline = self.t0 + (k + 1) * period_ns;
                 let now = rt::now_ns();
-                if now < deadline || !external {
+                for a in &mut self.fci {
+                    a.poll(&mut self.sim.arms_mut()[a.index], k, |e| cycle.note(Note::Fci(e)));
+                }
+                // Someone answers each state (a controller on shared memory, a client on FCI):
+                // after a stall of the simulator each caught-up state still gets its period.
+                let answered = external || self.fci.iter().any(FciArm::awaiting);
+                if now < deadline || !answered {
+                    // An arm on FCI: the answer to its state k, due by the same boundary.
+                    let until = Instant::now() + Duration::from_nanos(deadline.saturating_sub(now));
+                    for a in &mut self.fci {
+                        a.receive_until(until);
+                    }
                     rt::sleep_until_ns(deadline);
                     self.wakeup.record_ns(rt::now_ns().saturating_sub(deadline));
                     // The answer to state k had to arrive before this tick boundary.
                     let mut c = None;
                     while let Some(m) = self.commands.try_next() {
                         if m.tick == k && usable(&m, rejected) {
+                            self.ipc_round_trip.record_ns(m.header.stamp_ns.saturating_sub(self.state_sent_ns));
                             c = Some(m);
+                        } else if m.tick < k {
+                            self.ipc_late += 1;
                         }
                     }
                     c
@@ -280,12 +328,24 @@ impl Task for Sim {
                     // arm for a fault that is not the controller's.
                     self.wakeup.record_ns(now - deadline);
                     self.caught_up_ticks += 1;
-                    self.commands.wait_for_unless(
-                        period,
-                        Duration::ZERO,
-                        |c| c.tick == k && usable(c, rejected),
-                        shutdown::requested,
-                    )
+                    let until = Instant::now() + period;
+                    for a in &mut self.fci {
+                        a.receive_until(until);
+                    }
+                    let c = if external {
+                        self.commands.wait_for_unless(
+                            period,
+                            Duration::ZERO,
+                            |c| c.tick == k && usable(c, rejected),
+                            shutdown::requested,
+                        )
+                    } else {
+                        None
+                    };
+                    if let Some(m) = &c {
+                        self.ipc_round_trip.record_ns(m.header.stamp_ns.saturating_sub(self.state_sent_ns));
+                    }
+                    c
                 }
             }
         };
@@ -303,7 +363,24 @@ impl Task for Sim {
             return Flow::Stop("the controller is gone");
         }
         let start = rt::now_ns();
-        self.sim.step(cmd.as_ref());
+        let shared = |i: usize| match &cmd {
+            Some(c) if c.enabled[i] == 1 => ArmInput::Torque(&c.tau_d[i]),
+            Some(_) => ArmInput::End,
+            None => ArmInput::Lost,
+        };
+        let mut inputs: [ArmInput<'_>; ARM_COUNT] = core::array::from_fn(shared);
+        let arms = self.sim.arms_mut();
+        for a in &mut self.fci {
+            let i = a.index;
+            inputs[i] = a.input(&mut arms[i]);
+        }
+        self.sim.step_each(inputs);
+        let tick = self.sim.tick();
+        for a in &mut self.fci {
+            let arm = &self.sim.arms()[a.index];
+            a.after_step(arm);
+            a.publish(arm, tick);
+        }
         self.publish(cycle);
         self.compute.record_ns(rt::now_ns() - start);
         Flow::Continue
@@ -318,14 +395,20 @@ impl Task for Sim {
             .arms()
             .iter()
             .zip(["drawing", "camera"])
-            .map(|(a, name)| {
+            .enumerate()
+            .map(|(i, (a, name))| {
                 let s = a.state();
+                let served = self.fci.iter().find(|f| f.index == i);
                 ArmSummary {
                     arm: name.into(),
                     mode: a.mode().as_str().into(),
                     stop_reason: StopReason::from_u32(s.stop_reason).map_or("unknown", |r| r.as_str()).into(),
                     lost_commands: s.lost_commands,
                     success_rate: s.control_command_success_rate,
+                    transport: if served.is_some() { "fci" } else { "iceoryx2" }.into(),
+                    commands_on_time: a.contract().on_time_total,
+                    commands_late: served.map_or(self.ipc_late, |f| f.status().commands_late),
+                    round_trip_us: served.map_or(&self.ipc_round_trip, |f| f.round_trip()).summary().into(),
                 }
             })
             .collect();

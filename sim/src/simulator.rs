@@ -41,6 +41,20 @@ impl core::fmt::Display for SimError {
 
 impl std::error::Error for SimError {}
 
+/// One arm's input for a tick.
+#[derive(Debug, Clone, Copy)]
+pub enum ArmInput<'a> {
+    /// This tick's torque command (without gravity), Nm; the first starts a control session.
+    Torque(&'a [f64; shm_types::ARM_DOF]),
+    /// No command arrived in time: in a session the last is re-used and the loss counted.
+    Lost,
+    /// No command arrived in time, and the robot's own controller computed this torque towards
+    /// the last setpoint (a joint motion): applied, and the loss counted.
+    Held(&'a [f64; shm_types::ARM_DOF]),
+    /// The controller ended the session: the arm brakes and goes idle.
+    End,
+}
+
 /// The whole simulated cell.
 #[derive(Debug, Clone)]
 pub struct Simulator {
@@ -111,6 +125,17 @@ impl Simulator {
     /// session re-use their last command and count the loss). A command for an arm with
     /// `enabled = 0` ends that arm's session. Allocates nothing.
     pub fn step(&mut self, command: Option<&TorqueCommand>) {
+        let input = |i: usize| match command {
+            Some(cmd) if cmd.enabled[i] == 1 => ArmInput::Torque(&cmd.tau_d[i]),
+            Some(_) => ArmInput::End,
+            None => ArmInput::Lost,
+        };
+        self.step_each([input(DRAWING_ARM), input(CAMERA_ARM)]);
+    }
+
+    /// Advances one tick with each arm's own input (an arm served over FCI takes its command from
+    /// its own connection). Allocates nothing.
+    pub fn step_each(&mut self, inputs: [ArmInput<'_>; ARM_COUNT]) {
         let c = self.pen.evaluate(
             &self.arms[DRAWING_ARM].p_w_tool(),
             &self.arms[DRAWING_ARM].v_w_tool(),
@@ -119,12 +144,13 @@ impl Simulator {
         self.contact = c;
         let f_b_pen = self.arms[DRAWING_ARM].t_w_b.rotation.inverse_transform_vector(&c.f_w);
         for (i, f) in [(DRAWING_ARM, f_b_pen), (CAMERA_ARM, Vector3::zeros())] {
-            let (cmd, end) = match command {
-                Some(cmd) if cmd.enabled[i] == 1 => (Some(&cmd.tau_d[i]), false),
-                Some(_) => (None, true),
-                None => (None, false),
+            let (cmd, on_time, end) = match inputs[i] {
+                ArmInput::Torque(tau) => (Some(tau), true, false),
+                ArmInput::Held(tau) => (Some(tau), false, false),
+                ArmInput::End => (None, false, true),
+                ArmInput::Lost => (None, false, false),
             };
-            self.arms[i].step(cmd, end, &f, self.dt);
+            self.arms[i].step_counted(cmd, on_time, end, &f, self.dt);
         }
         if c.inking {
             self.canvas.stamp(c.p_paper_tip.x, c.p_paper_tip.y, self.ink_radius_m);

@@ -1,0 +1,82 @@
+//! The Franka Control Interface end to end: the simulator's FCI endpoint (`sim --fci`) against
+//! the real libfranka (franky-control 2.0.0 from PyPI, libfranka 0.21.2, in a venv under
+//! `target/`), and rt-control's FCI backend drawing a circle through it (`avatar draw`).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+use tests::{Proc, bin, config, root, run_id, scratch, summary};
+
+/// franky-control's wheel bundles libfranka 0.21.2 (robot server version 10), CPython 3.11.
+const FRANKY: &str = "franky-control==2.0.0";
+
+/// The venv's python with franky installed: made once under the test target directory (a
+/// network install from PyPI; a later run reuses it).
+fn franky_python() -> PathBuf {
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("franky-venv");
+    let python = venv.join("bin/python");
+    let ready = venv.join(".franky-installed");
+    if ready.is_file() {
+        return python;
+    }
+    let system =
+        ["/usr/bin/python3", "python3"].into_iter().find(|p| Command::new(p).arg("--version").output().is_ok());
+    let system = system.expect("no python3: tools/setup.sh installs python3-venv");
+    let ok = |what: &str, c: &mut Command| {
+        let out = c.output().unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert!(
+            out.status.success(),
+            "{what} failed ({}): {}{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    ok("python3 -m venv", Command::new(system).args(["-m", "venv", "--clear"]).arg(&venv));
+    ok(&format!("pip install {FRANKY}"), Command::new(&python).args(["-m", "pip", "install", "-q", FRANKY]));
+    std::fs::write(&ready, FRANKY).unwrap();
+    python
+}
+
+/// A loopback address of this test alone (all of 127/8 is the loopback): the robot's port
+/// 1337 on it is free even while other stacks serve theirs.
+fn loopback(last: u8) -> String {
+    let pid = std::process::id();
+    format!("127.{}.{}.{last}", 1 + pid % 250, (pid / 250) % 250)
+}
+
+#[test]
+fn libfranka_completes_a_joint_motion_against_the_simulator() {
+    let python = franky_python();
+    let dir = scratch("fci-franky");
+    let camera = loopback(2);
+    let cfg = config(&dir, &[("address = \"127.0.0.2\"", &format!("address = \"{camera}\""))]);
+    let host = loopback(1);
+    let (cfg, out) = (cfg.display().to_string(), dir.display().to_string());
+    let id = run_id("fci-franky");
+    let args = ["--config", &cfg, "--out", &out, "--mode", "realtime", "--controller", "none", "--fci", &host];
+    let mut sim = Proc::start(&bin("sim"), &args, &id, "sim ready");
+    let script = root().join("tests/fci/franky_motion.py");
+    let run = Command::new(&python).arg(&script).arg(&host).output().unwrap();
+    sim.signal(libc::SIGINT);
+    assert!(sim.wait(Duration::from_secs(30)).success());
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let line = stdout.lines().last().unwrap_or_else(|| panic!("no output: {}", String::from_utf8_lossy(&run.stderr)));
+    let r: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    assert!(run.status.success() && r.get("error").is_none(), "libfranka failed: {r}");
+    assert!(r["urdf_bytes"].as_u64().unwrap() > 5000, "the robot model libfranka fetched: {r}");
+    for key in ["max_error_rad", "max_error_back_rad"] {
+        assert!(r[key].as_f64().unwrap() < 0.01, "the joint motion did not arrive: {r}");
+    }
+    assert_eq!(r["has_errors"], false);
+    let s = summary(&dir);
+    let drawing = &s["arms"][0];
+    assert_eq!(drawing["transport"], "fci");
+    assert_eq!(drawing["mode"], "idle", "the motion ended and the arm is braked: {drawing}");
+    assert_eq!(drawing["stop_reason"], "none");
+    // The second motion's session: ~760 commands, as good as all in time.
+    let on_time = drawing["commands_on_time"].as_u64().unwrap();
+    let lost = drawing["lost_commands"].as_u64().unwrap();
+    assert!(on_time > 500 && lost * 20 < on_time, "{drawing}");
+}

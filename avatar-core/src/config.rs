@@ -298,6 +298,10 @@ pub struct ControlConfig {
     pub move_speed_m_s: f64,
     /// Bounds of the jerk-limited shaping of the operator's pen targets.
     pub shaping: ShapingConfig,
+    /// An arm on FCI found stopped by a reflex at the start is cleared with the robot's automatic
+    /// error recovery (libfranka's `automaticErrorRecovery`) instead of refusing to start.
+    #[serde(default)]
+    pub fci_error_recovery: bool,
 }
 
 /// `[control.shaping]`: bounds of the shaped pen goal (rt-control's `ShapingLimits`). Speeds,

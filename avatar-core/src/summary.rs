@@ -168,6 +168,10 @@ impl Summary for SimSummary {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RtControlSummary {
     pub ticks: u64,
+    /// What went wrong on an arm's FCI connection (a reflex, a lost connection, a motion that
+    /// did not finish); empty on shared memory.
+    #[serde(default)]
+    pub robot_errors: Vec<String>,
     /// What ended the run, as printed.
     pub ended: String,
     /// Ticks in each phase, by `shm_types::Phase::as_str`.

@@ -21,6 +21,8 @@
 //! | [`drawing`] | the drawing arm's unified force/impedance controller |
 //! | [`torque_loop`] | the sequence: calibration, handshake, teleoperation, pen-up hold; the camera arm |
 //! | [`process`] | the `rt-control` process: its ports and waits, as a task of the runtime |
+//! | [`fci_link`] | the FCI backend: an arm driven over the Franka Control Interface (its own connection; the camera arm's on its own thread) |
+//! | [`mailbox`] | the one-slot seqlock between the loop and the camera arm's FCI thread |
 //!
 //! Conventions: SI units; the drawing arm's base frame `bR` unless a name says otherwise;
 //! 6-vectors are (linear, angular) = (force, torque) or (v, w); `T_a_b` is frame b in frame a.
@@ -31,11 +33,13 @@ pub mod calibration;
 pub mod camera;
 pub mod contact;
 pub mod drawing;
+pub mod fci_link;
 pub mod force;
 pub mod guard;
 pub mod impedance;
 pub mod joint_inverse_dynamics;
 pub mod limits;
+pub mod mailbox;
 pub mod process;
 pub mod retiming;
 pub mod shaping;

@@ -21,6 +21,7 @@ use shm_types::{
     RobotMode, RobotState, TorqueCommand, Validate, ValidationError,
 };
 
+use crate::fci_link::{ArmLinkConfig, FciArms, LinkError};
 use crate::{ArmMeasurement, LoopConfig, LoopInput, PenTargetIn, TorqueLoop};
 
 /// How long the robot side may stay silent before the loop ends.
@@ -30,16 +31,57 @@ const ROBOT_SILENT: Duration = Duration::from_secs(3);
 /// the event log's own thread.
 #[derive(Debug, Clone, Copy)]
 pub enum Note {
-    StateRejected { tick: u64, error: ValidationError },
-    PenTargetInvalid { tick: u64, error: ValidationError },
-    NoCameraTarget { tick: u64, waited_ms: u64 },
-    CameraTargetsBack { tick: u64 },
-    NoCameraFrame { tick: u64, waited_ms: u64 },
-    CameraFramesBack { tick: u64 },
-    CameraTargetInvalid { tick: u64, error: ValidationError },
-    PenTargetRejected { tick: u64, reason: &'static str },
-    Calibrated { points: usize, rms_residual_m: f64 },
-    Phase { tick: u64, phase: Phase },
+    StateRejected {
+        tick: u64,
+        error: ValidationError,
+    },
+    PenTargetInvalid {
+        tick: u64,
+        error: ValidationError,
+    },
+    NoCameraTarget {
+        tick: u64,
+        waited_ms: u64,
+    },
+    CameraTargetsBack {
+        tick: u64,
+    },
+    NoCameraFrame {
+        tick: u64,
+        waited_ms: u64,
+    },
+    CameraFramesBack {
+        tick: u64,
+    },
+    CameraTargetInvalid {
+        tick: u64,
+        error: ValidationError,
+    },
+    PenTargetRejected {
+        tick: u64,
+        reason: &'static str,
+    },
+    Calibrated {
+        points: usize,
+        rms_residual_m: f64,
+    },
+    Phase {
+        tick: u64,
+        phase: Phase,
+    },
+    /// The drawing arm's FCI motion was aborted by the robot's reflex.
+    Reflex {
+        tick: u64,
+        reasons: [bool; fci::wire::ERROR_COUNT],
+    },
+    /// The drawing arm's FCI connection failed (its error is in the summary).
+    LinkLost {
+        tick: u64,
+    },
+    /// The camera arm's FCI thread ended with an error.
+    CameraLinkFailed {
+        tick: u64,
+    },
 }
 
 impl std::fmt::Display for Note {
@@ -65,6 +107,18 @@ impl std::fmt::Display for Note {
                 write!(f, "paper calibrated from {points} touches, rms residual {:.3} mm", rms_residual_m * 1e3)
             }
             Self::Phase { tick, phase } => write!(f, "tick {tick}: phase {}", phase.as_str()),
+            Self::Reflex { tick, reasons } => write!(
+                f,
+                "tick {tick}: the drawing arm's motion was aborted by the robot's reflex: {}",
+                crate::fci_link::reflex_names(&reasons)
+            ),
+            Self::LinkLost { tick } => {
+                write!(f, "after tick {tick}: the drawing arm's FCI connection failed; ending the run")
+            }
+            Self::CameraLinkFailed { tick } => write!(
+                f,
+                "tick {tick}: the camera arm's FCI connection ended with an error (printed at the end); the camera arm is no longer driven"
+            ),
         }
     }
 }
@@ -110,6 +164,13 @@ pub struct Controller {
     expected_tick: Option<u64>,
     last_wakeup_ns: u64,
     ticks: u64,
+    /// The arms on FCI (`[arms.*] robot = "fci"`); the others stay on shared memory.
+    fci: Option<FciArms>,
+    fci_started: bool,
+    camera_link_failed: bool,
+    /// The camera arm's state until its FCI thread sends one: braked at its start.
+    camera_q_start: [f64; 7],
+    period_ns: u64,
 }
 
 /// Lockstep: the camera process renders every camera frame, slower than the rest of the stack
@@ -165,6 +226,7 @@ impl Controller {
             .ok_or_else(|| format!("robot.flange_frame '{}' is not in the URDF", cfg.robot.flange_frame))?;
         let lc = LoopConfig::from_config(cfg);
         let (every, dt) = (lc.target_period_ticks as u64, lc.dt);
+        let fci = fci_arms(cfg, mode, &model)?;
         let tl = TorqueLoop::new(model, flange, lc).map_err(|e| format!("{e:?}"))?;
         let ipc = Ipc::new(run_id, "rt-control").map_err(|e| e.to_string())?;
         let port = |e: shm_types::ipc::IpcError| e.to_string();
@@ -208,8 +270,33 @@ impl Controller {
             expected_tick: None,
             last_wakeup_ns: 0,
             ticks: 0,
+            fci,
+            fci_started: false,
+            camera_link_failed: false,
+            camera_q_start: cfg.scene.camera_arm.q_start,
+            period_ns: cfg.run.period_us * 1000,
         })
     }
+}
+
+/// The arms the config puts on FCI, connected and checked (realtime only: the robot is the clock).
+fn fci_arms(cfg: &Config, mode: Mode, model: &Model) -> Result<Option<FciArms>, String> {
+    use avatar_core::config::RobotBackend;
+    if !cfg.arms.any_fci() {
+        return Ok(None);
+    }
+    if mode != Mode::Realtime {
+        return Err("an arm on FCI ([arms] robot = \"fci\") runs in realtime only (--mode realtime): the robot's 1 kHz clock paces the loop".into());
+    }
+    let link = |name: &'static str, a: &avatar_core::config::ArmRobotConfig| {
+        (a.robot == RobotBackend::Fci).then_some(ArmLinkConfig {
+            name,
+            address: a.address,
+            error_recovery: cfg.control.fci_error_recovery,
+        })
+    };
+    let rt_req = cfg.control.process.rt_request(mode);
+    FciArms::open(link("drawing", &cfg.arms.drawing), link("camera", &cfg.arms.camera), model, rt_req).map(Some)
 }
 
 impl Task for Controller {
@@ -224,8 +311,21 @@ impl Task for Controller {
         )
     }
 
+    /// The torque motions of the arms on FCI start with the loop.
+    fn start(&mut self, _cycle: &mut Cycle<'_, Note>) {
+        if let Some(f) = &mut self.fci {
+            match f.start() {
+                Ok(()) => self.fci_started = true,
+                Err(e) => eprintln!("rt-control: {e}"),
+            }
+        }
+    }
+
     /// One tick: the state, the targets, the laws, the feedback and the command.
     fn step(&mut self, cycle: &mut Cycle<'_, Note>) -> Flow {
+        if self.fci.is_some() && !self.fci_started {
+            return Flow::Stop("torque control over FCI did not start");
+        }
         let (mode, every, dt, timeout, frame_ticks, camera_wait) =
             (self.mode, self.every, self.dt, self.timeout, self.frame_ticks, self.camera_wait);
         let Self {
@@ -252,10 +352,38 @@ impl Task for Controller {
             expected_tick,
             last_wakeup_ns,
             ticks,
+            fci,
+            camera_link_failed,
+            camera_q_start,
+            period_ns,
             ..
         } = self;
         // The next state: in lockstep the one after the last answered; in realtime the newest.
         let state = match mode {
+            // The drawing arm on FCI: its robot's next state paces the loop; the camera arm's is
+            // its own connection's newest, or the simulator's.
+            Mode::Realtime if fci.as_ref().is_some_and(FciArms::drives_drawing) => {
+                let f = fci.as_mut().expect("checked");
+                let (drawing, tick) = match f.next_drawing() {
+                    Ok(s) => s,
+                    Err(LinkError::Reflex(reasons)) => {
+                        cycle.note(Note::Reflex { tick: expected_tick.unwrap_or(0), reasons });
+                        return Flow::Stop("the drawing arm stopped (a reflex)");
+                    }
+                    Err(LinkError::Lost) => {
+                        cycle.note(Note::LinkLost { tick: expected_tick.unwrap_or(0) });
+                        return Flow::Stop("the drawing arm's FCI connection failed");
+                    }
+                };
+                let braked = shm_types::ArmState { q: *camera_q_start, ..Default::default() };
+                let camera = f.camera_state().or_else(|| states.latest().map(|s| s.arms[CAMERA_ARM])).unwrap_or(braked);
+                Some(RobotState {
+                    header: Default::default(),
+                    tick,
+                    time_ns: tick * *period_ns,
+                    arms: [drawing, camera],
+                })
+            }
             Mode::Lockstep => states.wait_for_unless(
                 ROBOT_SILENT,
                 Duration::from_micros(50),
@@ -281,9 +409,18 @@ impl Task for Controller {
                 })
             }
         };
-        let Some(state) = state else {
+        let Some(mut state) = state else {
             return if shutdown::requested() { Flow::Continue } else { Flow::Stop("the robot side went silent") };
         };
+        if let Some(f) = fci.as_mut().filter(|f| f.drives_camera() && !f.drives_drawing())
+            && let Some(c) = f.camera_state()
+        {
+            state.arms[CAMERA_ARM] = c;
+        }
+        if !*camera_link_failed && fci.as_ref().is_some_and(FciArms::camera_failed) {
+            *camera_link_failed = true;
+            cycle.note(Note::CameraLinkFailed { tick: state.tick });
+        }
         if let Err(error) = state.validate() {
             *invalid_messages += 1;
             cycle.note(Note::StateRejected { tick: state.tick, error });
@@ -422,6 +559,10 @@ impl Task for Controller {
             followed_sample_ns: if out.phase == Phase::Teleoperation { tl.retimer().followed_sample_ns() } else { 0 },
             ..Default::default()
         };
+        // An arm on FCI: its answer goes out first, the robot's deadline is the tightest.
+        if let Some(f) = fci.as_mut() {
+            f.send(&out.tau_drawing, &out.tau_camera);
+        }
         // Feedback first: it must be in every reader's buffer before the next state exists.
         let _ = cycle.send(|| feedback.send(fb));
         let cmd =
@@ -457,6 +598,10 @@ impl Task for Controller {
                 let _ = self.commands.send(TorqueCommand { tick: s.tick, enabled: [0, 0], ..Default::default() });
             }
         }
+        let robot_errors = self.fci.as_mut().map(FciArms::finish).unwrap_or_default();
+        for e in &robot_errors {
+            eprintln!("rt-control: {e}");
+        }
         // The last word on the feedback topic: stopped.
         let _ = self.feedback.send(ControllerFeedback {
             tick: self.expected_tick.unwrap_or(0),
@@ -488,6 +633,7 @@ impl Task for Controller {
             cycle_compute_us: self.compute.summary().into(),
             wakeup_latency_us: self.wakeup.summary().into(),
             wakeup_histogram_us: if self.mode == Mode::Realtime { self.wakeup.bins_us() } else { Vec::new() },
+            robot_errors,
             cycle_allocations: allocations.allocations,
             transport_allocations: allocations.transport,
             cycles_counted: allocations.cycles,

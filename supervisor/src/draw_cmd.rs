@@ -560,6 +560,7 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
                     is for shapes and recordings"
             .into());
     }
+    check_arms(&cfg, mode)?;
     let source_s = match &console {
         Some(c) if live => c.max_minutes * 60.0,
         _ => check_source(&config, &source)?,
@@ -841,7 +842,7 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
     println!(
         "avatar: done in {:.1} s wall. {shape}: completion {:.2} s, ink coverage {:.1} %, lag behind the operator p50/max {:.0}/{:.0} ms, \
          tracking RMS {:.3} mm (max {:.3}), force RMS {:.3} N, contact {:.2} s, \
-         calibration {:.3} mm / {:.4} deg, lost commands {}, rejected inputs {}; cycle compute p50/p99/max {}/{}/{} us, wake-up {}/{}/{} us; \
+         calibration {:.3} mm / {:.4} deg, lost commands {}, rejected inputs {}; cycle compute p50/p99/max {}/{}/{} us, {}; \
          camera {camera}: viewpoint quality {:.3}, pen tip visible {:.0} %, planner step p50/p99/max {:.2}/{:.2}/{:.2} ms",
         wall0.elapsed().as_secs_f64(),
         m["completion_time_s"].as_f64().unwrap_or(0.0),
@@ -859,9 +860,7 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
         m["cycle_compute_us"]["p50"],
         m["cycle_compute_us"]["p99"],
         m["cycle_compute_us"]["max"],
-        m["wakeup_latency_us"]["p50"],
-        m["wakeup_latency_us"]["p99"],
-        m["wakeup_latency_us"]["max"],
+        wakeup_text(m),
         m["viewpoint_quality_mean"].as_f64().unwrap_or(0.0),
         m["pen_tip_visible_fraction"].as_f64().unwrap_or(0.0) * 100.0,
         m["planner_step_ms"]["p50"].as_f64().unwrap_or(0.0),
@@ -921,4 +920,38 @@ fn robot_stop(s: &RobotState, period_ns: u64, dq_max: &[f64]) -> Option<String> 
         a.stop_tick as f64 * period_ns as f64 * 1e-9,
         reason_name(a)
     ))
+}
+
+/// An arm on FCI: the simulator must serve it (`[sim] fci = true`), in realtime. A real robot
+/// cannot be drawn with yet: the paper, the ink, the camera's view and the state every other
+/// process reads come from the simulator, which would then simulate an arm nobody drives.
+fn check_arms(cfg: &Config, mode: Mode) -> Result<(), String> {
+    use avatar_core::config::RobotBackend;
+    let arms = [("drawing", &cfg.arms.drawing), ("camera", &cfg.arms.camera)];
+    let Some((name, arm)) = arms.iter().find(|(_, a)| a.robot == RobotBackend::Fci) else { return Ok(()) };
+    if !cfg.sim.fci {
+        return Err(format!(
+            "draw: [arms.{name}] robot = \"fci\" at {} with [sim] fci = false would drive a real robot, which avatar draw cannot do yet: \
+             the paper, the ink and the camera's view come from the simulator. Set [sim] fci = true to drive the simulated arms over FCI",
+            arm.address
+        ));
+    }
+    if mode == Mode::Lockstep {
+        return Err(format!(
+            "draw: [arms.{name}] robot = \"fci\" runs in realtime (the robot's 1 kHz clock paces the loop): use --mode realtime"
+        ));
+    }
+    Ok(())
+}
+
+/// The loop's wake-up latency for the done line; over FCI (no send stamp in the robot's state)
+/// the round trip the simulator measured instead.
+fn wakeup_text(m: &serde_json::Value) -> String {
+    let w = &m["wakeup_latency_us"];
+    if w["count"].as_u64().unwrap_or(0) > 0 || m["fci_round_trip_us"].is_null() {
+        return format!("wake-up {}/{}/{} us", w["p50"], w["p99"], w["max"]);
+    }
+    let r = &m["fci_round_trip_us"];
+    let f = |k: &str| r[k].as_f64().unwrap_or(0.0);
+    format!("FCI round trip p50/p99/max {:.0}/{:.0}/{:.0} us", f("p50"), f("p99"), f("max"))
 }

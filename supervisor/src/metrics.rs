@@ -124,6 +124,7 @@ pub fn metrics(
     // The state of tick k follows the command of tick k - 1.
     let at = |v: &Vec<f64>, k: u64| v.get(k.saturating_sub(1) as usize).copied().unwrap_or(0.0);
     let rt: Option<RtControlSummary> = summary(out);
+    let sim: Option<avatar_core::summary::SimSummary> = summary(out);
     // rt-control follows the operator's path on its own clock, at least `lookahead` ticks late
     // (so that the pen is down when a stroke starts) and later where the arm's limits slow it:
     // pen-up rules and the tracking are judged against the operator's time it followed.
@@ -291,6 +292,11 @@ pub fn metrics(
         "pen_lift_max_ms": lift_max as f64 * dt * 1e3,
         "cycle_compute_us": rt.as_ref().map(|r| r.cycle_compute_us),
         "wakeup_latency_us": rt.as_ref().map(|r| r.wakeup_latency_us),
+        // The drawing arm's link: how it was commanded and the round trip the simulator measured
+        // (a state's send to its answer's arrival).
+        "drawing_transport": sim.as_ref().and_then(|s| s.arms.first()).map(|a| a.transport.clone()),
+        "fci_round_trip_us": sim.as_ref().and_then(|s| s.arms.first()).filter(|a| a.transport == "fci").map(|a| a.round_trip_us),
+        "robot_errors": rt.as_ref().map(|r| r.robot_errors.clone()),
         "operator": tablet.as_ref().and_then(|t| t.operator),
         "teleoperation_start_s": t.teleop_start_tick.map(|k| k as f64 * dt),
         "files": {"drawing": "drawing.png", "strokes": strokes.then_some("strokes.png"), "log": "log.mcap"},

@@ -39,20 +39,22 @@ fn franky_python() -> PathBuf {
     python
 }
 
-/// A loopback address of this test alone (all of 127/8 is the loopback): the robot's port
-/// 1337 on it is free even while other stacks serve theirs.
-fn loopback(last: u8) -> String {
+/// Two loopback addresses of this test alone, for the drawing and the camera arm (all of 127/8 is
+/// the loopback): the robot's port 1337 on them is free even while other stacks serve theirs.
+fn loopback_pair() -> (String, String) {
+    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let pid = std::process::id();
-    format!("127.{}.{}.{last}", 1 + pid % 250, (pid / 250) % 250)
+    let net = format!("127.{}.{}", 1 + pid % 250, (pid / 250) % 250);
+    (format!("{net}.{}", 10 + 2 * n), format!("{net}.{}", 11 + 2 * n))
 }
 
 #[test]
 fn libfranka_completes_a_joint_motion_against_the_simulator() {
     let python = franky_python();
     let dir = scratch("fci-franky");
-    let camera = loopback(2);
+    let (host, camera) = loopback_pair();
     let cfg = config(&dir, &[("address = \"127.0.0.2\"", &format!("address = \"{camera}\""))]);
-    let host = loopback(1);
     let (cfg, out) = (cfg.display().to_string(), dir.display().to_string());
     let id = run_id("fci-franky");
     let args = ["--config", &cfg, "--out", &out, "--mode", "realtime", "--controller", "none", "--fci", &host];
@@ -79,4 +81,85 @@ fn libfranka_completes_a_joint_motion_against_the_simulator() {
     let on_time = drawing["commands_on_time"].as_u64().unwrap();
     let lost = drawing["lost_commands"].as_u64().unwrap();
     assert!(on_time > 500 && lost * 20 < on_time, "{drawing}");
+}
+
+/// The config for a stack whose two arms are on FCI, served by the simulator at this test's
+/// own loopback addresses.
+fn fci_config(dir: &Path, sim_serves: bool) -> PathBuf {
+    let (drawing, camera) = loopback_pair();
+    let d = format!("robot = \"fci\"\naddress = \"{drawing}\"");
+    let c = format!("robot = \"fci\"\naddress = \"{camera}\"");
+    let serve = if sim_serves { "fci = true  " } else { "fci = false " };
+    config(
+        dir,
+        &[
+            ("robot = \"sim\"\naddress = \"127.0.0.1\"", &d),
+            ("robot = \"sim\"\naddress = \"127.0.0.2\"", &c),
+            ("fci = false ", serve),
+        ],
+    )
+}
+
+#[test]
+fn rt_control_draws_a_circle_through_the_simulators_fci_endpoint() {
+    let dir = scratch("fci-draw");
+    let cfg = fci_config(&dir, true);
+    let out = dir.join("run");
+    let o = Command::new(bin("avatar"))
+        .args([
+            "draw",
+            "circle",
+            "--mode",
+            "realtime",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["drawing_transport"], "fci", "{m}");
+    assert_eq!(m["robot_errors"], serde_json::json!([]), "{m}");
+    // The drawing targets that hold over shared memory (tests/tests/draw.rs).
+    let (tracking, force) = (m["tracking_rms_mm"].as_f64().unwrap(), m["force_rms_n"].as_f64().unwrap());
+    assert!(tracking < 1.0 && force < 0.3, "tracking RMS {tracking} mm, force RMS {force} N");
+    assert!(m["ink_coverage"].as_f64().unwrap() > 0.95, "{m}");
+    // Both arms were commanded over FCI the whole run, and their motions ended as libfranka ends
+    // them (the last torque with torque_command_finished: the arms idle, not stopped).
+    let s = summary(&out);
+    for arm in s["arms"].as_array().unwrap() {
+        assert_eq!(arm["transport"], "fci", "{arm}");
+        assert_eq!(arm["mode"], "idle", "{arm}");
+        assert!(arm["commands_on_time"].as_u64().unwrap() > 20_000, "{arm}");
+    }
+    assert!(m["fci_round_trip_us"]["count"].as_u64().unwrap() > 20_000, "{m}");
+    assert!(stdout.contains("FCI round trip p50/p99/max"), "{stdout}");
+}
+
+#[test]
+fn draw_refuses_an_fci_arm_the_simulator_does_not_serve() {
+    let dir = scratch("fci-refuse");
+    let cfg = fci_config(&dir, false);
+    let o = Command::new(bin("avatar"))
+        .args(["draw", "circle", "--mode", "realtime", "--config", cfg.to_str().unwrap()])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("[arms.drawing] robot = \"fci\"") && err.contains("[sim] fci = true"), "{err}");
+    assert!(!dir.join("runs").exists(), "nothing started, no run folder");
+    let cfg = fci_config(&dir, true);
+    let o = Command::new(bin("avatar"))
+        .args(["draw", "circle", "--mode", "lockstep", "--config", cfg.to_str().unwrap()])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--mode realtime"), "{err}");
 }

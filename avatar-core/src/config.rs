@@ -488,6 +488,22 @@ pub struct ArmRobotConfig {
     /// `robot = "fci"`, and where `sim --fci` serves the arm.
     #[serde(deserialize_with = "fci_address")]
     pub address: std::net::SocketAddr,
+    /// Over FCI: the low-pass cut-off rt-control applies to the arm's torque before sending it,
+    /// Hz (libfranka's `cutoff_frequency`; 1000: off). The simulator applies the same filter to
+    /// its shared-memory arms itself (`[sim] torque_filter_cutoff_hz`).
+    #[serde(default = "default_cutoff_hz")]
+    pub cutoff_hz: f64,
+    /// Over FCI: limit the torque's rate to 1000 Nm/s before sending (libfranka's `limit_rate`).
+    #[serde(default = "yes")]
+    pub limit_rate: bool,
+}
+
+fn default_cutoff_hz() -> f64 {
+    100.0
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn fci_address<'de, D: serde::Deserializer<'de>>(d: D) -> Result<std::net::SocketAddr, D::Error> {
@@ -517,8 +533,18 @@ impl Default for ArmsSection {
     fn default() -> Self {
         let at = |ip: [u8; 4]| std::net::SocketAddr::from((ip, 1337));
         Self {
-            drawing: ArmRobotConfig { robot: RobotBackend::Sim, address: at([127, 0, 0, 1]) },
-            camera: ArmRobotConfig { robot: RobotBackend::Sim, address: at([127, 0, 0, 2]) },
+            drawing: ArmRobotConfig {
+                robot: RobotBackend::Sim,
+                address: at([127, 0, 0, 1]),
+                cutoff_hz: default_cutoff_hz(),
+                limit_rate: true,
+            },
+            camera: ArmRobotConfig {
+                robot: RobotBackend::Sim,
+                address: at([127, 0, 0, 2]),
+                cutoff_hz: default_cutoff_hz(),
+                limit_rate: true,
+            },
         }
     }
 }

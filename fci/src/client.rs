@@ -12,6 +12,42 @@ use crate::wire::*;
 /// The UDP timeout libfranka uses for states during start and finish (s).
 const STATE_TIMEOUT: Duration = Duration::from_secs(1);
 
+/// What libfranka does to a torque before it sends it (`franka::Robot::control`'s
+/// `cutoff_frequency` and `limit_rate`), in its order: a first-order low-pass against the last
+/// commanded torque the robot reports (`tau_J_d`), then the torque rate limited to 1000 Nm/s.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TorqueConditioning {
+    /// Low-pass cut-off, Hz; 1000 or more: off (libfranka: `kMaxCutoffFrequency`). libfranka's
+    /// default: 100.
+    pub cutoff_hz: f64,
+    /// Limit the torque's rate of change to 1000 Nm/s (libfranka: `kMaxTorqueRate`).
+    pub limit_rate: bool,
+}
+
+impl TorqueConditioning {
+    /// Neither: the torque is sent as given.
+    pub const OFF: TorqueConditioning = TorqueConditioning { cutoff_hz: 1000.0, limit_rate: false };
+
+    /// `tau` conditioned against the last commanded torque `last`, for a 1 ms tick.
+    pub fn apply(&self, tau: &[f64; 7], last: &[f64; 7]) -> [f64; 7] {
+        const DT: f64 = 1e-3;
+        const MAX_TORQUE_RATE: f64 = 1000.0;
+        let mut out = *tau;
+        if self.cutoff_hz < 1000.0 {
+            let gain = DT / (DT + 1.0 / (2.0 * std::f64::consts::PI * self.cutoff_hz));
+            for (o, l) in out.iter_mut().zip(last) {
+                *o = gain * *o + (1.0 - gain) * l;
+            }
+        }
+        if self.limit_rate {
+            for (o, l) in out.iter_mut().zip(last) {
+                *o = o.clamp(l - MAX_TORQUE_RATE * DT, l + MAX_TORQUE_RATE * DT);
+            }
+        }
+        out
+    }
+}
+
 /// Real-time channel counters of one connection.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ClientCounters {
@@ -39,6 +75,7 @@ pub struct FciRobot {
     motion: Option<u32>,
     move_final: Option<(u32, u8)>,
     counters: ClientCounters,
+    conditioning: TorqueConditioning,
 }
 
 impl FciRobot {
@@ -69,6 +106,7 @@ impl FciRobot {
             motion: None,
             move_final: None,
             counters: ClientCounters::default(),
+            conditioning: TorqueConditioning::OFF,
         };
         let p = robot.request(Command::Connect, &ConnectRequest { version: VERSION, udp_port }.encode())?;
         let resp = ConnectResponse::decode(&p).ok_or(FciError::WrongSize {
@@ -93,6 +131,12 @@ impl FciRobot {
     /// The last accepted state.
     pub fn state(&self) -> &RobotState {
         &self.state
+    }
+
+    /// Sets what is done to each torque before it is sent (default: nothing; libfranka's
+    /// default is a 100 Hz low-pass without the rate limit).
+    pub fn set_conditioning(&mut self, c: TorqueConditioning) {
+        self.conditioning = c;
     }
 
     /// Real-time counters.
@@ -387,8 +431,9 @@ impl FciRobot {
         Ok(())
     }
 
-    /// Answers the current state with joint torques (Nm, without gravity). Refuses a NaN or
-    /// infinite value, naming the joint. Does not allocate.
+    /// Answers the current state with joint torques (Nm, without gravity), conditioned as
+    /// [`FciRobot::set_conditioning`] says. Refuses a NaN or infinite value, naming the joint.
+    /// Does not allocate.
     pub fn send_torque(&mut self, tau: &[f64; 7]) -> Result<(), FciError> {
         if self.motion.is_none() {
             return Err(FciError::InvalidState("send_torque needs a running torque motion (start_torque_control)"));
@@ -396,7 +441,8 @@ impl FciRobot {
         if let Some((i, &value)) = tau.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(FciError::NonFinite { joint: i + 1, value });
         }
-        self.send_command(tau, false)
+        let tau = self.conditioning.apply(tau, &self.state.tau_J_d);
+        self.send_command(&tau, false)
     }
 
     /// Ends the torque motion: sends `tau_last` with `torque_command_finished` on each new state
@@ -406,6 +452,7 @@ impl FciRobot {
             return Err(FciError::InvalidState("finish needs a running torque motion"));
         };
         let tau = if tau_last.iter().all(|v| v.is_finite()) { *tau_last } else { [0.0; 7] };
+        let tau = self.conditioning.apply(&tau, &self.state.tau_J_d);
         let deadline = Instant::now() + STATE_TIMEOUT;
         while self.state.controller_mode == ControllerMode::ExternalController {
             self.send_command(&tau, true)?;
@@ -434,5 +481,22 @@ impl Drop for FciRobot {
         if self.motion.is_some() {
             self.stop();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TorqueConditioning;
+
+    #[test]
+    fn conditioning_is_libfrankas_low_pass_then_rate_limit() {
+        let last = [0.0; 7];
+        assert_eq!(TorqueConditioning::OFF.apply(&[5.0; 7], &last), [5.0; 7]);
+        let lp = TorqueConditioning { cutoff_hz: 100.0, limit_rate: false };
+        let gain = 1e-3 / (1e-3 + 1.0 / (2.0 * std::f64::consts::PI * 100.0));
+        assert!((lp.apply(&[5.0; 7], &last)[0] - 5.0 * gain).abs() < 1e-12);
+        let both = TorqueConditioning { cutoff_hz: 100.0, limit_rate: true };
+        assert_eq!(both.apply(&[5.0; 7], &last)[3], 1.0, "1000 Nm/s over 1 ms");
+        assert_eq!(both.apply(&[-5.0; 7], &[2.0; 7])[6], 1.0);
     }
 }

@@ -9,7 +9,7 @@ pub mod toy;
 mod urdf;
 pub mod wire;
 
-pub use client::{ClientCounters, FciRobot};
+pub use client::{ClientCounters, FciRobot, TorqueConditioning};
 pub use error::FciError;
 pub use server::{ArmEvent, ArmServer, ArmStatus, Measured, Setpoint};
 pub use urdf::{VELOCITY_LIMIT_CONSTANTS, libfranka_urdf};

@@ -41,6 +41,8 @@ pub struct ArmLinkConfig {
     pub address: SocketAddr,
     /// Clear a reflex the robot is in with AutomaticErrorRecovery before starting.
     pub error_recovery: bool,
+    /// What is done to each torque before it is sent (libfranka's low-pass and rate limit).
+    pub conditioning: fci::TorqueConditioning,
 }
 
 /// The shm `ArmState` of an FCI state: the same fields rt-control reads from the simulator.
@@ -115,6 +117,7 @@ pub fn open(cfg: &ArmLinkConfig, model: &Model) -> Result<FciRobot, String> {
         robot.automatic_error_recovery().map_err(|e| format!("the {name} arm at {addr}: error recovery: {e}"))?;
         eprintln!("rt-control: the {name} arm at {addr}: reflex ({why}) cleared by automatic error recovery");
     }
+    robot.set_conditioning(cfg.conditioning);
     // Thresholds well above what drawing and the camera arm's moves produce: a contact of the pen
     // (a few N) is the task, not a collision.
     robot

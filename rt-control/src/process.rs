@@ -293,6 +293,7 @@ fn fci_arms(cfg: &Config, mode: Mode, model: &Model) -> Result<Option<FciArms>, 
             name,
             address: a.address,
             error_recovery: cfg.control.fci_error_recovery,
+            conditioning: fci::TorqueConditioning { cutoff_hz: a.cutoff_hz, limit_rate: a.limit_rate },
         })
     };
     let rt_req = cfg.control.process.rt_request(mode);

@@ -372,6 +372,14 @@ impl ArmSim {
         kinetic + potential
     }
 
+    /// The torque pipeline without the low-pass and the rate limit, which a client over FCI
+    /// applies before sending (libfranka's `cutoff_frequency` and `limit_rate`): the robot only
+    /// saturates.
+    pub fn without_client_conditioning(&mut self) {
+        self.opts.filter_alpha = 1.0;
+        self.opts.rate_limit_nm = f64::INFINITY;
+    }
+
     /// Clears a stop (the robot's automatic error recovery): the arm is braked and idle, its
     /// command book-keeping starts over with the next session.
     pub fn recover(&mut self) {

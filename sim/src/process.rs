@@ -102,7 +102,7 @@ impl Sim {
     /// over FCI instead, with `urdf` as the robot model (realtime only: the robot is the clock).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
-        sim: Simulator,
+        mut sim: Simulator,
         cfg: &Config,
         mode: Mode,
         run_id: &str,
@@ -119,6 +119,9 @@ impl Sim {
             .iter()
             .map(|&(i, addr)| FciArm::bind(i, ["drawing", "camera"][i], addr, urdf))
             .collect::<Result<Vec<_>, _>>()?;
+        for a in &fci {
+            sim.arms_mut()[a.index].without_client_conditioning();
+        }
         let period_ns = cfg.run.period_us * 1000;
         let timeout = Duration::from_millis(cfg.run.lockstep_timeout_ms);
         let ipc = Ipc::new(run_id, "sim").map_err(|e| e.to_string())?;

@@ -138,6 +138,11 @@ fn rt_control_draws_a_circle_through_the_simulators_fci_endpoint() {
         assert!(arm["commands_on_time"].as_u64().unwrap() > 20_000, "{arm}");
     }
     assert!(m["fci_round_trip_us"]["count"].as_u64().unwrap() > 20_000, "{m}");
+    // The cycles over FCI allocate nothing, the loop's nor the simulator's ticks.
+    let rt: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("rt_control_summary.json")).unwrap()).unwrap();
+    assert_eq!(rt["cycle_allocations"], 0, "{rt}");
+    assert_eq!(s["tick_allocations"], 0, "{s}");
     assert!(stdout.contains("FCI round trip p50/p99/max"), "{stdout}");
 }
 

@@ -356,3 +356,33 @@ impl FciArms {
         problems
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_robots_model_must_be_robot_urdf() {
+        let text = std::fs::read_to_string(robot_model::panda_urdf_path()).unwrap();
+        let ours = Model::from_urdf_str(&text).unwrap();
+        // What the robot (or the simulator's endpoint) serves: libfranka's additions are fine.
+        check_model(&fci::libfranka_urdf(&text), &ours).unwrap();
+        let other = text.replacen("lower=\"-1.7628\" upper=\"1.7628\"", "lower=\"-1.7628\" upper=\"1.5\"", 1);
+        let e = check_model(&other, &ours).unwrap_err();
+        assert!(e.contains("joint 2 limits") && e.contains("robot.urdf is not this robot"), "{e}");
+        assert!(check_model("<robot name=\"x\">", &ours).unwrap_err().contains("does not load"));
+    }
+
+    #[test]
+    fn a_reflex_is_a_stopped_arm_with_its_reason() {
+        let mut s = fci::RobotState { robot_mode: fci::wire::RobotMode::Reflex, ..Default::default() };
+        s.reflex_reason[fci::wire::JOINT_VELOCITY_VIOLATION] = true;
+        let a = arm_state(&s, 0);
+        assert_eq!(a.mode, RobotMode::Stopped as u32);
+        assert_eq!(a.stop_reason, StopReason::JointVelocityViolation as u32);
+        assert_eq!(reflex_names(&s.reflex_reason), "joint_velocity_violation");
+        s.robot_mode = fci::wire::RobotMode::Move;
+        assert_eq!(arm_state(&s, 0).mode, RobotMode::Move as u32);
+        assert_eq!(arm_state(&s, 0).stop_reason, StopReason::None as u32);
+    }
+}

@@ -23,6 +23,7 @@ use shm_types::{
 
 use crate::fci_link::{ArmLinkConfig, FciArms, LinkError};
 use crate::{ArmMeasurement, LoopConfig, LoopInput, PenTargetIn, TorqueLoop};
+use fci::wire::ERROR_COUNT;
 
 /// How long the robot side may stay silent before the loop ends.
 const ROBOT_SILENT: Duration = Duration::from_secs(3);
@@ -69,10 +70,10 @@ pub enum Note {
         tick: u64,
         phase: Phase,
     },
-    /// The drawing arm's FCI motion was aborted by the robot's reflex.
+    /// The drawing arm's FCI motion was aborted by the robot's reflex (its `reflex_reason` bits).
     Reflex {
         tick: u64,
-        reasons: [bool; fci::wire::ERROR_COUNT],
+        reasons: [bool; ERROR_COUNT],
     },
     /// The drawing arm's FCI connection failed (its error is in the summary).
     LinkLost {
@@ -582,6 +583,11 @@ impl Task for Controller {
     }
 
     fn stop(mut self, ended: Ended, allocations: &CycleAllocations) -> Result<RtControlSummary, String> {
+        // The arms on FCI first: their robots' states keep coming and want answers.
+        let robot_errors = self.fci.as_mut().map(FciArms::finish).unwrap_or_default();
+        for e in &robot_errors {
+            eprintln!("rt-control: {e}");
+        }
         if ended == Ended::Shutdown {
             // End the control session as libfranka does when a motion finishes: answer the next
             // state with both arms disabled, so that the robot brakes and goes idle instead of
@@ -598,10 +604,6 @@ impl Task for Controller {
                 let s = self.states.latest().filter(|n| n.tick > first.tick).unwrap_or(first);
                 let _ = self.commands.send(TorqueCommand { tick: s.tick, enabled: [0, 0], ..Default::default() });
             }
-        }
-        let robot_errors = self.fci.as_mut().map(FciArms::finish).unwrap_or_default();
-        for e in &robot_errors {
-            eprintln!("rt-control: {e}");
         }
         // The last word on the feedback topic: stopped.
         let _ = self.feedback.send(ControllerFeedback {

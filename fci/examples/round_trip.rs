@@ -40,9 +40,11 @@ fn main() {
         deadline += Duration::from_millis(1);
         server.poll();
         let _ = server.publish(&arm.measured());
-        let sent = Instant::now();
-        if server.receive_until(deadline).is_some() && moving {
-            rtt_ns.push(sent.elapsed().as_nanos() as u64);
+        server.receive_until(deadline);
+        if let Some(rt) = server.take_round_trip()
+            && moving
+        {
+            rtt_ns.push(rt.as_nanos() as u64);
         }
         arm.step(server.setpoint());
         while let Some(ev) = server.take_event() {

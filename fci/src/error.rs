@@ -83,8 +83,18 @@ pub enum FciError {
     },
 }
 
+/// The names of the set bits of an `errors` or `reflex_reason` field, comma separated, for a
+/// message (`format!("{}", ErrorNames(&state.reflex_reason))`; no allocation of its own).
+pub struct ErrorNames<'a>(pub &'a [bool; ERROR_COUNT]);
+
+impl fmt::Display for ErrorNames<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write_error_names(f, self.0)
+    }
+}
+
 /// Writes the names of the set bits of `bits`, comma separated.
-pub(crate) fn write_error_names(f: &mut fmt::Formatter<'_>, bits: &[bool; ERROR_COUNT]) -> fmt::Result {
+fn write_error_names(f: &mut fmt::Formatter<'_>, bits: &[bool; ERROR_COUNT]) -> fmt::Result {
     let mut first = true;
     for (name, _) in ERROR_NAMES.iter().zip(bits).filter(|(_, set)| **set) {
         write!(f, "{}{name}", if first { "" } else { ", " })?;

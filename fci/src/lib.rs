@@ -10,7 +10,7 @@ mod urdf;
 pub mod wire;
 
 pub use client::{ClientCounters, FciRobot, TorqueConditioning};
-pub use error::FciError;
+pub use error::{ErrorNames, FciError};
 pub use server::{ArmEvent, ArmServer, ArmStatus, Measured, Setpoint};
 pub use urdf::{VELOCITY_LIMIT_CONSTANTS, libfranka_urdf};
 pub use wire::{COMMAND_PORT, ERROR_NAMES, RobotCommand, RobotState, VERSION};

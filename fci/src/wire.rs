@@ -69,6 +69,8 @@ pub const ERROR_NAMES: [&str; ERROR_COUNT] = [
 ];
 /// Index of `joint_velocity_violation`.
 pub const JOINT_VELOCITY_VIOLATION: usize = 3;
+/// Index of `joint_reflex` (a joint torque above the collision threshold).
+pub const JOINT_REFLEX: usize = 6;
 /// Index of `cartesian_reflex` (a contact force above the collision threshold).
 pub const CARTESIAN_REFLEX: usize = 7;
 /// Index of `tau_J_range_violation`.
@@ -754,6 +756,7 @@ mod tests {
         assert_eq!(ConnectResponse::decode(&[1, 10, 0]), Some(ConnectResponse { status: 1, version: 10 }));
         assert_eq!(ERROR_NAMES[COMMUNICATION_CONSTRAINTS_VIOLATION], "communication_constraints_violation");
         assert_eq!(ERROR_NAMES[JOINT_VELOCITY_VIOLATION], "joint_velocity_violation");
+        assert_eq!(ERROR_NAMES[JOINT_REFLEX], "joint_reflex");
         assert_eq!(ERROR_NAMES[CARTESIAN_REFLEX], "cartesian_reflex");
         assert_eq!(ERROR_NAMES[TAU_J_RANGE_VIOLATION], "tau_J_range_violation");
         assert_eq!(ERROR_NAMES[INSTABILITY_DETECTED], "instability_detected");

@@ -46,7 +46,7 @@ pub struct ArmLinkConfig {
 }
 
 /// The shm `ArmState` of an FCI state: the same fields rt-control reads from the simulator.
-pub fn arm_state(s: &fci::RobotState, skipped: u64) -> ArmState {
+pub fn arm_state(s: &fci::RobotState) -> ArmState {
     use fci::wire::RobotMode as Fm;
     let reflex = s.robot_mode == Fm::Reflex || s.robot_mode == Fm::UserStopped;
     let mode = match s.robot_mode {
@@ -59,7 +59,7 @@ pub fn arm_state(s: &fci::RobotState, skipped: u64) -> ArmState {
         _ if !reflex => StopReason::None,
         Some(fci::wire::COMMUNICATION_CONSTRAINTS_VIOLATION) => StopReason::CommunicationConstraintsViolation,
         Some(fci::wire::JOINT_VELOCITY_VIOLATION) => StopReason::JointVelocityViolation,
-        Some(fci::wire::CARTESIAN_REFLEX) | Some(6) => StopReason::CollisionReflex,
+        Some(fci::wire::CARTESIAN_REFLEX | fci::wire::JOINT_REFLEX) => StopReason::CollisionReflex,
         _ => StopReason::SimulationFault,
     };
     ArmState {
@@ -70,7 +70,8 @@ pub fn arm_state(s: &fci::RobotState, skipped: u64) -> ArmState {
         tau_ext_hat: s.tau_ext_hat_filtered,
         o_f_ext_hat_k: s.O_F_ext_hat_K,
         control_command_success_rate: s.control_command_success_rate,
-        lost_commands: skipped,
+        // The robot does not report its lost commands (only their success rate).
+        lost_commands: 0,
         consecutive_lost: 0,
         mode: mode as u32,
         stop_reason: stop_reason as u32,
@@ -78,12 +79,6 @@ pub fn arm_state(s: &fci::RobotState, skipped: u64) -> ArmState {
         stop_tick: 0,
         stop_value: 0.0,
     }
-}
-
-/// The names of the reflex bits set in a state, for a message.
-pub fn reflex_names(reasons: &[bool; fci::wire::ERROR_COUNT]) -> String {
-    let names: Vec<_> = fci::ERROR_NAMES.iter().zip(reasons).filter(|(_, b)| **b).map(|(n, _)| *n).collect();
-    if names.is_empty() { "no reason given".into() } else { names.join(", ") }
 }
 
 /// Opens one arm's connection and readies it for a torque motion (not yet started).
@@ -108,7 +103,7 @@ pub fn open(cfg: &ArmLinkConfig, model: &Model) -> Result<FciRobot, String> {
     let urdf = robot.robot_model().map_err(|e| format!("the {name} arm at {addr}: fetching its robot model: {e}"))?;
     check_model(&urdf, model).map_err(|e| format!("the {name} arm at {addr}: {e}"))?;
     if robot.state().robot_mode == fci::wire::RobotMode::Reflex {
-        let why = reflex_names(&robot.state().reflex_reason);
+        let why = fci::ErrorNames(&robot.state().reflex_reason).to_string();
         if !cfg.error_recovery {
             return Err(format!(
                 "the {name} arm at {addr} is stopped by a reflex ({why}); clear it in Desk, or set [control] fci_error_recovery = true to run automatic error recovery"
@@ -149,8 +144,8 @@ fn check_model(urdf: &str, ours: &Model) -> Result<(), String> {
 
 /// The camera arm's connection on its own thread.
 struct CameraThread {
-    /// The newest state (and its robot tick), posted by the thread.
-    state: Arc<Mailbox<(ArmState, u64)>>,
+    /// The newest state, posted by the thread.
+    state: Arc<Mailbox<ArmState>>,
     seen: u64,
     last: Option<ArmState>,
     /// The newest torque, posted by the loop.
@@ -163,7 +158,7 @@ struct CameraThread {
 
 impl CameraThread {
     fn spawn(mut robot: FciRobot, name: &'static str, rt_req: RtRequest) -> Result<Self, String> {
-        let state = Arc::new(Mailbox::new((ArmState::default(), 0)));
+        let state = Arc::new(Mailbox::new(ArmState::default()));
         let torque = Arc::new(Mailbox::new([0.0; ARM_DOF]));
         let run = Arc::new(AtomicU8::new(0));
         let failed = Arc::new(AtomicBool::new(false));
@@ -190,7 +185,7 @@ impl CameraThread {
 /// until told to finish.
 fn serve(
     robot: &mut FciRobot,
-    state: &Mailbox<(ArmState, u64)>,
+    state: &Mailbox<ArmState>,
     torque: &Mailbox<[f64; ARM_DOF]>,
     run: &AtomicU8,
 ) -> Result<(), String> {
@@ -203,21 +198,14 @@ fn serve(
     robot.start_torque_control().map_err(|e| format!("starting torque control: {e}"))?;
     let (mut tau, mut seen) = ([0.0; ARM_DOF], 0);
     loop {
-        if let Some((t, s)) = torque.take_newer(seen) {
-            (tau, seen) = (t, s);
-        }
         if run.load(Ordering::Acquire) == 2 {
             return robot.finish(&tau).map_err(|e| format!("finishing the motion: {e}"));
         }
         match robot.next_state(STATE_TIMEOUT) {
-            Ok(s) => {
-                let id = s.message_id;
-                state.post((arm_state(s, 0), id));
-            }
+            Ok(s) => state.post(arm_state(s)),
             Err(e) => {
                 // The arm stopped (a reflex): post its stopped state for the loop, then end.
-                let s = robot.state();
-                state.post((arm_state(s, 0), s.message_id));
+                state.post(arm_state(robot.state()));
                 return Err(e.to_string());
             }
         }
@@ -272,11 +260,6 @@ impl FciArms {
         self.drawing.is_some()
     }
 
-    /// Whether the camera arm is on FCI.
-    pub fn drives_camera(&self) -> bool {
-        self.camera.is_some()
-    }
-
     /// Starts the torque motions (the loop's first cycle follows).
     pub fn start(&mut self) -> Result<(), String> {
         if let Some(c) = &self.camera {
@@ -293,7 +276,7 @@ impl FciArms {
     pub fn next_drawing(&mut self) -> Result<(ArmState, u64), LinkError> {
         let Some((r, _)) = &mut self.drawing else { return Err(LinkError::Lost) };
         match r.next_state(STATE_TIMEOUT) {
-            Ok(s) => Ok((arm_state(s, 0), s.message_id)),
+            Ok(s) => Ok((arm_state(s), s.message_id)),
             Err(e) => {
                 let reasons = r.state().reflex_reason;
                 let reflex = matches!(e, FciError::Reflex { .. });
@@ -308,7 +291,7 @@ impl FciArms {
     /// The camera arm's newest state, if it is on FCI and has sent one.
     pub fn camera_state(&mut self) -> Option<ArmState> {
         let c = self.camera.as_mut()?;
-        if let Some(((s, _), seq)) = c.state.take_newer(c.seen) {
+        if let Some((s, seq)) = c.state.take_newer(c.seen) {
             c.seen = seq;
             c.last = Some(s);
         }
@@ -377,12 +360,12 @@ mod tests {
     fn a_reflex_is_a_stopped_arm_with_its_reason() {
         let mut s = fci::RobotState { robot_mode: fci::wire::RobotMode::Reflex, ..Default::default() };
         s.reflex_reason[fci::wire::JOINT_VELOCITY_VIOLATION] = true;
-        let a = arm_state(&s, 0);
+        let a = arm_state(&s);
         assert_eq!(a.mode, RobotMode::Stopped as u32);
         assert_eq!(a.stop_reason, StopReason::JointVelocityViolation as u32);
-        assert_eq!(reflex_names(&s.reflex_reason), "joint_velocity_violation");
+        assert_eq!(fci::ErrorNames(&s.reflex_reason).to_string(), "joint_velocity_violation");
         s.robot_mode = fci::wire::RobotMode::Move;
-        assert_eq!(arm_state(&s, 0).mode, RobotMode::Move as u32);
-        assert_eq!(arm_state(&s, 0).stop_reason, StopReason::None as u32);
+        assert_eq!(arm_state(&s).mode, RobotMode::Move as u32);
+        assert_eq!(arm_state(&s).stop_reason, StopReason::None as u32);
     }
 }

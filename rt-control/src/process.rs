@@ -111,7 +111,7 @@ impl std::fmt::Display for Note {
             Self::Reflex { tick, reasons } => write!(
                 f,
                 "tick {tick}: the drawing arm's motion was aborted by the robot's reflex: {}",
-                crate::fci_link::reflex_names(&reasons)
+                fci::ErrorNames(&reasons)
             ),
             Self::LinkLost { tick } => {
                 write!(f, "after tick {tick}: the drawing arm's FCI connection failed; ending the run")
@@ -377,8 +377,9 @@ impl Task for Controller {
                         return Flow::Stop("the drawing arm's FCI connection failed");
                     }
                 };
+                // The camera arm on FCI replaces this below, once its thread has a state.
                 let braked = shm_types::ArmState { q: *camera_q_start, ..Default::default() };
-                let camera = f.camera_state().or_else(|| states.latest().map(|s| s.arms[CAMERA_ARM])).unwrap_or(braked);
+                let camera = states.latest().map_or(braked, |s| s.arms[CAMERA_ARM]);
                 Some(RobotState {
                     header: Default::default(),
                     tick,
@@ -414,9 +415,7 @@ impl Task for Controller {
         let Some(mut state) = state else {
             return if shutdown::requested() { Flow::Continue } else { Flow::Stop("the robot side went silent") };
         };
-        if let Some(f) = fci.as_mut().filter(|f| f.drives_camera() && !f.drives_drawing())
-            && let Some(c) = f.camera_state()
-        {
+        if let Some(c) = fci.as_mut().and_then(FciArms::camera_state) {
             state.arms[CAMERA_ARM] = c;
         }
         if !*camera_link_failed && fci.as_ref().is_some_and(FciArms::camera_failed) {

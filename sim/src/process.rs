@@ -15,9 +15,7 @@ use avatar_core::summary::{ArmSummary, CanvasFile, Published, SimSummary};
 use avatar_core::{rt, shutdown};
 use shm_types::ipc::{BlobWriter, Ipc, Reader, Writer};
 use shm_types::services::{CANVAS, CANVAS_EVERY_TICKS, INK, ROBOT_STATE, SIM_TRUTH, TORQUE_COMMAND};
-use shm_types::{
-    ARM_COUNT, CanvasHeader, INK_DELTA_MAX, InkDelta, RobotMode, RobotState, SimTruth, StopReason, TorqueCommand,
-};
+use shm_types::{CanvasHeader, INK_DELTA_MAX, InkDelta, RobotMode, RobotState, SimTruth, StopReason, TorqueCommand};
 
 use crate::fci_endpoint::{self, FciArm};
 use crate::{ArmInput, Simulator};
@@ -366,12 +364,7 @@ impl Task for Sim {
             return Flow::Stop("the controller is gone");
         }
         let start = rt::now_ns();
-        let shared = |i: usize| match &cmd {
-            Some(c) if c.enabled[i] == 1 => ArmInput::Torque(&c.tau_d[i]),
-            Some(_) => ArmInput::End,
-            None => ArmInput::Lost,
-        };
-        let mut inputs: [ArmInput<'_>; ARM_COUNT] = core::array::from_fn(shared);
+        let mut inputs = ArmInput::from_command(cmd.as_ref());
         let arms = self.sim.arms_mut();
         for a in &mut self.fci {
             let i = a.index;

@@ -55,6 +55,18 @@ pub enum ArmInput<'a> {
     End,
 }
 
+impl<'a> ArmInput<'a> {
+    /// Both arms' inputs from a shared-memory command (`None`: none arrived in time): an arm
+    /// with `enabled = 0` ends its session.
+    pub fn from_command(command: Option<&'a TorqueCommand>) -> [ArmInput<'a>; ARM_COUNT] {
+        core::array::from_fn(|i| match command {
+            Some(cmd) if cmd.enabled[i] == 1 => ArmInput::Torque(&cmd.tau_d[i]),
+            Some(_) => ArmInput::End,
+            None => ArmInput::Lost,
+        })
+    }
+}
+
 /// The whole simulated cell.
 #[derive(Debug, Clone)]
 pub struct Simulator {
@@ -125,12 +137,7 @@ impl Simulator {
     /// session re-use their last command and count the loss). A command for an arm with
     /// `enabled = 0` ends that arm's session. Allocates nothing.
     pub fn step(&mut self, command: Option<&TorqueCommand>) {
-        let input = |i: usize| match command {
-            Some(cmd) if cmd.enabled[i] == 1 => ArmInput::Torque(&cmd.tau_d[i]),
-            Some(_) => ArmInput::End,
-            None => ArmInput::Lost,
-        };
-        self.step_each([input(DRAWING_ARM), input(CAMERA_ARM)]);
+        self.step_each(ArmInput::from_command(command));
     }
 
     /// Advances one tick with each arm's own input (an arm served over FCI takes its command from

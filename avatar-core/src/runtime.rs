@@ -117,7 +117,7 @@ pub fn run<T: Task>(
 ) -> Result<T::Summary, String> {
     let mut log = EventLog::spawn(T::NAME, event_log::DEFAULT_CAPACITY);
     let report = rt::apply(rt_request);
-    println!("{} ready: run {run_id} mode {mode:?}, {}, {}", T::NAME, task.ready_line(), report.describe());
+    say(format_args!("{} ready: run {run_id} mode {mode:?}, {}, {}", T::NAME, task.ready_line(), report.describe()));
     let _ = std::io::stdout().flush();
     let mut allocations = CycleAllocations::default();
     task.start(&mut Cycle { log: &mut log, allocations: &mut allocations });
@@ -141,8 +141,16 @@ pub fn run<T: Task>(
     if let Some(out) = out {
         summary.write(out).map_err(|e| format!("writing {e}"))?;
     }
-    println!("{} done: {}", T::NAME, T::done_line(&summary));
+    say(format_args!("{} done: {}", T::NAME, T::done_line(&summary)));
     Ok(summary)
+}
+
+/// A line on stdout, where the supervisor reads the ready and done lines. A supervisor killed
+/// with SIGKILL leaves a broken pipe: the line is lost, not the process (`println!` would panic
+/// after the summary is written, with a backtrace in the run's output).
+fn say(line: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout().lock(), "{line}");
 }
 
 /// A process's `main`: exits at once if its supervisor is gone, runs `body`, and turns an error

@@ -154,17 +154,21 @@ impl Browser {
 
     /// `expression`'s value in the tab (promises awaited).
     pub fn eval(&mut self, tab: &Tab, expression: &str) -> Value {
-        let r = self
-            .call(
-                Some(tab),
-                "Runtime.evaluate",
-                json!({"expression": expression, "returnByValue": true, "awaitPromise": true}),
-            )
-            .unwrap_or_else(|e| panic!("{expression}: {e}"));
+        self.try_eval(tab, expression).unwrap_or_else(|e| panic!("{expression}: {e}"))
+    }
+
+    /// `expression`'s value, or the DevTools error (say, no execution context while the page
+    /// navigates) or the exception it threw.
+    fn try_eval(&mut self, tab: &Tab, expression: &str) -> Result<Value, String> {
+        let r = self.call(
+            Some(tab),
+            "Runtime.evaluate",
+            json!({"expression": expression, "returnByValue": true, "awaitPromise": true}),
+        )?;
         if let Some(e) = r.get("exceptionDetails") {
-            panic!("{expression} threw: {e}");
+            return Err(format!("threw: {e}"));
         }
-        r["result"]["value"].clone()
+        Ok(r["result"]["value"].clone())
     }
 
     /// Waits until `expression` is true in the tab; panics with `what` and the page's
@@ -172,8 +176,13 @@ impl Browser {
     pub fn wait_for(&mut self, tab: &Tab, expression: &str, timeout: Duration, what: &str) {
         let t0 = Instant::now();
         while t0.elapsed() < timeout {
-            if self.eval(tab, expression) == json!(true) {
-                return;
+            match self.try_eval(tab, expression) {
+                Ok(v) if v == json!(true) => return,
+                Ok(_) => {}
+                // The page is between documents (it reloads itself into a session's next run):
+                // there is no context to evaluate in until the new one has loaded.
+                Err(e) if e.contains("execution context") || e.contains("Execution context") => {}
+                Err(e) => panic!("{expression}: {e}"),
             }
             std::thread::sleep(Duration::from_millis(100));
         }

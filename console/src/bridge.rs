@@ -31,7 +31,7 @@ use shm_types::{
 };
 use tokio::sync::broadcast;
 
-use crate::protocol::Clocks;
+use crate::protocol::{Clocks, Percentiles, StateMessage};
 use crate::summary::{ConsoleSummary, Latency};
 use crate::{Shared, ToPages, ToRobot, VideoFrame};
 
@@ -95,6 +95,8 @@ pub struct Bridge {
     wrench_rows: Vec<Value>,
     pen_rows: Vec<Value>,
     last_feedback: Option<ControllerFeedback>,
+    /// The person's time the arm draws now (rt-control's followed sample), page ms.
+    followed_ms: Option<f64>,
     last_view: Option<ViewpointReport>,
     last_camera: Option<CameraReport>,
     last_state_sent: Instant,
@@ -147,6 +149,7 @@ impl Bridge {
             wrench_rows: Vec::with_capacity(64),
             pen_rows: Vec::with_capacity(16),
             last_feedback: None,
+            followed_ms: None,
             last_view: None,
             last_camera: None,
             last_state_sent: Instant::now(),
@@ -247,6 +250,7 @@ impl Bridge {
                     round5(d[2]),
                 ]));
             }
+            self.followed_ms = (f.followed_sample_ns > 0).then(|| round3(clocks.mono_to_page_ms(f.followed_sample_ns)));
             self.last_feedback = Some(f);
         }
         while let Some(s) = self.states.try_next() {
@@ -294,23 +298,25 @@ impl Bridge {
         self.last_state_sent = Instant::now();
         let f = self.last_feedback;
         let phase = f.and_then(|f| Phase::from_u32(f.phase));
-        let msg = json!({
-            "t": "state",
-            "phase": phase.map_or("starting", |p| p.as_str()),
-            "tick": f.map_or(0, |f| f.tick),
-            "fb": std::mem::take(&mut self.fb_rows),
-            "wrench": std::mem::take(&mut self.wrench_rows),
-            "pen": std::mem::take(&mut self.pen_rows),
-            "quality": self.last_view.map(|v| round4(v.quality)),
-            "visible_ink": self.last_camera.map(|c| round4(c.visible_ink_fraction)),
-            "pen_to_target_ms": {
-                "p50": round3(self.pen_to_target.percentile_us(0.5) * 1e-3),
-                "p99": round3(self.pen_to_target.percentile_us(0.99) * 1e-3),
-                "count": self.pen_to_target.count(),
+        let msg = StateMessage {
+            t: "state",
+            phase: phase.map_or("starting", |p| p.as_str()),
+            tick: f.map_or(0, |f| f.tick),
+            fb: std::mem::take(&mut self.fb_rows),
+            wrench: std::mem::take(&mut self.wrench_rows),
+            pen: std::mem::take(&mut self.pen_rows),
+            quality: self.last_view.map(|v| round4(v.quality)),
+            visible_ink: self.last_camera.map(|c| round4(c.visible_ink_fraction)),
+            pen_to_target_ms: Percentiles {
+                p50: round3(self.pen_to_target.percentile_us(0.5) * 1e-3),
+                p99: round3(self.pen_to_target.percentile_us(0.99) * 1e-3),
+                count: self.pen_to_target.count(),
             },
-            "finished": self.finished,
-        });
-        let _ = self.state_tx.send(Arc::new(ToPages { text: msg.to_string(), last: false }));
+            followed_ms: self.followed_ms,
+            finished: self.finished,
+        };
+        let text = serde_json::to_string(&msg).expect("a state message serialises (finite numbers, string keys)");
+        let _ = self.state_tx.send(Arc::new(ToPages { text, last: false }));
     }
 }
 

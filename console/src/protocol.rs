@@ -8,7 +8,7 @@
 //! which holds only when the browser shares this host (the latency bench), for
 //! [`shm_types::ConsolePen::page_event_ns`].
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use shm_types::TabletSample;
 use shm_types::buttons::KNOWN;
 
@@ -32,6 +32,43 @@ pub enum FromPage {
     Stats { s: serde_json::Map<String, serde_json::Value> },
     /// The questionnaire's answers, by item (`--questionnaire`).
     Answers { a: serde_json::Map<String, serde_json::Value> },
+}
+
+/// The robot's state as the page gets it, about 120 times a second. Its text starts with
+/// [`STATE_PREFIX`] (the tag first: a struct's fields serialise in order), so that the page hands
+/// it to its painter worker without parsing it on the thread that takes the pen's events.
+#[derive(Debug, Clone, Serialize)]
+pub struct StateMessage<'a> {
+    /// Always `"state"`.
+    pub t: &'static str,
+    /// rt-control's phase (`Phase::as_str`), or `starting` before its first feedback.
+    pub phase: &'a str,
+    pub tick: u64,
+    /// Feedback rows: `[page ms, phase, contact, force, desired force, tank energy, pen xyz, desired xyz]`.
+    pub fb: Vec<serde_json::Value>,
+    /// The drawing arm's external wrench: `[page ms, fx, fy, fz, tx, ty, tz]`.
+    pub wrench: Vec<serde_json::Value>,
+    /// tablet-io's targets: `[x, y, pressure, buttons, pen down, source]`.
+    pub pen: Vec<serde_json::Value>,
+    pub quality: Option<f64>,
+    pub visible_ink: Option<f64>,
+    pub pen_to_target_ms: Percentiles,
+    /// Where in the person's drawing the arm is, page ms: the time of the sample its goal
+    /// follows (rt-control's retimer; `None` outside teleoperation). The page shows how far behind
+    /// the pen the arm draws.
+    pub followed_ms: Option<f64>,
+    pub finished: bool,
+}
+
+/// What a state message starts with.
+pub const STATE_PREFIX: &str = r#"{"t":"state","#;
+
+/// A latency's median and 99th percentile, ms, over `count` samples.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p99: f64,
+    pub count: u64,
 }
 
 /// One pen sample as the page sends it: `[seq, t, x, y, pressure, altitude, azimuth, buttons]`,
@@ -148,6 +185,29 @@ impl PageClock {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_state_message_starts_with_its_tag() {
+        let m = StateMessage {
+            t: "state",
+            phase: "teleoperation",
+            tick: 3,
+            fb: vec![],
+            wrench: vec![],
+            pen: vec![],
+            quality: None,
+            visible_ink: Some(0.5),
+            pen_to_target_ms: Percentiles { p50: 1.0, p99: 2.0, count: 3 },
+            followed_ms: None,
+            finished: false,
+        };
+        let text = serde_json::to_string(&m).unwrap();
+        assert!(text.starts_with(STATE_PREFIX), "{text}");
+        assert!(text.contains(r#""pen_to_target_ms":{"p50":1.0,"p99":2.0,"count":3}"#), "{text}");
+        // The page routes by the same prefix.
+        let page = include_str!("../web/console.js");
+        assert!(page.contains(&format!("const STATE_PREFIX = '{STATE_PREFIX}';")), "console.js's STATE_PREFIX differs");
+    }
 
     #[test]
     fn page_messages_parse_and_bad_ones_say_what_they_were() {

@@ -1,6 +1,7 @@
 //! The page and its WebSocket (axum on tokio).
 //!
-//! `GET /` is the page, `/console.js` and `/console.css` its assets (compiled into the binary);
+//! `GET /` is the page, `/console.js`, `/painter.js` (the worker that draws the plots and the
+//! pad) and `/console.css` its assets (compiled into the binary);
 //! `GET /ws?token=...` opens the page's WebSocket. On it the console says hello (the page's role
 //! and what it needs to lay itself out), sends its WebRTC offer once ICE gathering is done, then
 //! the state messages and any refusals; the page answers the offer and sends its pen samples,
@@ -33,6 +34,7 @@ use crate::{Shared, ToPages, ToRobot, VideoFrame};
 
 const INDEX_HTML: &str = include_str!("../web/index.html");
 const CONSOLE_JS: &str = include_str!("../web/console.js");
+const PAINTER_JS: &str = include_str!("../web/painter.js");
 const CONSOLE_CSS: &str = include_str!("../web/console.css");
 
 /// Frames a page remembers having been sent, to match the numbers it reports seeing.
@@ -63,10 +65,11 @@ pub fn router(app: App) -> Router {
     Router::new()
         .route("/", get(|| async { asset("text/html; charset=utf-8", INDEX_HTML) }))
         .route("/console.js", get(|| async { asset("text/javascript; charset=utf-8", CONSOLE_JS) }))
+        .route("/painter.js", get(|| async { asset("text/javascript; charset=utf-8", PAINTER_JS) }))
         .route("/console.css", get(|| async { asset("text/css; charset=utf-8", CONSOLE_CSS) }))
         .route("/ws", get(open))
         .fallback(|| async {
-            (StatusCode::NOT_FOUND, "not found: the console serves /, /console.js, /console.css and /ws")
+            (StatusCode::NOT_FOUND, "not found: the console serves /, /console.js, /painter.js, /console.css and /ws")
         })
         .with_state(app)
 }

@@ -1,11 +1,11 @@
 // The operator console's page: the camera's video (WebRTC), the robot's state as plots, the
 // drawing input, and drawing with a pen, a mouse or a finger. What the page and the console say to
 // each other is console/src/protocol.rs. Times sent to the console are this page's clock in
-// milliseconds since the epoch (performance.timeOrigin + a DOMHighResTimeStamp).
+// milliseconds since the epoch (performance.timeOrigin + a DOMHighResTimeStamp). The plots and the
+// pad are drawn by a worker (painter.js), so that this thread answers the pen's events at once.
 'use strict';
 
 const TOUCH = 1, IN_RANGE = 2, STYLUS = 4, ERASER = 16;
-const WINDOW_MS = 10000;          // the plots' scrolling window
 const REPEAT_MS = 50;             // the pen's last sample again after this long without one, while on or over the pad
 const FIXED_PRESSURE = 0.5;       // a mouse or a finger presses this hard
 const PHASES = {
@@ -22,7 +22,7 @@ const avatar = window.avatar = {
   connected: false, role: null, config: null, phase: null, ended: null,
   framesShown: 0, stampedFrames: 0, plotUpdates: 0, statesReceived: 0, penSent: 0, refused: [], errors: [],
   eventTimesReplaced: 0, lastBadEventAgeMs: null, longestFrameGapMs: 0, framesGapsOver200ms: 0, videoRetries: 0,
-  video: null, lastState: null, finish: () => finish(), answersSaved: false, questionnaireShown: false,
+  video: null, lastState: null, followedMs: null, finish: () => finish(), answersSaved: false, questionnaireShown: false,
 };
 
 let ws = null, pc = null, config = null, role = 'viewer';
@@ -60,6 +60,8 @@ function connect() {
   ws = new WebSocket(`${scheme}://${location.host}/ws` + (token ? `?token=${encodeURIComponent(token)}` : ''));
   ws.onopen = () => { avatar.connected = true; reconnectDelay = 500; setBadge($('link'), 'connected', 'on'); notice(''); };
   ws.onmessage = (e) => {
+    // A state message (it starts with its tag, protocol.rs StateMessage) is the painter's to parse.
+    if (typeof e.data === 'string' && e.data.startsWith(STATE_PREFIX)) { painter.postMessage(e.data); return; }
     let m;
     try { m = JSON.parse(e.data); } catch (err) { avatar.errors.push(String(err)); return; }
     handle(m);
@@ -80,7 +82,6 @@ function handle(m) {
     case 'hello': config = avatar.config = m.config; setRole(m.role); layout(); break;
     case 'role': setRole(m.role); break;
     case 'offer': answer(m.sdp).catch((err) => { avatar.errors.push(String(err)); notice('No video: ' + err); }); break;
-    case 'state': onState(m); break;
     case 'refused': avatar.refused.push(m.why); notice(m.why); break;
     case 'error': avatar.errors.push(m.why); notice(m.why); $('q-status').textContent = m.why; break;
     case 'answers_saved':
@@ -168,11 +169,12 @@ async function pollStats() {
   });
 }
 
+let shown = [];
+
 // The frame number the camera stamps (camera/src/stamp.rs: a white and a black cell, then 20 bits,
 // a 64th of the width each), read from the frame the page presents.
 const STAMP_BITS = 20;
 const stampCanvas = document.createElement('canvas');
-let shown = [];
 
 function readFrameNumber(video) {
   const w = video.videoWidth, h = video.videoHeight;
@@ -216,115 +218,62 @@ function watchFrames() {
 
 // ---- The robot's state -------------------------------------------------------------------------
 
-class Strip {
-  // A scrolling plot of the last WINDOW_MS of `series` (name, colour, dashed) against page time;
-  // `fixed` is a range the axis always shows; with `centre`, series i is drawn less the window's
-  // mean of series centre[i] (a position's few millimetres of motion, not its place in the cell).
-  constructor(canvas, series, fixed, centre) {
-    this.canvas = canvas; this.series = series; this.fixed = fixed; this.centre = centre; this.rows = [];
-  }
-  push(t, values) { this.rows.push([t, values]); }
-  draw(now) {
-    const cut = now - WINDOW_MS;
-    while (this.rows.length && this.rows[0][0] < cut) this.rows.shift();
-    let rows = this.rows;
-    if (this.centre && rows.length) {
-      const mean = this.series.map((_, j) => rows.reduce((a, [, v]) => a + v[j], 0) / rows.length);
-      rows = rows.map(([t, v]) => [t, v.map((x, i) => x - mean[this.centre[i]])]);
+// The painter (painter.js) draws the plots and the pad on the canvases handed to it, and tells
+// this page the phase and what it measured.
+const STATE_PREFIX = '{"t":"state",';
+const painter = new Worker('/painter.js');
+const CANVASES = ['plot-force', 'plot-wrench', 'plot-pose', 'plot-tank', 'pad'];
+let plotLatencies = [];
+
+function startPainter() {
+  const c = {};
+  for (const id of CANVASES) c[id] = $(id).transferControlToOffscreen();
+  painter.postMessage({ t: 'canvases', c }, Object.values(c));
+  const sizes = new ResizeObserver((entries) => {
+    const dpr = window.devicePixelRatio || 1;
+    for (const e of entries) {
+      const r = e.contentRect;
+      painter.postMessage({ t: 'size', id: e.target.id, w: Math.round(r.width * dpr), h: Math.round(r.height * dpr), dpr });
     }
-    const c = this.canvas, dpr = window.devicePixelRatio || 1;
-    const W = Math.max(1, Math.round(c.clientWidth * dpr)), H = Math.max(1, Math.round(c.clientHeight * dpr));
-    if (c.width !== W || c.height !== H) { c.width = W; c.height = H; }
-    const g = c.getContext('2d');
-    g.clearRect(0, 0, W, H);
-    let lo = Infinity, hi = -Infinity;
-    for (const [, v] of rows) for (const x of v) if (Number.isFinite(x)) { lo = Math.min(lo, x); hi = Math.max(hi, x); }
-    if (this.fixed) { lo = Math.min(lo, this.fixed[0]); hi = Math.max(hi, this.fixed[1]); }
-    if (!Number.isFinite(lo)) { lo = 0; hi = 1; }
-    if (hi - lo < 1e-6) { hi += 0.5; lo -= 0.5; }
-    const pad = 0.08 * (hi - lo); lo -= pad; hi += pad;
-    const X = (t) => (t - cut) / WINDOW_MS * W, Y = (v) => H - (v - lo) / (hi - lo) * H;
-    g.strokeStyle = '#2c313a'; g.lineWidth = 1;
-    if (lo < 0 && hi > 0) { g.beginPath(); g.moveTo(0, Y(0)); g.lineTo(W, Y(0)); g.stroke(); }
-    this.series.forEach((s, i) => {
-      g.strokeStyle = s.colour; g.lineWidth = 1.5 * dpr; g.setLineDash(s.dashed ? [4 * dpr, 3 * dpr] : []);
-      g.beginPath();
-      let started = false;
-      for (const [t, v] of rows) {
-        const y = Y(v[i]);
-        if (!Number.isFinite(v[i])) { started = false; continue; }
-        if (started) g.lineTo(X(t), y); else { g.moveTo(X(t), y); started = true; }
-      }
-      g.stroke();
-    });
-    g.setLineDash([]);
-    g.fillStyle = '#8a919c'; g.font = `${10 * dpr}px system-ui`;
-    g.fillText(hi.toPrecision(3), W - 48 * dpr, 12 * dpr); g.fillText(lo.toPrecision(3), W - 48 * dpr, H - 4 * dpr);
-    let x = 6 * dpr;
-    for (const s of this.series) { g.fillStyle = s.colour; g.fillText(s.name, x, H - 4 * dpr); x += (s.name.length * 6 + 10) * dpr; }
-  }
+  });
+  for (const id of CANVASES) sizes.observe($(id));
+  painter.onmessage = (e) => {
+    const m = e.data;
+    if (m.t === 'status') onStatus(m);
+    else if (m.t === 'measured') {
+      plotLatencies.push(...m.plot);
+      for (const f of m.frames) shown.push(f);
+      avatar.stampedFrames += m.frames.length;
+      avatar.errors.push(...m.errors);
+    }
+  };
+  painter.onerror = (e) => { avatar.errors.push('the painter: ' + e.message); notice('The plots stopped: ' + e.message); };
 }
 
-const C = ['#4f9de0', '#e0a43a', '#3fb37f', '#c678dd', '#e05a4f', '#56b6c2'];
-const plots = {
-  force: new Strip($('plot-force'), [{ name: 'measured', colour: C[0] }, { name: 'desired', colour: C[1], dashed: true },
-    { name: 'contact', colour: C[2] }], [0, 1]),
-  wrench: new Strip($('plot-wrench'), ['fx', 'fy', 'fz', 'tx', 'ty', 'tz'].map((n, i) => ({ name: n, colour: C[i] }))),
-  pose: new Strip($('plot-pose'), [
-    { name: 'x', colour: C[0] }, { name: 'y', colour: C[1] }, { name: 'z', colour: C[2] },
-    { name: 'x_d', colour: C[0], dashed: true }, { name: 'y_d', colour: C[1], dashed: true }, { name: 'z_d', colour: C[2], dashed: true }],
-    null, [0, 1, 2, 0, 1, 2]),
-  tank: new Strip($('plot-tank'), [{ name: 'energy', colour: C[3] }]),
-};
-let newestRow = null, plotLatencies = [];
-const strokes = [];   // [[x, y, pressure], ...] per pen-down stroke, fractions of the pad
-let penNow = null;    // [x, y, pressure, buttons, pen_down, source]
-
-function onState(m) {
-  avatar.statesReceived++;
+function onStatus(m) {
+  avatar.statesReceived = m.states;
+  avatar.plotUpdates = m.plotUpdates;
+  if (m.phase === null) return;
   avatar.lastState = m;
   avatar.phase = m.phase;
   setBadge($('phase'), PHASES[m.phase] || m.phase, m.phase === 'teleoperation' ? 'on' : (m.phase === 'stopped' ? 'off' : 'mid'));
-  for (const r of m.fb) {
-    const [t, , contact, fn, fd, tank, px, py, pz, dx, dy, dz] = r;
-    plots.force.push(t, [fn, fd, contact]);
-    plots.pose.push(t, [px, py, pz, dx, dy, dz].map((v) => v * 1000));
-    plots.tank.push(t, [tank]);
-    newestRow = t;
-  }
-  for (const r of m.wrench) plots.wrench.push(r[0], r.slice(1));
-  for (const p of m.pen) {
-    const down = p[4] === 1;
-    const last = strokes[strokes.length - 1];
-    if (down) {
-      if (!penNow || penNow[4] !== 1 || !last) strokes.push([]);
-      strokes[strokes.length - 1].push([p[0], p[1], p[2]]);
-    }
-    penNow = p;
-  }
-  const lat = m.pen_to_target_ms;
-  if (lat && lat.count) $('latency').textContent = `pen to robot p50 ${lat.p50.toFixed(1)} ms, p99 ${lat.p99.toFixed(1)} ms`;
+  // How far behind the pen the arm draws: the person's time its goal follows, against now (the
+  // arm slows below the person's speed where its limits require, and never makes it up on paper).
+  avatar.followedMs = m.followed;
+  const lat = m.lat, parts = [];
+  if (m.followed !== null && m.followed !== undefined) parts.push(`the arm draws ${((pageNow() - m.followed) / 1000).toFixed(1)} s behind the pen`);
+  if (lat && lat.count) parts.push(`pen to robot p50 ${lat.p50.toFixed(1)} ms, p99 ${lat.p99.toFixed(1)} ms`);
+  $('latency').textContent = parts.join('; ');
   if (m.quality !== null && m.quality !== undefined) {
     $('video-info').textContent = `viewpoint quality ${m.quality.toFixed(2)}` +
       (m.visible_ink !== null && m.visible_ink !== undefined ? `, ink visible ${(100 * m.visible_ink).toFixed(0)} %` : '');
   }
 }
 
-function drawPlots() {
-  const now = pageNow();
-  for (const p of Object.values(plots)) p.draw(now);
-  if (newestRow !== null) {
-    // The newest feedback now on screen: its age is the feedback-to-plot latency.
-    plotLatencies.push(now - newestRow);
-    newestRow = null;
-    avatar.plotUpdates++;
-  }
-}
-
 // ---- The drawing input -------------------------------------------------------------------------
 
-// The reference shape the person copies, faintly under their strokes.
-let referenceImage = null;
+// The reference shape the person copies, faintly under their strokes (drawn by the painter).
+let referenceSent = false;
 
 // The questionnaire after the drawing: each item a row of choices between its anchors.
 function showQuestionnaire() {
@@ -385,33 +334,8 @@ function layout() {
   pad.style.aspectRatio = `${w} / ${h}`;
   $('pad-info').textContent = `${(w * 1000).toFixed(0)} x ${(h * 1000).toFixed(0)} mm of paper`;
   $('what').textContent = `${config.source}, camera ${config.camera}, ${config.mode}` + (config.fec ? ', FEC on' : '');
-  if (config.reference && !referenceImage) { referenceImage = new Image(); referenceImage.src = config.reference; }
+  if (config.reference && !referenceSent) { painter.postMessage({ t: 'reference', url: config.reference }); referenceSent = true; }
   setRole(role);
-}
-
-function drawPad() {
-  const c = $('pad'), dpr = window.devicePixelRatio || 1;
-  const W = Math.max(1, Math.round(c.clientWidth * dpr)), H = Math.max(1, Math.round(c.clientHeight * dpr));
-  if (c.width !== W || c.height !== H) { c.width = W; c.height = H; }
-  const g = c.getContext('2d');
-  g.clearRect(0, 0, W, H);
-  if (referenceImage && referenceImage.complete) {
-    g.globalAlpha = 0.3; g.drawImage(referenceImage, 0, 0, W, H); g.globalAlpha = 1;
-  }
-  g.strokeStyle = '#1b2a44'; g.lineCap = 'round'; g.lineJoin = 'round';
-  for (const s of strokes) {
-    for (let i = 1; i < s.length; i++) {
-      g.lineWidth = (1 + 3 * s[i][2]) * dpr;
-      g.beginPath(); g.moveTo(s[i - 1][0] * W, s[i - 1][1] * H); g.lineTo(s[i][0] * W, s[i][1] * H); g.stroke();
-    }
-  }
-  const p = penNow;
-  if (p && (p[3] & IN_RANGE)) {
-    const r = (4 + 14 * p[2]) * dpr;
-    g.beginPath(); g.arc(p[0] * W, p[1] * H, r, 0, 2 * Math.PI);
-    if (p[4] === 1) { g.fillStyle = 'rgba(224, 90, 79, 0.55)'; g.fill(); }
-    else { g.strokeStyle = '#e05a4f'; g.lineWidth = 1.5 * dpr; g.stroke(); }
-  }
 }
 
 let seq = 0, lastSample = null, lastSentAt = 0;
@@ -512,7 +436,6 @@ setInterval(() => {
   if (shown.length > 10000) shown = [];
   if (plotLatencies.length > 10000) plotLatencies = [];
 }, 500);
-function frame() { drawPlots(); drawPad(); requestAnimationFrame(frame); }
-requestAnimationFrame(frame);
+startPainter();
 watchFrames();
 connect();

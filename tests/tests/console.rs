@@ -115,6 +115,19 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
         }
         std::thread::sleep(Duration::from_millis(10));
     }
+    // The pen stays down at the circle's end until the arm has drawn it: the arm draws the
+    // person's path behind the pen (the lookahead, the time the pen took to touch down, slowing
+    // where its limits require; it never makes that up on paper: 0.5-2.4 s on this 2-core
+    // machine), as the page shows. Closing the page at once would drop the part not yet drawn
+    // (the stale rule), and the ink would measure that lag instead of the drawing. The page
+    // repeats the still pen's sample meanwhile.
+    let circle_end = b.eval(&tab, "pageNow()").as_f64().unwrap();
+    b.wait_for(
+        &tab,
+        &format!("avatar.followedMs !== null && avatar.followedMs >= {circle_end}"),
+        Duration::from_secs(15),
+        "the arm reaches the circle's end (the person's time it follows)",
+    );
     let seen = b.eval(&tab, "avatar.penSent");
     assert!(seen.as_u64().unwrap() >= events, "the page sent {seen} pen samples for {events} events");
     b.screenshot(&tab, &dir.join("console.png"));

@@ -1,0 +1,265 @@
+// The operator console's painter: a dedicated worker that draws the robot's state as plots and the
+// drawing pad, on the canvases the page hands it (OffscreenCanvas), and reads the frame number
+// stamped into the video's frames. The page's own thread is thus left to the pen's events, the
+// socket and the video: with the plots and the pad drawn there, a pointer event waited behind
+// them on its way to the robot. What the page and the painter say to each other:
+//
+//   page -> painter  {t: 'canvases', c: {id: OffscreenCanvas}}    once, transferred
+//                    {t: 'size', id, w, h, dpr}                   a canvas's size in device pixels
+//                    {t: 'reference', url}                        the reference shape under the pad
+//                    the text of a state message                  as the console sent it
+//                    {t: 'frame', frame: VideoFrame, presented}   a presented frame to read (stamped runs)
+//   painter -> page  {t: 'status', phase, lat, quality, visible_ink, followed, states, plotUpdates}
+//                    {t: 'measured', plot: [ms], frames: [[n, page ms]], errors: [text]}
+//
+// Times are milliseconds since the Unix epoch (performance.timeOrigin + performance.now(), the
+// same base as the page's and the console's).
+'use strict';
+
+const IN_RANGE = 2;
+const WINDOW_MS = 10000;          // the plots' scrolling window
+const STATUS_MS = 200;            // the page hears the phase at once, the rest this often
+const C = ['#4f9de0', '#e0a43a', '#3fb37f', '#c678dd', '#e05a4f', '#56b6c2'];
+const now = () => performance.timeOrigin + performance.now();
+
+// A canvas handed over by the page, with the size the page last saw it at.
+class Surface {
+  constructor() { this.canvas = null; this.g = null; this.W = 1; this.H = 1; this.dpr = 1; this.resized = true; }
+  attach(canvas) { this.canvas = canvas; this.g = canvas.getContext('2d'); this.resized = true; }
+  size(w, h, dpr) {
+    this.W = Math.max(1, w); this.H = Math.max(1, h); this.dpr = dpr || 1; this.resized = true;
+  }
+  // Whether there is something to draw on; the canvas takes its new size here.
+  ready() {
+    if (!this.canvas) return false;
+    if (this.canvas.width !== this.W || this.canvas.height !== this.H) { this.canvas.width = this.W; this.canvas.height = this.H; }
+    return true;
+  }
+}
+
+class Strip {
+  // A scrolling plot of the last WINDOW_MS of `series` (name, colour, dashed) against page time;
+  // `fixed` is a range the axis always shows; with `centre`, series i is drawn less the window's
+  // mean of series centre[i] (a position's few millimetres of motion, not its place in the cell).
+  constructor(series, fixed, centre) {
+    this.surface = new Surface(); this.series = series; this.fixed = fixed; this.centre = centre;
+    this.t = []; this.v = []; this.head = 0;
+    this.offset = new Float64Array(series.length);
+  }
+  push(t, values) { this.t.push(t); this.v.push(values); }
+  draw(at) {
+    const s = this.surface;
+    if (!s.ready()) return;
+    const cut = at - WINDOW_MS;
+    while (this.head < this.t.length && this.t[this.head] < cut) this.head++;
+    if (this.head > 2048) { this.t = this.t.slice(this.head); this.v = this.v.slice(this.head); this.head = 0; }
+    const n = this.t.length - this.head, off = this.offset;
+    off.fill(0);
+    if (this.centre && n) {
+      const sum = new Float64Array(this.series.length);
+      for (let k = this.head; k < this.t.length; k++) for (let j = 0; j < sum.length; j++) sum[j] += this.v[k][j];
+      for (let i = 0; i < off.length; i++) off[i] = sum[this.centre[i]] / n;
+    }
+    const { g, W, H, dpr } = s;
+    g.clearRect(0, 0, W, H);
+    let lo = Infinity, hi = -Infinity;
+    for (let k = this.head; k < this.t.length; k++) {
+      const v = this.v[k];
+      for (let i = 0; i < v.length; i++) {
+        const x = v[i] - off[i];
+        if (Number.isFinite(x)) { if (x < lo) lo = x; if (x > hi) hi = x; }
+      }
+    }
+    if (this.fixed) { lo = Math.min(lo, this.fixed[0]); hi = Math.max(hi, this.fixed[1]); }
+    if (!Number.isFinite(lo)) { lo = 0; hi = 1; }
+    if (hi - lo < 1e-6) { hi += 0.5; lo -= 0.5; }
+    const pad = 0.08 * (hi - lo); lo -= pad; hi += pad;
+    const X = (t) => (t - cut) / WINDOW_MS * W, Y = (v) => H - (v - lo) / (hi - lo) * H;
+    g.strokeStyle = '#2c313a'; g.lineWidth = 1;
+    if (lo < 0 && hi > 0) { g.beginPath(); g.moveTo(0, Y(0)); g.lineTo(W, Y(0)); g.stroke(); }
+    this.series.forEach((sr, i) => {
+      g.strokeStyle = sr.colour; g.lineWidth = 1.5 * dpr; g.setLineDash(sr.dashed ? [4 * dpr, 3 * dpr] : []);
+      g.beginPath();
+      let started = false;
+      for (let k = this.head; k < this.t.length; k++) {
+        const x = this.v[k][i] - off[i];
+        if (!Number.isFinite(x)) { started = false; continue; }
+        if (started) g.lineTo(X(this.t[k]), Y(x)); else { g.moveTo(X(this.t[k]), Y(x)); started = true; }
+      }
+      g.stroke();
+    });
+    g.setLineDash([]);
+    g.fillStyle = '#8a919c'; g.font = `${10 * dpr}px system-ui, sans-serif`;
+    g.fillText(hi.toPrecision(3), W - 48 * dpr, 12 * dpr); g.fillText(lo.toPrecision(3), W - 48 * dpr, H - 4 * dpr);
+    let x = 6 * dpr;
+    for (const sr of this.series) { g.fillStyle = sr.colour; g.fillText(sr.name, x, H - 4 * dpr); x += (sr.name.length * 6 + 10) * dpr; }
+  }
+}
+
+const plots = {
+  'plot-force': new Strip([{ name: 'measured', colour: C[0] }, { name: 'desired', colour: C[1], dashed: true },
+    { name: 'contact', colour: C[2] }], [0, 1]),
+  'plot-wrench': new Strip(['fx', 'fy', 'fz', 'tx', 'ty', 'tz'].map((n, i) => ({ name: n, colour: C[i] }))),
+  'plot-pose': new Strip([
+    { name: 'x', colour: C[0] }, { name: 'y', colour: C[1] }, { name: 'z', colour: C[2] },
+    { name: 'x_d', colour: C[0], dashed: true }, { name: 'y_d', colour: C[1], dashed: true }, { name: 'z_d', colour: C[2], dashed: true }],
+    null, [0, 1, 2, 0, 1, 2]),
+  'plot-tank': new Strip([{ name: 'energy', colour: C[3] }]),
+};
+
+// The drawing pad: the reference shape faintly, the strokes the tablet's samples drew (kept on an
+// ink layer that only ever gets the new segments), and the pen now (hover a ring, contact a disc,
+// its size the pressure). Redrawn only when something on it changed.
+const pad = {
+  surface: new Surface(), reference: null, strokes: [], penNow: null, dirty: true,
+  ink: null, inkStroke: 0, inkPoint: 1,
+};
+
+function drawPad() {
+  const s = pad.surface;
+  if (!s.ready()) return;
+  const { W, H, dpr } = s;
+  if (s.resized || !pad.ink) {
+    pad.ink = new OffscreenCanvas(W, H); pad.inkStroke = 0; pad.inkPoint = 1; s.resized = false; pad.dirty = true;
+  }
+  const ink = pad.ink.getContext('2d');
+  ink.strokeStyle = '#1b2a44'; ink.lineCap = 'round'; ink.lineJoin = 'round';
+  for (; pad.inkStroke < pad.strokes.length; pad.inkStroke++, pad.inkPoint = 1) {
+    const st = pad.strokes[pad.inkStroke];
+    for (; pad.inkPoint < st.length; pad.inkPoint++) {
+      const a = st[pad.inkPoint - 1], b = st[pad.inkPoint];
+      ink.lineWidth = (1 + 3 * b[2]) * dpr;
+      ink.beginPath(); ink.moveTo(a[0] * W, a[1] * H); ink.lineTo(b[0] * W, b[1] * H); ink.stroke();
+      pad.dirty = true;
+    }
+    // The stroke the pen is drawing now: more of it comes.
+    if (pad.inkStroke === pad.strokes.length - 1) break;
+  }
+  if (!pad.dirty) return;
+  pad.dirty = false;
+  const g = s.g;
+  g.clearRect(0, 0, W, H);
+  if (pad.reference) { g.globalAlpha = 0.3; g.drawImage(pad.reference, 0, 0, W, H); g.globalAlpha = 1; }
+  g.drawImage(pad.ink, 0, 0);
+  const p = pad.penNow;
+  if (p && (p[3] & IN_RANGE)) {
+    const r = (4 + 14 * p[2]) * dpr;
+    g.beginPath(); g.arc(p[0] * W, p[1] * H, r, 0, 2 * Math.PI);
+    if (p[4] === 1) { g.fillStyle = 'rgba(224, 90, 79, 0.55)'; g.fill(); }
+    else { g.strokeStyle = '#e05a4f'; g.lineWidth = 1.5 * dpr; g.stroke(); }
+  }
+}
+
+// ---- The robot's state -------------------------------------------------------------------------
+
+let newestRow = null, states = 0, plotUpdates = 0, plotLatencies = [], errors = [];
+let status = { phase: null, lat: null, quality: null, visible_ink: null, followed: null }, statusSentAt = 0;
+
+function onState(text) {
+  let m;
+  try { m = JSON.parse(text); } catch (err) { errors.push('a state message: ' + err); return; }
+  states++;
+  for (const r of m.fb) {
+    const [t, , contact, fn, fd, tank, px, py, pz, dx, dy, dz] = r;
+    plots['plot-force'].push(t, [fn, fd, contact]);
+    plots['plot-pose'].push(t, [px * 1000, py * 1000, pz * 1000, dx * 1000, dy * 1000, dz * 1000]);
+    plots['plot-tank'].push(t, [tank]);
+    newestRow = t;
+  }
+  for (const r of m.wrench) plots['plot-wrench'].push(r[0], r.slice(1));
+  for (const p of m.pen) {
+    const down = p[4] === 1;
+    const strokes = pad.strokes, last = strokes[strokes.length - 1];
+    if (down) {
+      if (!pad.penNow || pad.penNow[4] !== 1 || !last) strokes.push([]);
+      strokes[strokes.length - 1].push([p[0], p[1], p[2]]);
+    }
+    pad.penNow = p;
+    pad.dirty = true;
+  }
+  const changed = m.phase !== status.phase;
+  status = { phase: m.phase, lat: m.pen_to_target_ms, quality: m.quality, visible_ink: m.visible_ink, followed: m.followed_ms };
+  if (changed || performance.now() - statusSentAt >= STATUS_MS) sendStatus();
+}
+
+function sendStatus() {
+  statusSentAt = performance.now();
+  postMessage({ t: 'status', ...status, states, plotUpdates });
+}
+
+// ---- The video's frame numbers -----------------------------------------------------------------
+
+// The frame number the camera stamps (camera/src/stamp.rs: a white and a black cell, then 20 bits,
+// a 64th of the width each), read from a frame the page presented.
+const STAMP_BITS = 20;
+let stamp = null, shown = [];
+
+function readFrameNumber(frame) {
+  const w = frame.displayWidth, h = frame.displayHeight;
+  const c = Math.max(4, Math.floor(w / 64)), cells = 2 + STAMP_BITS;
+  if (!w || cells * c > w || c > h) return null;
+  if (!stamp || stamp.width !== cells * c) stamp = new OffscreenCanvas(cells * c, c);
+  const g = stamp.getContext('2d', { willReadFrequently: true });
+  g.drawImage(frame, 0, 0, cells * c, c, 0, 0, cells * c, c);
+  const px = g.getImageData(0, 0, cells * c, c).data;
+  const luma = (i) => { const p = ((c >> 1) * cells * c + i * c + (c >> 1)) * 4; return (px[p] + px[p + 1] + px[p + 2]) / 3; };
+  const white = luma(0), black = luma(1);
+  if (white < black + 96) return null;
+  const mid = (white + black) / 2;
+  let n = 0;
+  for (let i = 2; i < cells; i++) n = n * 2 + (luma(i) > mid ? 1 : 0);
+  return n;
+}
+
+// ---- The loop ----------------------------------------------------------------------------------
+
+onmessage = (e) => {
+  const m = e.data;
+  if (typeof m === 'string') { onState(m); return; }
+  switch (m.t) {
+    case 'canvases':
+      for (const [id, canvas] of Object.entries(m.c)) (id === 'pad' ? pad.surface : plots[id].surface).attach(canvas);
+      break;
+    case 'size': (m.id === 'pad' ? pad.surface : plots[m.id].surface).size(m.w, m.h, m.dpr); break;
+    case 'reference':
+      fetch(m.url).then((r) => r.blob()).then((b) => createImageBitmap(b))
+        .then((img) => { pad.reference = img; pad.dirty = true; })
+        .catch((err) => errors.push('the reference shape: ' + err));
+      break;
+    case 'frame':
+      try {
+        const n = readFrameNumber(m.frame);
+        if (n !== null) shown.push([n, m.presented]);
+      } catch (err) {
+        if (errors.length < 20) errors.push('a frame number: ' + err);
+      } finally {
+        m.frame.close();
+      }
+      break;
+    default: errors.push('the painter does not know ' + m.t);
+  }
+};
+
+function paint() {
+  const at = now();
+  for (const p of Object.values(plots)) p.draw(at);
+  drawPad();
+  if (newestRow !== null) {
+    // The newest feedback now on screen: its age is the feedback-to-plot latency.
+    plotLatencies.push(at - newestRow);
+    newestRow = null;
+    plotUpdates++;
+  }
+  next(paint);
+}
+
+// A worker's requestAnimationFrame runs with the display's frames, as the page's does.
+const next = self.requestAnimationFrame ? (f) => self.requestAnimationFrame(f) : (f) => setTimeout(f, 16);
+next(paint);
+setInterval(() => {
+  if (plotLatencies.length || shown.length || errors.length) {
+    postMessage({ t: 'measured', plot: plotLatencies, frames: shown, errors });
+    plotLatencies = []; shown = []; errors = [];
+  }
+  sendStatus();
+}, 500);

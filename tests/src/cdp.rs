@@ -177,7 +177,7 @@ impl Browser {
         let t0 = Instant::now();
         while t0.elapsed() < timeout {
             match self.try_eval(tab, expression) {
-                Ok(v) if v == json!(true) => return,
+                Ok(Value::Bool(true)) => return,
                 Ok(_) => {}
                 // The page is between documents (it reloads itself into a session's next run):
                 // there is no context to evaluate in until the new one has loaded.

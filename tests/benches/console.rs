@@ -3,9 +3,9 @@
 //! the video's packets on loopback).
 //!
 //! ```text
-//! cargo bench -p tests --bench console -- [SECONDS=20] [LOSSES=0,1,3,5] [FEC=on,off]
+//! cargo bench -p tests --bench console -- [SECONDS=20] [LOSSES=0,1,3,5] [FEC=on,off] [SIZE=1280x720]
 //! ```
-//! For each FEC setting and loss: `avatar console live --mode realtime` at 1280 x 720 with the
+//! For each FEC setting and loss: `avatar console live --mode realtime` at SIZE (1280 x 720) with the
 //! frame number stamped into every frame, the loss applied to every UDP packet the console sends
 //! (`nft ... numgen random mod 100 < LOSS drop`, so media, RTX, FEC and RTCP alike), the page
 //! opened, a circle drawn with the pen for SECONDS, the drawing finished; then what the page and
@@ -71,12 +71,12 @@ fn pad(b: &mut Browser, tab: &Tab) -> [f64; 4] {
     [0, 1, 2, 3].map(|i| v[i].as_f64().unwrap())
 }
 
-fn run(fec: bool, loss: u32, seconds: f64) -> Value {
+fn run(fec: bool, loss: u32, seconds: f64, (width, height): (u32, u32)) -> Value {
     let dir = scratch(&format!("bench-console-{}-{loss}", if fec { "fec" } else { "nofec" }));
     let cfg = config(
         &dir,
         &[
-            ("resolution = [320, 180]", "resolution = [1280, 720]"),
+            ("resolution = [320, 180]", &format!("resolution = [{width}, {height}]")),
             ("stamp_frame_number = false", "stamp_frame_number = true"),
             ("udp_port = 0 ", &format!("udp_port = {UDP_PORT} ")),
             ("fec = true ", if fec { "fec = true " } else { "fec = false " }),
@@ -130,7 +130,10 @@ fn run(fec: bool, loss: u32, seconds: f64) -> Value {
     let c: Value = serde_json::from_str(&std::fs::read_to_string(out.join("console_summary.json")).unwrap()).unwrap();
     let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert!(status.success(), "{stderr}\n{m}");
+    let cam: Value = serde_json::from_str(&std::fs::read_to_string(out.join("camera_summary.json")).unwrap()).unwrap();
     let v = &page["video"];
+    let jitter_buffer_ms =
+        v["jitterBufferDelay"].as_f64().zip(v["jitterBufferEmittedCount"].as_f64()).map(|(d, n)| 1e3 * d / n.max(1.0));
     json!({
         "fec": fec, "loss_percent": loss,
         "glass_to_glass_ms": c["glass_to_glass_ms"],
@@ -147,6 +150,12 @@ fn run(fec: bool, loss: u32, seconds: f64) -> Value {
         "retransmitted_packets_received": v["retransmittedPacketsReceived"], "nack_count": v["nackCount"],
         "pli_count": v["pliCount"],
         "tracking_rms_mm": m["tracking_rms_mm"], "ink_coverage": m["ink_coverage"],
+        // Where glass to glass goes: the camera's render and encode, the frames it had to skip
+        // (behind its 30 Hz clock), the browser's jitter buffer per frame.
+        "size": [width, height],
+        "camera_render_ms": cam["render_ms"], "camera_encode_ms": cam["encode_ms"],
+        "camera_frames": cam["frames"], "camera_skipped_frames": cam["skipped_frames"],
+        "jitter_buffer_ms": jitter_buffer_ms,
     })
 }
 
@@ -156,10 +165,14 @@ fn main() {
     let losses: Vec<u32> =
         args.get(1).map_or("0,1,3,5", String::as_str).split(',').map(|s| s.parse().expect("LOSSES")).collect();
     let fecs: Vec<bool> = args.get(2).map_or("on,off", String::as_str).split(',').map(|s| s == "on").collect();
+    let size = args
+        .get(3)
+        .map_or(Some((1280, 720)), |s| s.split_once('x').and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?))))
+        .expect("SIZE is WIDTHxHEIGHT, say 640x360");
     let mut rows = Vec::new();
     for &fec in &fecs {
         for &loss in &losses {
-            let row = run(fec, loss, seconds);
+            let row = run(fec, loss, seconds, size);
             eprintln!("{row}");
             rows.push(row);
         }

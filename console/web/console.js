@@ -61,7 +61,7 @@ function connect() {
   ws.onopen = () => { avatar.connected = true; reconnectDelay = 500; setBadge($('link'), 'connected', 'on'); notice(''); };
   ws.onmessage = (e) => {
     // A state message (it starts with its tag, protocol.rs StateMessage) is the painter's to parse.
-    if (typeof e.data === 'string' && e.data.startsWith(STATE_PREFIX)) { painter.postMessage(e.data); return; }
+    if (typeof e.data === 'string' && e.data.startsWith(STATE_PREFIX)) { if (painter) painter.postMessage(e.data); return; }
     let m;
     try { m = JSON.parse(e.data); } catch (err) { avatar.errors.push(String(err)); return; }
     handle(m);
@@ -221,11 +221,14 @@ function watchFrames() {
 // The painter (painter.js) draws the plots and the pad on the canvases handed to it, and tells
 // this page the phase and what it measured.
 const STATE_PREFIX = '{"t":"state",';
-const painter = new Worker('/painter.js');
+// A browser without OffscreenCanvas (before Chrome 69, Firefox 105, Safari 16.4) still draws and
+// watches the video; only the plots and the pad stay empty, and the page says so.
+const painter = ('transferControlToOffscreen' in HTMLCanvasElement.prototype) ? new Worker('/painter.js') : null;
 const CANVASES = ['plot-force', 'plot-wrench', 'plot-pose', 'plot-tank', 'pad'];
 let plotLatencies = [];
 
 function startPainter() {
+  if (!painter) { notice('This browser cannot draw the plots and the pad (no OffscreenCanvas): use a current Chrome, Edge, Firefox or Safari.'); return; }
   const c = {};
   for (const id of CANVASES) c[id] = $(id).transferControlToOffscreen();
   painter.postMessage({ t: 'canvases', c }, Object.values(c));
@@ -242,8 +245,6 @@ function startPainter() {
     if (m.t === 'status') onStatus(m);
     else if (m.t === 'measured') {
       plotLatencies.push(...m.plot);
-      for (const f of m.frames) shown.push(f);
-      avatar.stampedFrames += m.frames.length;
       avatar.errors.push(...m.errors);
     }
   };
@@ -334,7 +335,7 @@ function layout() {
   pad.style.aspectRatio = `${w} / ${h}`;
   $('pad-info').textContent = `${(w * 1000).toFixed(0)} x ${(h * 1000).toFixed(0)} mm of paper`;
   $('what').textContent = `${config.source}, camera ${config.camera}, ${config.mode}` + (config.fec ? ', FEC on' : '');
-  if (config.reference && !referenceSent) { painter.postMessage({ t: 'reference', url: config.reference }); referenceSent = true; }
+  if (config.reference && !referenceSent && painter) { painter.postMessage({ t: 'reference', url: config.reference }); referenceSent = true; }
   setRole(role);
 }
 

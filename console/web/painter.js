@@ -1,16 +1,17 @@
 // The operator console's painter: a dedicated worker that draws the robot's state as plots and the
-// drawing pad, on the canvases the page hands it (OffscreenCanvas), and reads the frame number
-// stamped into the video's frames. The page's own thread is thus left to the pen's events, the
-// socket and the video: with the plots and the pad drawn there, a pointer event waited behind
-// them on its way to the robot. What the page and the painter say to each other:
+// drawing pad, on the canvases the page hands it (OffscreenCanvas). The page's own thread is thus
+// left to the pen's events, the socket and the video: with the plots and the pad drawn there, a
+// pointer event waited behind them on its way to the robot. (The stamped frame numbers of the
+// latency bench are read on the page's thread: handing the worker each presented frame, as a
+// VideoFrame, held the decoder's frames and made glass to glass 50 % longer.) What the page and
+// the painter say to each other:
 //
 //   page -> painter  {t: 'canvases', c: {id: OffscreenCanvas}}    once, transferred
 //                    {t: 'size', id, w, h, dpr}                   a canvas's size in device pixels
 //                    {t: 'reference', url}                        the reference shape under the pad
 //                    the text of a state message                  as the console sent it
-//                    {t: 'frame', frame: VideoFrame, presented}   a presented frame to read (stamped runs)
 //   painter -> page  {t: 'status', phase, lat, quality, visible_ink, followed, states, plotUpdates}
-//                    {t: 'measured', plot: [ms], frames: [[n, page ms]], errors: [text]}
+//                    {t: 'measured', plot: [ms], errors: [text]}
 //
 // Times are milliseconds since the Unix epoch (performance.timeOrigin + performance.now(), the
 // same base as the page's and the console's).
@@ -187,30 +188,6 @@ function sendStatus() {
   postMessage({ t: 'status', ...status, states, plotUpdates });
 }
 
-// ---- The video's frame numbers -----------------------------------------------------------------
-
-// The frame number the camera stamps (camera/src/stamp.rs: a white and a black cell, then 20 bits,
-// a 64th of the width each), read from a frame the page presented.
-const STAMP_BITS = 20;
-let stamp = null, shown = [];
-
-function readFrameNumber(frame) {
-  const w = frame.displayWidth, h = frame.displayHeight;
-  const c = Math.max(4, Math.floor(w / 64)), cells = 2 + STAMP_BITS;
-  if (!w || cells * c > w || c > h) return null;
-  if (!stamp || stamp.width !== cells * c) stamp = new OffscreenCanvas(cells * c, c);
-  const g = stamp.getContext('2d', { willReadFrequently: true });
-  g.drawImage(frame, 0, 0, cells * c, c, 0, 0, cells * c, c);
-  const px = g.getImageData(0, 0, cells * c, c).data;
-  const luma = (i) => { const p = ((c >> 1) * cells * c + i * c + (c >> 1)) * 4; return (px[p] + px[p + 1] + px[p + 2]) / 3; };
-  const white = luma(0), black = luma(1);
-  if (white < black + 96) return null;
-  const mid = (white + black) / 2;
-  let n = 0;
-  for (let i = 2; i < cells; i++) n = n * 2 + (luma(i) > mid ? 1 : 0);
-  return n;
-}
-
 // ---- The loop ----------------------------------------------------------------------------------
 
 onmessage = (e) => {
@@ -225,16 +202,6 @@ onmessage = (e) => {
       fetch(m.url).then((r) => r.blob()).then((b) => createImageBitmap(b))
         .then((img) => { pad.reference = img; pad.dirty = true; })
         .catch((err) => errors.push('the reference shape: ' + err));
-      break;
-    case 'frame':
-      try {
-        const n = readFrameNumber(m.frame);
-        if (n !== null) shown.push([n, m.presented]);
-      } catch (err) {
-        if (errors.length < 20) errors.push('a frame number: ' + err);
-      } finally {
-        m.frame.close();
-      }
       break;
     default: errors.push('the painter does not know ' + m.t);
   }
@@ -257,9 +224,9 @@ function paint() {
 const next = self.requestAnimationFrame ? (f) => self.requestAnimationFrame(f) : (f) => setTimeout(f, 16);
 next(paint);
 setInterval(() => {
-  if (plotLatencies.length || shown.length || errors.length) {
-    postMessage({ t: 'measured', plot: plotLatencies, frames: shown, errors });
-    plotLatencies = []; shown = []; errors = [];
+  if (plotLatencies.length || errors.length) {
+    postMessage({ t: 'measured', plot: plotLatencies, errors });
+    plotLatencies = []; errors = [];
   }
   sendStatus();
 }, 500);

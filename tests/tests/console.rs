@@ -4,8 +4,10 @@
 //!   update, and a circle drawn on it with a pen (`Input.dispatchMouseEvent`, `pointerType:
 //!   "pen"`) is drawn by the robot within the drawing targets of `avatar draw`. The page without
 //!   the token watches: its pen is refused and counted, and nothing it does reaches the robot.
-//!   The page then goes away with the pen pressed: the pen lifts within 150 ms and holds; a new
-//!   page with the token drives again and finishes the drawing.
+//!   The page's connection then stalls with the pen pressed (the page stops sending, its socket
+//!   open): the pen lifts within 150 ms and holds, and presses again once the page speaks. Then
+//!   the page goes away with the pen pressed: the pen lifts within 150 ms and holds; a new page
+//!   with the token drives again and finishes the drawing.
 //! - A shape in lockstep with `--camera te`: the driving page's camera keys steer the camera, a
 //!   second page with the token watches (its keys refused) until the first leaves, then drives.
 
@@ -133,6 +135,20 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
     b.screenshot(&tab, &dir.join("console.png"));
     eprintln!("the page: {}", dir.join("console.png").display());
 
+    // The connection stalls with the pen pressed: the page sends nothing for a second, its socket
+    // still open (a network that drops everything, a frozen laptop; here the page's script paused
+    // in the debugger, which nothing on the page can tell apart from a stall). Nothing says the
+    // page has gone: the pen must lift on its silence alone (tablet-io's `pen_stale_ms`), and
+    // press again when the page speaks (the page repeats the still pen's sample).
+    b.call(Some(&tab), "Debugger.enable", json!({})).unwrap();
+    let stall_ns = shm_types::ipc::monotonic_ns();
+    b.call(Some(&tab), "Debugger.pause", json!({})).unwrap();
+    std::thread::sleep(Duration::from_secs(1));
+    let resume_ns = shm_types::ipc::monotonic_ns();
+    b.call(Some(&tab), "Debugger.resume", json!({})).unwrap();
+    b.call(Some(&tab), "Debugger.disable", json!({})).unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+
     // The page goes away with the pen still pressed (its person's laptop closed): the pen lifts
     // and holds. Then a page with the token comes back, drives, and finishes the drawing.
     let lost_ns = shm_types::ipc::monotonic_ns();
@@ -190,14 +206,45 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
     let cam: Value = serde_json::from_str(&std::fs::read_to_string(out.join("camera_summary.json")).unwrap()).unwrap();
     assert!(cam["requested_keyframes"].as_u64().unwrap() >= 1, "a joining page asked for an IDR: {cam}");
 
+    // The stalled page: tablet-io's first pen-up target and rt-control's lifted goal within 150 ms
+    // of the page's last word, the goal up through the stall, and pressing again after it.
+    let log = out.join("log.mcap");
+    let targets = log_records::<PenTarget>(&log, "tablet/pen_target");
+    let fb = log_records::<ControllerFeedback>(&log, "control/feedback");
+    let after = |t0: u64| move |ns: u64| (ns.saturating_sub(t0)) as f64 * 1e-6;
+    let stalled = after(stall_ns);
+    let up =
+        targets.iter().find(|p| p.header.stamp_ns > stall_ns && p.pen_down == 0).expect("a pen-up target in the stall");
+    let lifted =
+        fb.iter().find(|f| f.header.stamp_ns > stall_ns && f.force_d_n == 0.0).expect("the goal lifted in the stall");
+    eprintln!(
+        "page stalled: pen-up target after {:.1} ms, the goal lifted after {:.1} ms",
+        stalled(up.header.stamp_ns),
+        stalled(lifted.header.stamp_ns)
+    );
+    assert!(
+        stalled(up.header.stamp_ns) <= 150.0 && stalled(lifted.header.stamp_ns) <= 150.0,
+        "lifted late in the stall"
+    );
+    let pressed_in_stall = fb
+        .iter()
+        .filter(|f| f.header.stamp_ns > lifted.header.stamp_ns && f.header.stamp_ns < resume_ns)
+        .find(|f| f.force_d_n > 0.0);
+    assert!(pressed_in_stall.is_none(), "the pen pressed again in the stall: {pressed_in_stall:?}");
+    let pressed_after =
+        fb.iter().find(|f| f.header.stamp_ns > resume_ns && f.header.stamp_ns < lost_ns && f.force_d_n > 0.0);
+    let pressed_after = pressed_after.expect("the pen pressed again once the page spoke");
+    eprintln!(
+        "page back: the goal pressed again {:.0} ms after the page resumed",
+        after(resume_ns)(pressed_after.header.stamp_ns)
+    );
+
     // The lost page: tablet-io's first pen-up target and rt-control's lifted goal within 150 ms
     // of the page's going; the goal up until the new page came.
-    let log = out.join("log.mcap");
-    let up = log_records::<PenTarget>(&log, "tablet/pen_target")
+    let up = targets
         .into_iter()
         .find(|p| p.header.stamp_ns > lost_ns && p.pen_down == 0)
         .expect("a pen-up target after the page went");
-    let fb = log_records::<ControllerFeedback>(&log, "control/feedback");
     let lifted = fb.iter().find(|f| f.header.stamp_ns > lost_ns && f.force_d_n == 0.0).expect("the goal lifted");
     let ms = |ns: u64| (ns - lost_ns) as f64 * 1e-6;
     eprintln!(

@@ -95,8 +95,6 @@ pub struct Bridge {
     wrench_rows: Vec<Value>,
     pen_rows: Vec<Value>,
     last_feedback: Option<ControllerFeedback>,
-    /// The person's time the arm draws now (rt-control's followed sample), page ms.
-    followed_ms: Option<f64>,
     last_view: Option<ViewpointReport>,
     last_camera: Option<CameraReport>,
     last_state_sent: Instant,
@@ -149,7 +147,6 @@ impl Bridge {
             wrench_rows: Vec::with_capacity(64),
             pen_rows: Vec::with_capacity(16),
             last_feedback: None,
-            followed_ms: None,
             last_view: None,
             last_camera: None,
             last_state_sent: Instant::now(),
@@ -250,7 +247,6 @@ impl Bridge {
                     round5(d[2]),
                 ]));
             }
-            self.followed_ms = (f.followed_sample_ns > 0).then(|| round3(clocks.mono_to_page_ms(f.followed_sample_ns)));
             self.last_feedback = Some(f);
         }
         while let Some(s) = self.states.try_next() {
@@ -291,7 +287,7 @@ impl Bridge {
     }
 
     /// The state message, when its time has come.
-    fn send_state(&mut self) {
+    fn send_state(&mut self, clocks: &Clocks) {
         if self.last_state_sent.elapsed() < self.state_period {
             return;
         }
@@ -312,7 +308,10 @@ impl Bridge {
                 p99: round3(self.pen_to_target.percentile_us(0.99) * 1e-3),
                 count: self.pen_to_target.count(),
             },
-            followed_ms: self.followed_ms,
+            // The person's time the arm draws now (rt-control's followed sample), page ms.
+            followed_ms: f
+                .filter(|f| f.followed_sample_ns > 0)
+                .map(|f| round3(clocks.mono_to_page_ms(f.followed_sample_ns))),
             finished: self.finished,
         };
         let text = serde_json::to_string(&msg).expect("a state message serialises (finite numbers, string keys)");
@@ -344,7 +343,7 @@ impl Task for Bridge {
         self.video(cycle);
         let clocks = Clocks::now();
         self.robot(&clocks);
-        self.send_state();
+        self.send_state(&clocks);
         if let Some(t) = self.last_heard {
             let quiet = t.elapsed();
             if avatar_core::lifecycle::peer_gone(quiet, ROBOT_SILENT, self.states.publisher_count()) {

@@ -169,12 +169,11 @@ async function pollStats() {
   });
 }
 
-let shown = [];
-
 // The frame number the camera stamps (camera/src/stamp.rs: a white and a black cell, then 20 bits,
 // a 64th of the width each), read from the frame the page presents.
 const STAMP_BITS = 20;
 const stampCanvas = document.createElement('canvas');
+let shown = [];
 
 function readFrameNumber(video) {
   const w = video.videoWidth, h = video.videoHeight;

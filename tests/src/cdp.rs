@@ -181,7 +181,7 @@ impl Browser {
                 Ok(_) => {}
                 // The page is between documents (it reloads itself into a session's next run):
                 // there is no context to evaluate in until the new one has loaded.
-                Err(e) if e.contains("execution context") || e.contains("Execution context") => {}
+                Err(e) if e.to_lowercase().contains("execution context") => {}
                 Err(e) => panic!("{expression}: {e}"),
             }
             std::thread::sleep(Duration::from_millis(100));

@@ -206,58 +206,46 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
     let cam: Value = serde_json::from_str(&std::fs::read_to_string(out.join("camera_summary.json")).unwrap()).unwrap();
     assert!(cam["requested_keyframes"].as_u64().unwrap() >= 1, "a joining page asked for an IDR: {cam}");
 
-    // The stalled page: tablet-io's first pen-up target and rt-control's lifted goal within 150 ms
-    // of the page's last word, the goal up through the stall, and pressing again after it.
+    // The stalled page, then the lost one: each time tablet-io's first pen-up target and
+    // rt-control's lifted goal within 150 ms, and the goal up until the page spoke again (the
+    // stall) or a new page came (the lost page).
     let log = out.join("log.mcap");
     let targets = log_records::<PenTarget>(&log, "tablet/pen_target");
     let fb = log_records::<ControllerFeedback>(&log, "control/feedback");
-    let after = |t0: u64| move |ns: u64| (ns.saturating_sub(t0)) as f64 * 1e-6;
-    let stalled = after(stall_ns);
-    let up =
-        targets.iter().find(|p| p.header.stamp_ns > stall_ns && p.pen_down == 0).expect("a pen-up target in the stall");
-    let lifted =
-        fb.iter().find(|f| f.header.stamp_ns > stall_ns && f.force_d_n == 0.0).expect("the goal lifted in the stall");
-    eprintln!(
-        "page stalled: pen-up target after {:.1} ms, the goal lifted after {:.1} ms",
-        stalled(up.header.stamp_ns),
-        stalled(lifted.header.stamp_ns)
-    );
-    assert!(
-        stalled(up.header.stamp_ns) <= 150.0 && stalled(lifted.header.stamp_ns) <= 150.0,
-        "lifted late in the stall"
-    );
-    let pressed_in_stall = fb
-        .iter()
-        .filter(|f| f.header.stamp_ns > lifted.header.stamp_ns && f.header.stamp_ns < resume_ns)
-        .find(|f| f.force_d_n > 0.0);
-    assert!(pressed_in_stall.is_none(), "the pen pressed again in the stall: {pressed_in_stall:?}");
+    lifts_and_holds(&targets, &fb, stall_ns, resume_ns, "page stalled");
     let pressed_after =
         fb.iter().find(|f| f.header.stamp_ns > resume_ns && f.header.stamp_ns < lost_ns && f.force_d_n > 0.0);
     let pressed_after = pressed_after.expect("the pen pressed again once the page spoke");
     eprintln!(
         "page back: the goal pressed again {:.0} ms after the page resumed",
-        after(resume_ns)(pressed_after.header.stamp_ns)
+        (pressed_after.header.stamp_ns - resume_ns) as f64 * 1e-6
     );
+    lifts_and_holds(&targets, &fb, lost_ns, back_ns, "page lost");
+}
 
-    // The lost page: tablet-io's first pen-up target and rt-control's lifted goal within 150 ms
-    // of the page's going; the goal up until the new page came.
+/// The pen after the page fell silent at `from_ns` (`what`): tablet-io's first pen-up target and
+/// rt-control's lifted goal within 150 ms, and no press from then until `until_ns`.
+fn lifts_and_holds(targets: &[PenTarget], fb: &[ControllerFeedback], from_ns: u64, until_ns: u64, what: &str) {
     let up = targets
-        .into_iter()
-        .find(|p| p.header.stamp_ns > lost_ns && p.pen_down == 0)
-        .expect("a pen-up target after the page went");
-    let lifted = fb.iter().find(|f| f.header.stamp_ns > lost_ns && f.force_d_n == 0.0).expect("the goal lifted");
-    let ms = |ns: u64| (ns - lost_ns) as f64 * 1e-6;
+        .iter()
+        .find(|p| p.header.stamp_ns > from_ns && p.pen_down == 0)
+        .unwrap_or_else(|| panic!("{what}: no pen-up target after it"));
+    let lifted = fb
+        .iter()
+        .find(|f| f.header.stamp_ns > from_ns && f.force_d_n == 0.0)
+        .unwrap_or_else(|| panic!("{what}: the goal never lifted"));
+    let ms = |ns: u64| (ns - from_ns) as f64 * 1e-6;
     eprintln!(
-        "page lost: pen-up target after {:.1} ms, the goal lifted after {:.1} ms",
+        "{what}: pen-up target after {:.1} ms, the goal lifted after {:.1} ms",
         ms(up.header.stamp_ns),
         ms(lifted.header.stamp_ns)
     );
-    assert!(ms(up.header.stamp_ns) <= 150.0 && ms(lifted.header.stamp_ns) <= 150.0, "lifted late");
+    assert!(ms(up.header.stamp_ns) <= 150.0 && ms(lifted.header.stamp_ns) <= 150.0, "{what}: lifted late");
     let pressed_again = fb
         .iter()
-        .filter(|f| f.header.stamp_ns > lifted.header.stamp_ns && f.header.stamp_ns < back_ns)
+        .filter(|f| f.header.stamp_ns > lifted.header.stamp_ns && f.header.stamp_ns < until_ns)
         .find(|f| f.force_d_n > 0.0);
-    assert!(pressed_again.is_none(), "the pen pressed again with no page: {pressed_again:?}");
+    assert!(pressed_again.is_none(), "{what}: the pen pressed again before the page was back: {pressed_again:?}");
 }
 
 #[test]

@@ -172,24 +172,71 @@ async function pollStats() {
 // The frame number the camera stamps (camera/src/stamp.rs: a white and a black cell, then 20 bits,
 // a 64th of the width each), read from the frame the page presents.
 const STAMP_BITS = 20;
-const stampCanvas = document.createElement('canvas');
 let shown = [];
 
-function readFrameNumber(video) {
-  const w = video.videoWidth, h = video.videoHeight;
+// Where the stamp's cells are in a frame w x h: the cell's side and the cell count.
+function stampCells(w, h) {
   const c = Math.max(4, Math.floor(w / 64)), cells = 2 + STAMP_BITS;
-  if (!w || cells * c > w || c > h) return null;
+  return (!w || cells * c > w || c > h) ? null : { c, cells };
+}
+
+// The number from a luma reader luma(x, y) over the stamp's cells, or null.
+function stampNumber({ c, cells }, luma) {
+  const at = (i) => luma(i * c + (c >> 1), c >> 1);
+  const white = at(0), black = at(1);
+  if (white < black + 96) return null;
+  const mid = (white + black) / 2;
+  let n = 0;
+  for (let i = 2; i < cells; i++) n = n * 2 + (at(i) > mid ? 1 : 0);
+  return n;
+}
+
+// The stamp read through WebCodecs: a VideoFrame wraps the presented frame without a copy, and
+// copies out only the stamp's rows. A 2-D canvas's drawImage converts the whole frame to RGB
+// first, on the thread that also handles the pen: 8 ms a frame at 1280 x 720 on this project's
+// test machine, a quarter of that thread's time, and the pen's events waited behind it.
+const stampCopy = { buffer: new Uint8Array(0), busy: false };
+const YUV = new Set(['I420', 'I420A', 'I422', 'I444', 'NV12']);
+const RGB = new Set(['RGBA', 'RGBX', 'BGRA', 'BGRX']);
+
+async function readFrameNumber(video) {
+  const at = stampCells(video.videoWidth, video.videoHeight);
+  if (!at) return null;
+  if (typeof VideoFrame === 'undefined') return readFrameNumberByCanvas(video, at);
+  if (stampCopy.busy) { avatar.stampsSkipped = (avatar.stampsSkipped || 0) + 1; return null; }
+  let frame;
+  try { frame = new VideoFrame(video); } catch { return readFrameNumberByCanvas(video, at); }
+  stampCopy.busy = true;
+  try {
+    const v = frame.visibleRect, even = (x) => (x + 1) & ~1;
+    const yuv = YUV.has(frame.format), rgb = RGB.has(frame.format);
+    if (!yuv && !rgb) return readFrameNumberByCanvas(video, at);
+    const rect = { x: v.x, y: v.y, width: Math.min(even(at.cells * at.c), v.width & ~1), height: Math.min(even(at.c), v.height & ~1) };
+    const size = frame.allocationSize({ rect });
+    if (stampCopy.buffer.length < size) stampCopy.buffer = new Uint8Array(size);
+    const [plane] = await frame.copyTo(stampCopy.buffer, { rect });
+    const px = stampCopy.buffer;
+    // The Y plane's value, or the mean of R, G and B.
+    return stampNumber(at, yuv
+      ? (x, y) => px[plane.offset + y * plane.stride + x]
+      : (x, y) => { const p = plane.offset + y * plane.stride + 4 * x; return (px[p] + px[p + 1] + px[p + 2]) / 3; });
+  } catch {
+    return null;
+  } finally {
+    frame.close();
+    stampCopy.busy = false;
+  }
+}
+
+// Without WebCodecs (or for a frame it cannot copy): the canvas, at its cost.
+const stampCanvas = document.createElement('canvas');
+function readFrameNumberByCanvas(video, at) {
+  const { c, cells } = at;
   stampCanvas.width = cells * c; stampCanvas.height = c;
   const g = stampCanvas.getContext('2d', { willReadFrequently: true });
   g.drawImage(video, 0, 0, cells * c, c, 0, 0, cells * c, c);
   const px = g.getImageData(0, 0, cells * c, c).data;
-  const luma = (i) => { const p = ((c >> 1) * cells * c + i * c + (c >> 1)) * 4; return (px[p] + px[p + 1] + px[p + 2]) / 3; };
-  const white = luma(0), black = luma(1);
-  if (white < black + 96) return null;
-  const mid = (white + black) / 2;
-  let n = 0;
-  for (let i = 2; i < cells; i++) n = n * 2 + (luma(i) > mid ? 1 : 0);
-  return n;
+  return stampNumber(at, (x, y) => { const p = (y * cells * c + x) * 4; return (px[p] + px[p + 1] + px[p + 2]) / 3; });
 }
 
 function watchFrames() {
@@ -207,8 +254,8 @@ function watchFrames() {
     }
     last = meta.presentationTime;
     if (config && config.frame_stamp) {
-      const n = readFrameNumber(v);
-      if (n !== null) { avatar.stampedFrames++; shown.push([n, performance.timeOrigin + meta.presentationTime]); }
+      const presented = performance.timeOrigin + meta.presentationTime;
+      readFrameNumber(v).then((n) => { if (n !== null) { avatar.stampedFrames++; shown.push([n, presented]); } });
     }
     v.requestVideoFrameCallback(onFrame);
   };

@@ -2,9 +2,9 @@
 // drawing pad, on the canvases the page hands it (OffscreenCanvas). The page's own thread is thus
 // left to the pen's events, the socket and the video: with the plots and the pad drawn there, a
 // pointer event waited behind them on its way to the robot. (The stamped frame numbers of the
-// latency bench are read on the page's thread: handing the worker each presented frame, as a
-// VideoFrame, held the decoder's frames and made glass to glass 50 % longer.) What the page and
-// the painter say to each other:
+// latency bench are read on the page's thread, which copies out only the stamp's rows: handing
+// the worker each presented frame, as a VideoFrame, held the decoder's frames and made glass to
+// glass 50 % longer.) What the page and the painter say to each other:
 //
 //   page -> painter  {t: 'canvases', c: {id: OffscreenCanvas}}    once, transferred
 //                    {t: 'size', id, w, h, dpr}                   a canvas's size in device pixels
@@ -20,6 +20,11 @@
 const IN_RANGE = 2;
 const WINDOW_MS = 10000;          // the plots' scrolling window
 const STATUS_MS = 200;            // the page hears the phase at once, the rest this often
+// The plots are drawn 30 times a second, every other display frame at 60 Hz (the pad every frame
+// it changes): each drawing hands the compositor the plots' pixels anew, work a machine without a
+// GPU does on its processor. The time from a sample to its point on screen grows by 8 ms on
+// average (the target allows 50 ms at the 95th percentile).
+const PLOT_PERIOD_MS = 1000 / 30 - 4;
 const C = ['#4f9de0', '#e0a43a', '#3fb37f', '#c678dd', '#e05a4f', '#56b6c2'];
 const now = () => performance.timeOrigin + performance.now();
 
@@ -40,31 +45,31 @@ class Surface {
 
 class Strip {
   // A scrolling plot of the last WINDOW_MS of `series` (name, colour, dashed) against page time;
-  // `fixed` is a range the axis always shows; with `centre`, series i is drawn less the window's
-  // mean of series centre[i] (a position's few millimetres of motion, not its place in the cell).
+  // `fixed` is a range the axis always shows; with `centre`, series i is drawn less the mean of
+  // series centre[i] when the axis was last set (a position's few millimetres of motion, not its
+  // place in the cell).
+  //
+  // Drawn incrementally: the traces live on their own layer, which each frame scrolls left by
+  // whole pixels and gets only the segments new since the last frame; the visible canvas is that
+  // layer and the labels. Redrawing every point of every series each frame cost a machine without
+  // a GPU more than half a core (16 series of 1 000 points, 30 times a second). The whole layer is
+  // redrawn only when the axis must change: the data left it, or uses under a third of it, or the
+  // canvas was resized.
   constructor(series, fixed, centre) {
     this.surface = new Surface(); this.series = series; this.fixed = fixed; this.centre = centre;
-    this.t = []; this.v = []; this.head = 0;
+    this.t = []; this.v = []; this.head = 0; this.base = 0;
     this.offset = new Float64Array(series.length);
+    this.layer = null; this.lo = 0; this.hi = 1; this.t0 = 0;
+    // The next sample to draw (counted over all pushed) and each series' dash phase.
+    this.next = 0; this.dash = new Float64Array(series.length);
+    this.full = 0;
   }
   push(t, values) { this.t.push(t); this.v.push(values); }
-  draw(at) {
-    const s = this.surface;
-    if (!s.ready()) return;
-    const cut = at - WINDOW_MS;
-    while (this.head < this.t.length && this.t[this.head] < cut) this.head++;
-    if (this.head > 2048) { this.t = this.t.slice(this.head); this.v = this.v.slice(this.head); this.head = 0; }
-    const n = this.t.length - this.head, off = this.offset;
-    off.fill(0);
-    if (this.centre && n) {
-      const sum = new Float64Array(this.series.length);
-      for (let k = this.head; k < this.t.length; k++) for (let j = 0; j < sum.length; j++) sum[j] += this.v[k][j];
-      for (let i = 0; i < off.length; i++) off[i] = sum[this.centre[i]] / n;
-    }
-    const { g, W, H, dpr } = s;
-    g.clearRect(0, 0, W, H);
+  // The window's range with the offsets now in force.
+  range(from) {
     let lo = Infinity, hi = -Infinity;
-    for (let k = this.head; k < this.t.length; k++) {
+    const off = this.offset;
+    for (let k = from; k < this.t.length; k++) {
       const v = this.v[k];
       for (let i = 0; i < v.length; i++) {
         const x = v[i] - off[i];
@@ -72,26 +77,110 @@ class Strip {
       }
     }
     if (this.fixed) { lo = Math.min(lo, this.fixed[0]); hi = Math.max(hi, this.fixed[1]); }
+    return [lo, hi];
+  }
+  draw(at) {
+    const s = this.surface;
+    if (!s.ready()) return;
+    const { W, H } = s, cut = at - WINDOW_MS;
+    while (this.head < this.t.length && this.t[this.head] < cut) this.head++;
+    if (this.head > 2048) {
+      this.t = this.t.slice(this.head); this.v = this.v.slice(this.head); this.base += this.head; this.head = 0;
+    }
+    let [lo, hi] = this.range(this.head);
+    const span = this.hi - this.lo;
+    const rescale = s.resized || !this.layer || (Number.isFinite(lo) &&
+      (lo < this.lo || hi > this.hi || (hi - lo) < span / 3));
+    if (rescale) this.redraw(at, lo, hi); else this.scroll(at);
+    this.label();
+  }
+  // The whole layer anew: the offsets, the axis (a quarter of the data's range spare on each
+  // side, so that a drifting signal rescales seldom) and every point in the window.
+  redraw(at, lo, hi) {
+    const s = this.surface, { W, H } = s;
+    s.resized = false;
+    this.full++;
+    const n = this.t.length - this.head, off = this.offset;
+    off.fill(0);
+    if (this.centre && n) {
+      const sum = new Float64Array(this.series.length);
+      for (let k = this.head; k < this.t.length; k++) for (let j = 0; j < sum.length; j++) sum[j] += this.v[k][j];
+      for (let i = 0; i < off.length; i++) off[i] = sum[this.centre[i]] / n;
+      [lo, hi] = this.range(this.head);
+    }
     if (!Number.isFinite(lo)) { lo = 0; hi = 1; }
     if (hi - lo < 1e-6) { hi += 0.5; lo -= 0.5; }
-    const pad = 0.08 * (hi - lo); lo -= pad; hi += pad;
-    const X = (t) => (t - cut) / WINDOW_MS * W, Y = (v) => H - (v - lo) / (hi - lo) * H;
-    g.strokeStyle = '#2c313a'; g.lineWidth = 1;
-    if (lo < 0 && hi > 0) { g.beginPath(); g.moveTo(0, Y(0)); g.lineTo(W, Y(0)); g.stroke(); }
+    const pad = 0.25 * (hi - lo);
+    this.lo = lo - pad; this.hi = hi + pad;
+    if (!this.layer || this.layer.width !== W || this.layer.height !== H) this.layer = new OffscreenCanvas(W, H);
+    const g = this.layer.getContext('2d');
+    g.clearRect(0, 0, W, H);
+    // The layer's left edge: the window's start, on a whole pixel of time.
+    const msPerPx = WINDOW_MS / W;
+    this.t0 = Math.floor((at - WINDOW_MS) / msPerPx) * msPerPx;
+    this.zero(g, 0, W);
+    this.dash.fill(0);
+    this.next = this.base + this.head;
+    this.segments(g);
+  }
+  // The layer moved left by the whole pixels the time has advanced, and the new segments drawn.
+  scroll(at) {
+    const { W, H } = this.surface, g = this.layer.getContext('2d');
+    const msPerPx = WINDOW_MS / W;
+    const shift = Math.floor((at - WINDOW_MS - this.t0) / msPerPx);
+    if (shift > 0) {
+      if (shift < W) {
+        g.globalCompositeOperation = 'copy';
+        g.drawImage(this.layer, -shift, 0);
+        g.globalCompositeOperation = 'source-over';
+      } else {
+        g.clearRect(0, 0, W, H);
+      }
+      this.t0 += shift * msPerPx;
+      this.zero(g, Math.max(0, W - shift), W);
+    }
+    this.segments(g);
+  }
+  // The zero line between x0 and x1, if the axis holds zero.
+  zero(g, x0, x1) {
+    if (!(this.lo < 0 && this.hi > 0)) return;
+    const y = this.Y(0);
+    g.strokeStyle = '#2c313a'; g.lineWidth = 1; g.setLineDash([]);
+    g.beginPath(); g.moveTo(x0, y); g.lineTo(x1, y); g.stroke();
+  }
+  Y(v) { return this.surface.H - (v - this.lo) / (this.hi - this.lo) * this.surface.H; }
+  // Every series from its last drawn sample to the newest (joined to the one before).
+  segments(g) {
+    const { W, dpr } = this.surface, off = this.offset, t0 = this.t0;
+    const X = (t) => (t - t0) / WINDOW_MS * W;
+    const from = Math.max(this.head, this.next - this.base - 1), to = this.t.length;
+    if (to - from < 2) return;
     this.series.forEach((sr, i) => {
-      g.strokeStyle = sr.colour; g.lineWidth = 1.5 * dpr; g.setLineDash(sr.dashed ? [4 * dpr, 3 * dpr] : []);
+      g.strokeStyle = sr.colour; g.lineWidth = 1.5 * dpr;
+      g.setLineDash(sr.dashed ? [4 * dpr, 3 * dpr] : []);
+      g.lineDashOffset = this.dash[i];
       g.beginPath();
-      let started = false;
-      for (let k = this.head; k < this.t.length; k++) {
+      let started = false, px = 0, py = 0, len = 0;
+      for (let k = from; k < to; k++) {
         const x = this.v[k][i] - off[i];
         if (!Number.isFinite(x)) { started = false; continue; }
-        if (started) g.lineTo(X(this.t[k]), Y(x)); else { g.moveTo(X(this.t[k]), Y(x)); started = true; }
+        const cx = X(this.t[k]), cy = this.Y(x);
+        if (started) { g.lineTo(cx, cy); len += Math.hypot(cx - px, cy - py); } else { g.moveTo(cx, cy); started = true; }
+        px = cx; py = cy;
       }
       g.stroke();
+      this.dash[i] += len;
     });
     g.setLineDash([]);
+    this.next = this.base + to;
+  }
+  // The visible canvas: the layer, the axis's ends and the legend.
+  label() {
+    const { g, W, H, dpr } = this.surface;
+    g.clearRect(0, 0, W, H);
+    g.drawImage(this.layer, 0, 0);
     g.fillStyle = '#8a919c'; g.font = `${10 * dpr}px system-ui, sans-serif`;
-    g.fillText(hi.toPrecision(3), W - 48 * dpr, 12 * dpr); g.fillText(lo.toPrecision(3), W - 48 * dpr, H - 4 * dpr);
+    g.fillText(this.hi.toPrecision(3), W - 48 * dpr, 12 * dpr); g.fillText(this.lo.toPrecision(3), W - 48 * dpr, H - 4 * dpr);
     let x = 6 * dpr;
     for (const sr of this.series) { g.fillStyle = sr.colour; g.fillText(sr.name, x, H - 4 * dpr); x += (sr.name.length * 6 + 10) * dpr; }
   }
@@ -207,11 +296,15 @@ onmessage = (e) => {
   }
 };
 
+let plotsDrawnAt = 0;
 function paint() {
   const at = now();
-  for (const p of Object.values(plots)) p.draw(at);
   drawPad();
-  if (newestRow !== null) {
+  if (at - plotsDrawnAt >= PLOT_PERIOD_MS) {
+    plotsDrawnAt = at;
+    for (const p of Object.values(plots)) p.draw(at);
+  }
+  if (newestRow !== null && plotsDrawnAt === at) {
     // The newest feedback now on screen: its age is the feedback-to-plot latency.
     plotLatencies.push(at - newestRow);
     newestRow = null;

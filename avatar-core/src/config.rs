@@ -416,6 +416,21 @@ pub struct ConsoleSection {
     pub fec_media_packets: u32,
     /// ... and repair packets per block.
     pub fec_repair_packets: u32,
+    /// `[min, max]` ms: the playout-delay RTP header extension on every video packet, the range
+    /// the browser may hold a frame for between its arrival and showing it (10 ms steps, at most
+    /// 40 950). `[0, 0]` shows each frame as soon as it is decoded, without a jitter buffer;
+    /// `[]` leaves the delay to the browser.
+    pub playout_delay_ms: Vec<u32>,
+}
+
+impl ConsoleSection {
+    /// `playout_delay_ms` in the extension's 10 ms units, if set.
+    pub fn playout_delay_10ms(&self) -> Option<(u16, u16)> {
+        match self.playout_delay_ms[..] {
+            [min, max] => Some(((min / 10) as u16, (max / 10) as u16)),
+            _ => None,
+        }
+    }
 }
 
 /// `[operator]`: the simulated operator of `avatar study sim` (tablet-io's `operator:SHAPE:SEED`
@@ -856,6 +871,18 @@ impl Config {
                 format!("{} must be at least 1 and at most fec_media_packets", c.fec_repair_packets),
             );
         }
+        match c.playout_delay_ms[..] {
+            [] => {}
+            [min, max] if min <= max && max <= 40_950 && min % 10 == 0 && max % 10 == 0 => {}
+            ref d => {
+                return bad(
+                    "console.playout_delay_ms",
+                    format!(
+                        "{d:?} is not [] or [min, max] with min <= max <= 40950 in steps of 10 ms (the extension's units)"
+                    ),
+                );
+            }
+        }
         Ok(())
     }
 
@@ -1098,6 +1125,20 @@ mod tests {
         let text = default_text().replace("mode = \"lockstep\"", "mode = \"fast\"");
         let e = parse(&text).unwrap_err().to_string();
         assert!(e.contains("fast"), "{e}");
+    }
+
+    #[test]
+    fn the_playout_delay_is_a_range_in_the_extensions_steps_or_nothing() {
+        let line = "playout_delay_ms = [0, 0]";
+        assert!(default_text().contains(line));
+        assert_eq!(parse(&default_text()).unwrap().console.playout_delay_10ms(), Some((0, 0)));
+        let with = |v: &str| parse(&default_text().replace(line, &format!("playout_delay_ms = {v}")));
+        assert_eq!(with("[]").unwrap().console.playout_delay_10ms(), None);
+        assert_eq!(with("[20, 100]").unwrap().console.playout_delay_10ms(), Some((2, 10)));
+        for bad in ["[100, 20]", "[0, 41000]", "[5, 10]", "[0]", "[0, 10, 20]"] {
+            let e = with(bad).unwrap_err().to_string();
+            assert!(e.contains("console.playout_delay_ms") && e.contains("steps of 10 ms"), "{bad}: {e}");
+        }
     }
 
     #[test]

@@ -46,6 +46,16 @@ const PEN_RING: usize = 512;
 /// `PenTarget::source` of the page's samples (tablet-io's `SourceKind::Console`).
 const PAGE_SOURCE: u32 = 3;
 
+/// A published page sample's times, CLOCK_MONOTONIC ns: its pointer event, the page's send of
+/// its message, that message's arrival, its publication on `console/pen`.
+#[derive(Debug, Clone, Copy)]
+struct PenTimes {
+    event: u64,
+    sent: u64,
+    arrived: u64,
+    published: u64,
+}
+
 /// What a cycle has to say.
 #[derive(Debug)]
 pub enum Note {
@@ -100,15 +110,20 @@ pub struct Bridge {
     last_state_sent: Instant,
     last_heard: Option<Instant>,
     last_video_seq: Option<u64>,
-    /// Published page samples (time zeroed) with their page event time, newest last.
-    /// ... and when the console published it, ns.
-    pens: VecDeque<(TabletSample, u64, u64)>,
+    /// Published page samples (time zeroed), newest last, with their times.
+    pens: VecDeque<(TabletSample, PenTimes)>,
     last_matched: Option<TabletSample>,
     pen_to_target: Histogram,
     /// Its two parts: the pointer event to the console's publication (the browser, its main
     /// thread, the WebSocket), and that to the pen target (shared memory, tablet-io's 5 ms step).
     pen_to_console: Histogram,
     console_to_target: Histogram,
+    /// The first part's own parts: the event to the page's send (the page's main thread), the
+    /// send to the message's arrival (the WebSocket and the console's web thread), the arrival to
+    /// the publication (the channel to this task).
+    event_to_send: Histogram,
+    send_to_arrival: Histogram,
+    arrival_to_publish: Histogram,
     pen_samples: u64,
     pen_send_failures: u64,
     keys: u64,
@@ -157,6 +172,9 @@ impl Bridge {
             pen_to_target: Histogram::new(10_000_000),
             pen_to_console: Histogram::new(10_000_000),
             console_to_target: Histogram::new(10_000_000),
+            event_to_send: Histogram::new(10_000_000),
+            send_to_arrival: Histogram::new(10_000_000),
+            arrival_to_publish: Histogram::new(10_000_000),
             pen_samples: 0,
             pen_send_failures: 0,
             keys: 0,
@@ -172,14 +190,19 @@ impl Bridge {
         let mut next = self.from_web.recv_timeout(Duration::from_millis(1)).ok();
         while let Some(m) = next {
             match m {
-                ToRobot::Pen(p) => {
+                ToRobot::Pen { pen: p, sent_ns, arrived_ns } => {
                     self.finished |= p.finished == 1;
                     self.pen_samples += 1;
                     if self.pens.len() == PEN_RING {
                         self.pens.pop_front();
                     }
-                    let published_ns = shm_types::ipc::monotonic_ns();
-                    self.pens.push_back((TabletSample { time_ns: 0, ..p.sample }, p.page_event_ns, published_ns));
+                    let times = PenTimes {
+                        event: p.page_event_ns,
+                        sent: sent_ns,
+                        arrived: arrived_ns,
+                        published: shm_types::ipc::monotonic_ns(),
+                    };
+                    self.pens.push_back((TabletSample { time_ns: 0, ..p.sample }, times));
                     if self.pen_out.send(p).is_err() {
                         self.pen_send_failures += 1;
                     }
@@ -267,14 +290,21 @@ impl Bridge {
             let values = TabletSample { time_ns: 0, ..*s };
             if t.source == PAGE_SOURCE
                 && self.last_matched != Some(values)
-                && let Some(&(_, event_ns, published_ns)) = self.pens.iter().rev().find(|(v, ..)| *v == values)
+                && let Some(&(_, at)) = self.pens.iter().rev().find(|(v, _)| *v == values)
             {
                 self.last_matched = Some(values);
                 let stamp = t.header.stamp_ns;
-                if event_ns > 0 && stamp >= published_ns && published_ns >= event_ns {
-                    self.pen_to_target.record_ns(stamp - event_ns);
-                    self.pen_to_console.record_ns(published_ns - event_ns);
-                    self.console_to_target.record_ns(stamp - published_ns);
+                if at.event > 0 && stamp >= at.published && at.published >= at.event {
+                    self.pen_to_target.record_ns(stamp - at.event);
+                    self.pen_to_console.record_ns(at.published - at.event);
+                    self.console_to_target.record_ns(stamp - at.published);
+                    // The page's clock and this host's agree to the clock offset's estimate
+                    // (exact on one host); a part that comes out negative is left out.
+                    if at.event <= at.sent && at.sent <= at.arrived && at.arrived <= at.published {
+                        self.event_to_send.record_ns(at.sent - at.event);
+                        self.send_to_arrival.record_ns(at.arrived - at.sent);
+                        self.arrival_to_publish.record_ns(at.published - at.arrived);
+                    }
                 }
             }
         }
@@ -377,9 +407,13 @@ impl Task for Bridge {
             pen_to_target_ms: Latency::of(&self.pen_to_target),
             pen_to_console_ms: Latency::of(&self.pen_to_console),
             console_to_target_ms: Latency::of(&self.console_to_target),
+            pen_event_to_send_ms: Latency::of(&self.event_to_send),
+            pen_send_to_arrival_ms: Latency::of(&self.send_to_arrival),
+            pen_arrival_to_publish_ms: Latency::of(&self.arrival_to_publish),
             glass_to_glass_ms: Latency::of(&web.glass_to_glass),
             feedback_to_plot_ms: Latency::of(&web.plot),
             receiver: web.receiver.clone(),
+            pages_with_playout_delay: web.pages_with_playout_delay,
         })
     }
 
@@ -410,6 +444,8 @@ pub struct WebStats {
     pub plot: Histogram,
     /// The last `getStats()` figures of each page, by connection number.
     pub receiver: serde_json::Map<String, Value>,
+    /// Pages whose browser took the playout-delay extension in its answer.
+    pub pages_with_playout_delay: u64,
 }
 
 impl Default for WebStats {
@@ -419,6 +455,7 @@ impl Default for WebStats {
             glass_to_glass: Histogram::new(10_000_000),
             plot: Histogram::new(10_000_000),
             receiver: serde_json::Map::new(),
+            pages_with_playout_delay: 0,
         }
     }
 }

@@ -33,8 +33,10 @@ use shm_types::ConsolePen;
 /// What the web side asks the shared-memory side to send.
 #[derive(Debug, Clone, Copy)]
 pub enum ToRobot {
-    /// A pen sample of the driving page, for tablet-io.
-    Pen(ConsolePen),
+    /// A pen sample of the driving page, for tablet-io, with the page's send of its message and
+    /// that message's arrival here (CLOCK_MONOTONIC ns, the send through the page's clock), for
+    /// the latency's parts.
+    Pen { pen: ConsolePen, sent_ns: u64, arrived_ns: u64 },
     /// A camera key of the driving page, for the planner.
     Key { key: u8, client: u32 },
     /// A page lost the picture or just joined: the camera's next frame is an IDR.

@@ -140,6 +140,7 @@ fn run() -> Result<(), String> {
             fec: cfg.console.fec,
             fec_media_packets: cfg.console.fec_media_packets,
             fec_repair_packets: cfg.console.fec_repair_packets,
+            playout_delay: cfg.console.playout_delay_10ms(),
         },
         page_config: Arc::new(page_config),
         questionnaire: questionnaire.map(|q| Arc::new((q, out.clone()))),

@@ -57,6 +57,12 @@ pub struct ConsoleSummary {
     /// the WebSocket), and that to the pen target (shared memory and tablet-io's 5 ms step).
     pub pen_to_console_ms: Latency,
     pub console_to_target_ms: Latency,
+    /// The first part's parts: the event to the page's send of it (the page's main thread), the
+    /// send to its arrival (the WebSocket, the console's web thread), the arrival to the
+    /// publication (the channel between the console's two sides).
+    pub pen_event_to_send_ms: Latency,
+    pub pen_send_to_arrival_ms: Latency,
+    pub pen_arrival_to_publish_ms: Latency,
     /// A frame's render start to the page presenting it (`[camera] stamp_frame_number` on; the
     /// browser on this host).
     pub glass_to_glass_ms: Latency,
@@ -64,6 +70,9 @@ pub struct ConsoleSummary {
     pub feedback_to_plot_ms: Latency,
     /// The last `getStats()` inbound video figures of each page, by connection number.
     pub receiver: serde_json::Map<String, serde_json::Value>,
+    /// Pages whose browser took the playout-delay extension (`console.playout_delay_ms`) in its
+    /// answer: their frames are shown within that delay.
+    pub pages_with_playout_delay: u64,
 }
 
 impl Summary for ConsoleSummary {

@@ -30,9 +30,11 @@ use rtc::peer_connection::configuration::media_engine::{
 use rtc::peer_connection::sdp::RTCSessionDescription;
 use rtc::rtcp::payload_feedbacks::full_intra_request::FullIntraRequest;
 use rtc::rtcp::payload_feedbacks::picture_loss_indication::PictureLossIndication;
+use rtc::rtp::extension::HeaderExtension;
+use rtc::rtp::extension::playout_delay_extension::PlayoutDelayExtension;
 use rtc::rtp_transceiver::rtp_sender::{
     RTCPFeedback, RTCRtpCodec, RTCRtpCodecParameters, RTCRtpCodingParameters, RTCRtpEncodingParameters,
-    RTCRtpFecParameters, RTCRtpRtxParameters, RtpCodecKind,
+    RTCRtpFecParameters, RTCRtpHeaderExtensionCapability, RTCRtpRtxParameters, RtpCodecKind,
 };
 use rtc::rtp_transceiver::{PayloadType, SSRC};
 use rtc::sansio::Protocol;
@@ -63,6 +65,8 @@ pub struct VideoSettings {
     pub fec: bool,
     pub fec_media_packets: u32,
     pub fec_repair_packets: u32,
+    /// The playout-delay extension's `(min, max)` in 10 ms units, if any.
+    pub playout_delay: Option<(u16, u16)>,
 }
 
 /// What a page's connection reports to its WebSocket task.
@@ -176,7 +180,15 @@ pub struct Peer {
     waiting_for_idr: bool,
     last_sent: Option<Instant>,
     last_keyframe_request: Option<Instant>,
+    playout_delay: Option<(u16, u16)>,
 }
+
+/// The playout-delay extension (<http://www.webrtc.org/experiments/rtp-hdrext/playout-delay>):
+/// negotiated in the offer, carried by every packet. Chromium with a maximum of 0 hands each
+/// frame to the compositor as soon as it is decoded, bypassing its jitter buffer (on this
+/// project's test machine, a 720p stream's glass to glass went from 61-69 ms to 24-34 ms at the
+/// median, the jitter buffer from 17-27 ms to 1 ms).
+const PLAYOUT_DELAY_URI: &str = "http://www.webrtc.org/experiments/rtp-hdrext/playout-delay";
 
 /// Randomness for the SSRCs, from the kernel.
 fn random_u32() -> u32 {
@@ -195,6 +207,15 @@ impl Peer {
         media
             .register_codec(codec(MIME_TYPE_RTX, &format!("apt={H264_PT}"), vec![], RTX_PT), RtpCodecKind::Video)
             .map_err(|e| err("RTX codec", e))?;
+        if settings.playout_delay.is_some() {
+            media
+                .register_header_extension(
+                    RTCRtpHeaderExtensionCapability { uri: PLAYOUT_DELAY_URI.into() },
+                    RtpCodecKind::Video,
+                    None,
+                )
+                .map_err(|e| err("playout-delay extension", e))?;
+        }
         let mut registry = Registry::new()
             .with(Slot::from(14_000), KeyframeRequests { read: VecDeque::new(), write: VecDeque::new() });
         if settings.fec {
@@ -270,6 +291,7 @@ impl Peer {
             waiting_for_idr: true,
             last_sent: None,
             last_keyframe_request: None,
+            playout_delay: settings.playout_delay,
         })
     }
 
@@ -285,9 +307,12 @@ impl Peer {
         self.pc.local_description().await
     }
 
-    /// The page's answer.
-    pub async fn answer(&self, sdp: RTCSessionDescription) -> Result<(), String> {
-        self.pc.set_remote_description(sdp).await.map_err(|e| format!("the page's answer: {e}"))
+    /// The page's answer; whether it took the playout-delay extension (if offered).
+    pub async fn answer(&self, sdp: RTCSessionDescription) -> Result<bool, String> {
+        let playout_delay = self.playout_delay.is_some()
+            && sdp.sdp.lines().any(|l| l.starts_with("a=extmap:") && l.contains(PLAYOUT_DELAY_URI));
+        self.pc.set_remote_description(sdp).await.map_err(|e| format!("the page's answer: {e}"))?;
+        Ok(playout_delay)
     }
 
     /// The video track (its events, the keyframe requests the interceptor marked, are read on a
@@ -321,8 +346,11 @@ impl Peer {
         // the first).
         let duration = self.last_sent.map_or(Duration::from_millis(33), |t| now - t);
         self.last_sent = Some(now);
-        self.track
-            .sample_writer(self.ssrc, self.payload_type)
+        let mut writer = self.track.sample_writer(self.ssrc, self.payload_type);
+        if let Some((min, max)) = self.playout_delay {
+            writer = writer.with_extension(HeaderExtension::PlayoutDelay(PlayoutDelayExtension::new(min, max)));
+        }
+        writer
             .write_sample(&Sample { data: frame.data.clone(), duration, ..Sample::new(now) })
             .await
             .map_err(|e| format!("sending frame {}: {e}", frame.number))?;

@@ -193,13 +193,15 @@ async fn page(mut socket: WebSocket, app: App, id: u32, role: Role) {
                         for p in s {
                             let sample = p.to_tablet(page_clock.to_mono_ns(p.1));
                             last_sample = Some(sample);
-                            let _ = app.to_robot.send(ToRobot::Pen(ConsolePen {
+                            let pen = ConsolePen {
                                 sample,
                                 seq: p.0,
                                 page_event_ns: clocks.page_to_mono_ns(p.1),
                                 client: id,
                                 ..Default::default()
-                            }));
+                            };
+                            let sent_ns = clocks.page_to_mono_ns(sent_ms);
+                            let _ = app.to_robot.send(ToRobot::Pen { pen, sent_ns, arrived_ns });
                         }
                     }
                     FromPage::Finish => {
@@ -207,7 +209,8 @@ async fn page(mut socket: WebSocket, app: App, id: u32, role: Role) {
                         sample.buttons &= !TOUCH;
                         sample.pressure = 0.0;
                         sample.time_ns = arrived_ns;
-                        let _ = app.to_robot.send(ToRobot::Pen(ConsolePen { sample, finished: 1, client: id, ..Default::default() }));
+                        let pen = ConsolePen { sample, finished: 1, client: id, ..Default::default() };
+                        let _ = app.to_robot.send(ToRobot::Pen { pen, sent_ns: 0, arrived_ns });
                     }
                     FromPage::Key { k } => match k.as_bytes() {
                         [b] if CAMERA_KEYS.as_bytes().contains(&b.to_ascii_lowercase()) => {
@@ -219,8 +222,15 @@ async fn page(mut socket: WebSocket, app: App, id: u32, role: Role) {
                     },
                     FromPage::Answer { sdp } => match serde_json::from_value(sdp) {
                         Ok(sdp) => {
-                            if let Err(e) = peer.answer(sdp).await {
-                                let _ = send(&mut socket, &json!({"t": "error", "why": e})).await;
+                            match peer.answer(sdp).await {
+                                Ok(playout_delay) => {
+                                    if let Ok(mut w) = app.shared.web.lock() {
+                                        w.pages_with_playout_delay += u64::from(playout_delay);
+                                    }
+                                }
+                                Err(e) => {
+                                    let _ = send(&mut socket, &json!({"t": "error", "why": e})).await;
+                                }
                             }
                         }
                         Err(e) => {
@@ -341,7 +351,8 @@ async fn leave(app: &App, id: u32, last_sample: Option<TabletSample>) {
         sample.buttons &= !TOUCH;
         sample.pressure = 0.0;
         sample.time_ns = shm_types::ipc::monotonic_ns();
-        let _ = app.to_robot.send(ToRobot::Pen(ConsolePen { sample, client: id, left: 1, ..Default::default() }));
+        let pen = ConsolePen { sample, client: id, left: 1, ..Default::default() };
+        let _ = app.to_robot.send(ToRobot::Pen { pen, sent_ns: 0, arrived_ns: shm_types::ipc::monotonic_ns() });
     }
     if was_driver {
         app.driver.send_replace(next);

@@ -3,10 +3,11 @@
 //! the video's packets on loopback).
 //!
 //! ```text
-//! cargo bench -p tests --bench console -- [SECONDS=20] [LOSSES=0,1,3,5] [FEC=on,off] [SIZE=1280x720]
+//! cargo bench -p tests --bench console -- [SECONDS=20] [LOSSES=0,1,3,5] [FEC=on,off] [SIZE=1280x720] [PLAYOUT=0,0]
 //! ```
 //! For each FEC setting and loss: `avatar console live --mode realtime` at SIZE (1280 x 720) with the
-//! frame number stamped into every frame, the loss applied to every UDP packet the console sends
+//! frame number stamped into every frame, `console.playout_delay_ms` = [PLAYOUT] (`none`: `[]`), the
+//! shipped cores and priorities (the stack alone on the machine, as a user runs it), the loss applied to every UDP packet the console sends
 //! (`nft ... numgen random mod 100 < LOSS drop`, so media, RTX, FEC and RTCP alike), the page
 //! opened, a circle drawn with the pen for SECONDS, the drawing finished; then what the page and
 //! the console measured:
@@ -17,7 +18,8 @@
 //! - packets: dropped on the wire (nftables' counter), lost as the receiver counts them at the end
 //!   (`packetsLost`: neither recovered by FEC nor retransmitted), FEC packets received,
 //!   retransmissions received, NACKs sent,
-//! - pen to robot: a pointer event to the first pen target tablet-io published from it,
+//! - pen to robot: a pointer event to the first pen target tablet-io published from it, and its
+//!   parts (the page's thread, the WebSocket, the console, tablet-io),
 //! - feedback to plot: rt-control's feedback published to the page drawing it.
 //!
 //! The rows go to stdout as a table and to `target/console-bench.json`.
@@ -28,7 +30,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
 use tests::cdp::{Browser, Tab};
-use tests::{Draw, config, root, scratch};
+use tests::{Draw, config_as_shipped, root, scratch};
 
 /// The UDP port of the video's ICE candidate, so that nftables can drop what leaves it.
 const UDP_PORT: u16 = 50_555;
@@ -71,11 +73,12 @@ fn pad(b: &mut Browser, tab: &Tab) -> [f64; 4] {
     [0, 1, 2, 3].map(|i| v[i].as_f64().unwrap())
 }
 
-fn run(fec: bool, loss: u32, seconds: f64, (width, height): (u32, u32)) -> Value {
+fn run(fec: bool, loss: u32, seconds: f64, (width, height): (u32, u32), playout: &str) -> Value {
     let dir = scratch(&format!("bench-console-{}-{loss}", if fec { "fec" } else { "nofec" }));
-    let cfg = config(
+    let cfg = config_as_shipped(
         &dir,
         &[
+            ("playout_delay_ms = [0, 0]", &format!("playout_delay_ms = {playout}")),
             ("resolution = [320, 180]", &format!("resolution = [{width}, {height}]")),
             ("stamp_frame_number = false", "stamp_frame_number = true"),
             ("udp_port = 0 ", &format!("udp_port = {UDP_PORT} ")),
@@ -140,6 +143,12 @@ fn run(fec: bool, loss: u32, seconds: f64, (width, height): (u32, u32)) -> Value
         "pen_to_target_ms": c["pen_to_target_ms"],
         "pen_to_console_ms": c["pen_to_console_ms"],
         "console_to_target_ms": c["console_to_target_ms"],
+        "pen_event_to_send_ms": c["pen_event_to_send_ms"],
+        "pen_send_to_arrival_ms": c["pen_send_to_arrival_ms"],
+        "pen_arrival_to_publish_ms": c["pen_arrival_to_publish_ms"],
+        "pen_event_to_send_ms": c["pen_event_to_send_ms"],
+        "pen_send_to_arrival_ms": c["pen_send_to_arrival_ms"],
+        "pen_arrival_to_publish_ms": c["pen_arrival_to_publish_ms"],
         "feedback_to_plot_ms": c["feedback_to_plot_ms"],
         "longest_frame_gap_ms": page["longestFrameGapMs"],
         "frame_gaps_over_200ms": page["framesGapsOver200ms"],
@@ -148,11 +157,11 @@ fn run(fec: bool, loss: u32, seconds: f64, (width, height): (u32, u32)) -> Value
         "packets_received": v["packetsReceived"], "packets_dropped_on_the_wire": wire, "packets_lost": v["packetsLost"],
         "fec_packets_received": v["fecPacketsReceived"], "fec_packets_discarded": v["fecPacketsDiscarded"],
         "retransmitted_packets_received": v["retransmittedPacketsReceived"], "nack_count": v["nackCount"],
-        "pli_count": v["pliCount"],
+        "pli_count": v["pliCount"], "pages_with_playout_delay": c["pages_with_playout_delay"],
         "tracking_rms_mm": m["tracking_rms_mm"], "ink_coverage": m["ink_coverage"],
         // Where glass to glass goes: the camera's render and encode, the frames it had to skip
         // (behind its 30 Hz clock), the browser's jitter buffer per frame.
-        "size": [width, height],
+        "size": [width, height], "playout_delay_ms": playout,
         "camera_render_ms": cam["render_ms"], "camera_encode_ms": cam["encode_ms"],
         "camera_frames": cam["frames"], "camera_skipped_frames": cam["skipped_frames"],
         "jitter_buffer_ms": jitter_buffer_ms,
@@ -169,10 +178,14 @@ fn main() {
         .get(3)
         .map_or(Some((1280, 720)), |s| s.split_once('x').and_then(|(w, h)| Some((w.parse().ok()?, h.parse().ok()?))))
         .expect("SIZE is WIDTHxHEIGHT, say 640x360");
+    let playout = match args.get(4).map_or("0,0", String::as_str) {
+        "none" => "[]".to_string(),
+        p => format!("[{p}]"),
+    };
     let mut rows = Vec::new();
     for &fec in &fecs {
         for &loss in &losses {
-            let row = run(fec, loss, seconds, size);
+            let row = run(fec, loss, seconds, size, &playout);
             eprintln!("{row}");
             rows.push(row);
         }

@@ -66,28 +66,42 @@ fn remove_earlier_runs(base: &Path, tag: &str) {
 /// A copy of `config/avatar.toml` in `dir` with absolute paths, no real-time scheduling (tests
 /// run side by side on two cores), and `edits` applied as (exact text, replacement) pairs.
 pub fn config(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
+    config_with(dir, edits, true)
+}
+
+/// [`config`] with the shipped cores and priorities kept (SCHED_FIFO as root in realtime): for a
+/// bench that runs one stack alone, as a user would.
+pub fn config_as_shipped(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
+    config_with(dir, edits, false)
+}
+
+fn config_with(dir: &Path, edits: &[(&str, &str)], unpinned: bool) -> PathBuf {
     let mut text = std::fs::read_to_string(root().join("config/avatar.toml")).unwrap();
     let assets = root().join("robot-model/assets");
-    let base = [
+    let paths = [
         (
             "\"../robot-model/assets/avatar_panda/urdf/panda.urdf\"",
             format!("\"{}\"", assets.join("avatar_panda/urdf/panda.urdf").display()),
         ),
         ("[\"../robot-model/assets\"]", format!("[\"{}\"]", assets.display())),
-        ("core = 0 ", "core = -1 ".to_string()),
-        ("priority = 80 ", "priority = 0 ".to_string()),
+    ];
+    // Every process of the test stack runs SCHED_OTHER and unpinned (all occurrences).
+    let processes = [("core = 0 ", "core = -1 ".to_string()), ("priority = 80 ", "priority = 0 ".to_string())];
+    let crowded = [
         // Many stacks share two cores in a test run: a planner can be starved for a quarter of a
         // second, so rt-control waits longer for a camera frame before it goes on without it.
         ("lockstep_wait_ms = 250 ", "lockstep_wait_ms = 1000 ".to_string()),
         // The camera renders and encodes a small view: dozens of stacks share two cores.
         ("resolution = [1280, 720]", "resolution = [320, 180]".to_string()),
     ];
-    // Every process of the test stack runs SCHED_OTHER and unpinned (all occurrences).
-    for (from, to) in base.iter().map(|(f, t)| (*f, t.as_str())) {
+    let all = paths.iter().chain(unpinned.then_some(&processes).into_iter().flatten()).chain(&crowded);
+    for (from, to) in all.map(|(f, t)| (*f, t.as_str())) {
         assert!(text.contains(from), "config/avatar.toml no longer contains {from:?}");
         text = text.replace(from, to);
     }
-    text = text.replace("core = 1\n", "core = -1\n").replace("core = 1 ", "core = -1 ");
+    if unpinned {
+        text = text.replace("core = 1\n", "core = -1\n").replace("core = 1 ", "core = -1 ");
+    }
     for (from, to) in edits.iter().copied() {
         assert!(text.contains(from), "config/avatar.toml no longer contains {from:?}");
         text = text.replacen(from, to, 1);

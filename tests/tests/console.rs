@@ -36,7 +36,8 @@ fn rect(b: &mut Browser, tab: &tests::cdp::Tab) -> [f64; 4] {
 /// the run, the page's URL (with its token), the folder and the run folder.
 fn console(tag: &str, args: &[&str]) -> (Draw, String, std::path::PathBuf, std::path::PathBuf) {
     let dir = scratch(tag);
-    let cfg = config(&dir, &[]);
+    // The frame numbers stamped, for the page's glass to glass (the bench's instrument, tested).
+    let cfg = config(&dir, &[("stamp_frame_number = false", "stamp_frame_number = true")]);
     let out = dir.join("run");
     let mut all = args.to_vec();
     all.extend(["--listen", "127.0.0.1:0", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
@@ -197,6 +198,11 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
     // FlexFEC-03 is negotiated and its repair packets reach the browser (recovering lost ones is
     // bench/console_latency.sh's, under nftables loss).
     assert!(rx.values().all(|s| s["fecPacketsReceived"].as_u64().unwrap_or(0) > 0), "FEC reached every page: {c}");
+    // Every page that received video took the playout-delay extension (frames shown as soon as
+    // decoded), and the pages read the frame numbers the camera stamps (through WebCodecs, the
+    // bench's glass-to-glass instrument).
+    assert!(c["pages_with_playout_delay"].as_u64().unwrap() >= rx.len() as u64, "{c}");
+    assert!(c["glass_to_glass_ms"]["count"].as_u64().unwrap() > 30, "the page read the stamped frame numbers: {c}");
     assert!(c["feedback_to_plot_ms"]["count"].as_u64().unwrap() > 100, "the page measured its plots: {c}");
     let tablet: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("tablet_io_summary.json")).unwrap()).unwrap();

@@ -98,6 +98,16 @@ impl Sessions {
         a.len() == b.len() && a.iter().zip(b).fold(0u8, |d, (x, y)| d | (x ^ y)) == 0
     }
 
+    /// Whether the page itself may load with `token` (on a non-loopback address only with the
+    /// token; a load turned away is counted with the connections).
+    pub fn may_load(&mut self, token: Option<&str>) -> bool {
+        let ok = !self.token_required || self.is_token(token);
+        if !ok {
+            self.refused.connections += 1;
+        }
+        ok
+    }
+
     /// A page connects with `token`: its number and role, or `None` if it is turned away.
     pub fn admit(&mut self, token: Option<&str>) -> Option<(u32, Role)> {
         let holder = self.is_token(token);
@@ -190,5 +200,9 @@ mod tests {
         assert_eq!(s.admit(Some("secreT")), None);
         assert_eq!(s.refused.connections, 2);
         assert_eq!(s.admit(Some("secret")).map(|(_, r)| r), Some(Role::Driver));
+        assert!(!s.may_load(None) && !s.may_load(Some("secrets")) && s.may_load(Some("secret")));
+        assert_eq!(s.refused.connections, 4);
+        let mut open = Sessions::new("secret".into(), false);
+        assert!(open.may_load(None), "on loopback anyone may load the page and watch");
     }
 }

@@ -63,7 +63,7 @@ pub struct App {
 /// The routes.
 pub fn router(app: App) -> Router {
     Router::new()
-        .route("/", get(|| async { asset("text/html; charset=utf-8", INDEX_HTML) }))
+        .route("/", get(index))
         .route("/console.js", get(|| async { asset("text/javascript; charset=utf-8", CONSOLE_JS) }))
         .route("/painter.js", get(|| async { asset("text/javascript; charset=utf-8", PAINTER_JS) }))
         .route("/console.css", get(|| async { asset("text/css; charset=utf-8", CONSOLE_CSS) }))
@@ -85,6 +85,29 @@ fn asset(kind: &'static str, body: &'static str) -> Response {
     )
         .into_response()
 }
+
+/// The page; on a non-loopback address only with the token, and otherwise a page that says so
+/// (a WebSocket refused by status cannot tell its page why).
+async fn index(Query(q): Query<HashMap<String, String>>, State(app): State<App>) -> Response {
+    let ok = app.shared.sessions.lock().map(|mut s| s.may_load(q.get("token").map(String::as_str)));
+    match ok {
+        Ok(true) => asset("text/html; charset=utf-8", INDEX_HTML),
+        Ok(false) => (
+            StatusCode::UNAUTHORIZED,
+            [(header::CONTENT_TYPE, "text/html; charset=utf-8"), (header::CACHE_CONTROL, "no-store")],
+            NEEDS_TOKEN_HTML,
+        )
+            .into_response(),
+        Err(_) => (StatusCode::INTERNAL_SERVER_ERROR, "the session state was poisoned").into_response(),
+    }
+}
+
+/// What a browser without the token is shown on a console that needs it.
+const NEEDS_TOKEN_HTML: &str = "<!doctype html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>Robot avatar: \
+the session token is needed</title></head><body style=\"font: 16px system-ui, sans-serif; margin: 3rem; max-width: 40rem\">\
+<h1 style=\"font-size: 1.3rem\">This console needs the session token</h1><p>It serves a network address, so only a \
+browser with the session's token may open it. Open the whole address <code>avatar console</code> printed, the one \
+ending in <code>?token=...</code>, or ask the person running the robot for it.</p></body></html>";
 
 async fn open(ws: WebSocketUpgrade, Query(q): Query<HashMap<String, String>>, State(app): State<App>) -> Response {
     let admitted = match app.shared.sessions.lock() {

@@ -10,6 +10,9 @@
 //!   with the token drives again and finishes the drawing.
 //! - A shape in lockstep with `--camera te`: the driving page's camera keys steer the camera, a
 //!   second page with the token watches (its keys refused) until the first leaves, then drives.
+//! - A shape served on a network address (a private one of this host's): the console warns
+//!   that it serves without TLS; the page with the token drives and its video comes over that
+//!   address; a browser without the token gets a page that says it needs it (401), and is counted.
 
 use std::f64::consts::TAU;
 use std::time::Duration;
@@ -297,4 +300,112 @@ fn the_drivers_camera_keys_steer_the_camera_and_a_second_holder_drives_once_the_
     );
     let notes: Vec<&str> = stderr.lines().chain(stdout.lines()).filter(|l| l.contains("key")).collect();
     assert!(p["pressed_keys"].as_u64().unwrap() >= 8, "most stepped the camera: {p}\n{notes:?}");
+}
+
+/// A private network address of this host's own (on `lo`, with global scope: not a loopback
+/// address to the console), so that a console here serves a network address (root, as CI runs;
+/// removed on drop). Each test process has its own.
+struct NetworkAddress {
+    ip: String,
+}
+
+impl NetworkAddress {
+    fn new() -> Self {
+        let pid = std::process::id();
+        let ip = format!("10.213.{}.{}", (pid / 250) % 250, pid % 250 + 2);
+        let o = std::process::Command::new("ip")
+            .args(["addr", "add", &format!("{ip}/32"), "dev", "lo"])
+            .output()
+            .expect("ip (iproute2) runs");
+        let exists = String::from_utf8_lossy(&o.stderr).contains("File exists");
+        assert!(
+            o.status.success() || exists,
+            "ip addr add {ip}/32 dev lo: {} (the test needs root)",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        Self { ip }
+    }
+}
+
+impl Drop for NetworkAddress {
+    fn drop(&mut self) {
+        let _ =
+            std::process::Command::new("ip").args(["addr", "del", &format!("{}/32", self.ip), "dev", "lo"]).output();
+    }
+}
+
+/// The status line of `GET path` from `addr`.
+fn http_status(addr: &str, path: &str) -> String {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n").unwrap();
+    let mut text = String::new();
+    let _ = s.read_to_string(&mut text);
+    text.lines().next().unwrap_or_default().to_string()
+}
+
+#[test]
+fn on_a_network_address_the_page_needs_the_token_and_the_console_warns_without_tls() {
+    let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
+    let net = NetworkAddress::new();
+    let dir = scratch("console-network");
+    let cfg = config(&dir, &[]);
+    let out = dir.join("run");
+    let listen = format!("{}:0", net.ip);
+    let draw = Draw::start_command(
+        "console",
+        &[
+            "circle",
+            "--camera",
+            "st",
+            "--mode",
+            "lockstep",
+            "--listen",
+            &listen,
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &dir,
+    );
+    let warning = draw.wait_for("without TLS");
+    assert!(warning.contains(&net.ip), "{warning}");
+    let line = draw.wait_for("avatar: the operator's page: ");
+    let url = line.split("page: ").nth(1).unwrap().trim().to_string();
+    assert!(url.starts_with(&format!("http://{}:", net.ip)) && url.contains("?token="), "{url}");
+    let bare = url.split("?token").next().unwrap().to_string();
+    let addr = bare.trim_start_matches("http://").trim_end_matches('/').to_string();
+    assert!(http_status(&addr, "/").contains(" 401 "), "the page without the token");
+    assert!(http_status(&addr, "/?token=wrong").contains(" 401 "), "the page with a wrong token");
+    assert!(http_status(&addr, "/console.js").contains(" 200 "), "the assets hold no secret");
+
+    let mut b = Browser::launch(&dir);
+    let tab = b.open(&url);
+    b.wait_for(
+        &tab,
+        "window.avatar && avatar.role === 'driver'",
+        Duration::from_secs(30),
+        "the page with the token drives",
+    );
+    let stranger = b.open(&bare);
+    b.wait_for(
+        &stranger,
+        "!!document.body && document.body.innerText.includes('needs the session token') && !window.avatar",
+        Duration::from_secs(30),
+        "a browser without the token is told it needs it",
+    );
+    b.wait_for(
+        &tab,
+        "!!avatar.video && avatar.video.framesDecoded > 30",
+        Duration::from_secs(120),
+        "the video over the network address decodes",
+    );
+    let (status, stdout, stderr) = draw.finish(Duration::from_secs(240));
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert!(status.success(), "{stdout}\n{stderr}\nmetrics: {m}");
+    let c = &m["console"];
+    assert_eq!(c["pages_connected"], 1, "only the page with the token connected: {c}");
+    assert!(c["refused"]["connections"].as_u64().unwrap() >= 3, "the loads without the token were counted: {c}");
+    assert!(c["video_frames_sent"].as_u64().unwrap() > 30, "{c}");
 }

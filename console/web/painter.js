@@ -53,8 +53,8 @@ class Strip {
   // whole pixels and gets only the segments new since the last frame; the visible canvas is that
   // layer and the labels. Redrawing every point of every series each frame cost a machine without
   // a GPU more than half a core (16 series of 1 000 points, 30 times a second). The whole layer is
-  // redrawn only when the axis must change: the data left it, or uses under a third of it, or the
-  // canvas was resized.
+  // redrawn only when the axis must change: the data left it, or uses under 45 % of it, or the
+  // canvas was resized, or (a centred plot) the mean moved off the axis's middle.
   constructor(series, fixed, centre) {
     this.surface = new Surface(); this.series = series; this.fixed = fixed; this.centre = centre;
     this.t = []; this.v = []; this.head = 0; this.base = 0;
@@ -87,12 +87,22 @@ class Strip {
     if (this.head > 2048) {
       this.t = this.t.slice(this.head); this.v = this.v.slice(this.head); this.base += this.head; this.head = 0;
     }
-    let [lo, hi] = this.range(this.head);
+    const [lo, hi] = this.range(this.head);
     const span = this.hi - this.lo;
     const rescale = s.resized || !this.layer || (Number.isFinite(lo) &&
-      (lo < this.lo || hi > this.hi || (hi - lo) < span / 3));
+      (lo < this.lo || hi > this.hi || (hi - lo) < 0.45 * span || this.drifted(0.15 * span)));
     if (rescale) this.redraw(at, lo, hi); else this.scroll(at);
     this.label();
+  }
+  // Whether a centred series' window mean moved more than `by` from the offset it is drawn less.
+  drifted(by) {
+    const n = this.t.length - this.head;
+    if (!this.centre || !n) return false;
+    return this.centre.some((c, i) => {
+      let sum = 0;
+      for (let k = this.head; k < this.t.length; k++) sum += this.v[k][c];
+      return Math.abs(sum / n - this.offset[i]) > by;
+    });
   }
   // The whole layer anew: the offsets, the axis (a quarter of the data's range spare on each
   // side, so that a drifting signal rescales seldom) and every point in the window.

@@ -52,7 +52,7 @@ class Strip {
   // Drawn incrementally: the traces live on their own layer, which each frame scrolls left by
   // whole pixels and gets only the segments new since the last frame; the visible canvas is that
   // layer and the labels. Redrawing every point of every series each frame cost a machine without
-  // a GPU more than half a core (16 series of 1 000 points, 30 times a second). The whole layer is
+  // a GPU more than half a core (16 series of 1 000 points, 60 times a second). The whole layer is
   // redrawn only when the axis must change: the data left it, or uses under 45 % of it, or the
   // canvas was resized, or (a centred plot) the mean moved off the axis's middle.
   constructor(series, fixed, centre) {
@@ -62,7 +62,6 @@ class Strip {
     this.layer = null; this.lo = 0; this.hi = 1; this.t0 = 0;
     // The next sample to draw (counted over all pushed) and each series' dash phase.
     this.next = 0; this.dash = new Float64Array(series.length);
-    this.full = 0;
   }
   push(t, values) { this.t.push(t); this.v.push(values); }
   // The window's range with the offsets now in force.
@@ -82,7 +81,7 @@ class Strip {
   draw(at) {
     const s = this.surface;
     if (!s.ready()) return;
-    const { W, H } = s, cut = at - WINDOW_MS;
+    const cut = at - WINDOW_MS;
     while (this.head < this.t.length && this.t[this.head] < cut) this.head++;
     if (this.head > 2048) {
       this.t = this.t.slice(this.head); this.v = this.v.slice(this.head); this.base += this.head; this.head = 0;
@@ -109,7 +108,6 @@ class Strip {
   redraw(at, lo, hi) {
     const s = this.surface, { W, H } = s;
     s.resized = false;
-    this.full++;
     const n = this.t.length - this.head, off = this.offset;
     off.fill(0);
     if (this.centre && n) {

@@ -186,8 +186,8 @@ pub struct Peer {
 /// The playout-delay extension (<http://www.webrtc.org/experiments/rtp-hdrext/playout-delay>):
 /// negotiated in the offer, carried by every packet. Chromium with a maximum of 0 hands each
 /// frame to the compositor as soon as it is decoded, bypassing its jitter buffer (on this
-/// project's test machine, a 720p stream's glass to glass went from 61-69 ms to 24-34 ms at the
-/// median, the jitter buffer from 17-27 ms to 1 ms).
+/// project's test machine, a 720p stream's glass to glass went from 47-69 ms to 24-45 ms at the
+/// median, the jitter buffer from 14-28 ms to 1-9 ms a frame).
 const PLAYOUT_DELAY_URI: &str = "http://www.webrtc.org/experiments/rtp-hdrext/playout-delay";
 
 /// Randomness for the SSRCs, from the kernel.

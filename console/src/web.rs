@@ -213,6 +213,7 @@ async fn page(mut socket: WebSocket, app: App, id: u32, role: Role) {
                     FromPage::Pen { sent: sent_ms, s } => {
                         let clocks = Clocks::now();
                         page_clock.arrived(arrived_ns, sent_ms);
+                        let sent_ns = clocks.page_to_mono_ns(sent_ms);
                         for p in s {
                             let sample = p.to_tablet(page_clock.to_mono_ns(p.1));
                             last_sample = Some(sample);
@@ -223,7 +224,6 @@ async fn page(mut socket: WebSocket, app: App, id: u32, role: Role) {
                                 client: id,
                                 ..Default::default()
                             };
-                            let sent_ns = clocks.page_to_mono_ns(sent_ms);
                             let _ = app.to_robot.send(ToRobot::Pen { pen, sent_ns, arrived_ns });
                         }
                     }

@@ -5,9 +5,10 @@
 //! ```text
 //! cargo bench -p tests --bench console -- [SECONDS=20] [LOSSES=0,1,3,5] [FEC=on,off] [SIZE=1280x720] [PLAYOUT=0,0]
 //! ```
-//! For each FEC setting and loss: `avatar console live --mode realtime` at SIZE (1280 x 720) with the
-//! frame number stamped into every frame, `console.playout_delay_ms` = [PLAYOUT] (`none`: `[]`), the
-//! shipped cores and priorities (the stack alone on the machine, as a user runs it), the loss applied to every UDP packet the console sends
+//! For each FEC setting and loss: `avatar console live --mode realtime` at SIZE (1280 x 720) with
+//! the frame number stamped into every frame, `console.playout_delay_ms` = [PLAYOUT] (`none`:
+//! `[]`), the shipped cores and priorities (the stack alone on the machine, as a user runs it),
+//! the loss applied to every UDP packet the console sends
 //! (`nft ... numgen random mod 100 < LOSS drop`, so media, RTX, FEC and RTCP alike), the page
 //! opened, a circle drawn with the pen for SECONDS, the drawing finished; then what the page and
 //! the console measured:
@@ -143,9 +144,6 @@ fn run(fec: bool, loss: u32, seconds: f64, (width, height): (u32, u32), playout:
         "pen_to_target_ms": c["pen_to_target_ms"],
         "pen_to_console_ms": c["pen_to_console_ms"],
         "console_to_target_ms": c["console_to_target_ms"],
-        "pen_event_to_send_ms": c["pen_event_to_send_ms"],
-        "pen_send_to_arrival_ms": c["pen_send_to_arrival_ms"],
-        "pen_arrival_to_publish_ms": c["pen_arrival_to_publish_ms"],
         "pen_event_to_send_ms": c["pen_event_to_send_ms"],
         "pen_send_to_arrival_ms": c["pen_send_to_arrival_ms"],
         "pen_arrival_to_publish_ms": c["pen_arrival_to_publish_ms"],

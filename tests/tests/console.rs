@@ -35,20 +35,31 @@ fn rect(b: &mut Browser, tab: &tests::cdp::Tab) -> [f64; 4] {
     [f(0), f(1), f(2), f(3)]
 }
 
-/// `avatar console ARGS` on a free port with the test config, in a scratch folder named by `tag`:
-/// the run, the page's URL (with its token), the folder and the run folder.
+/// `avatar console ARGS` on a free port of 127.0.0.1 with the test config, in a scratch folder
+/// named by `tag`: the run, the page's URL (with its token), the folder and the run folder.
 fn console(tag: &str, args: &[&str]) -> (Draw, String, std::path::PathBuf, std::path::PathBuf) {
+    console_at(tag, args, "127.0.0.1")
+}
+
+/// [`console`] on a free port of `host`.
+fn console_at(tag: &str, args: &[&str], host: &str) -> (Draw, String, std::path::PathBuf, std::path::PathBuf) {
     let dir = scratch(tag);
     // The frame numbers stamped, for the page's glass to glass (the bench's instrument, tested).
     let cfg = config(&dir, &[("stamp_frame_number = false", "stamp_frame_number = true")]);
     let out = dir.join("run");
+    let listen = format!("{host}:0");
     let mut all = args.to_vec();
-    all.extend(["--listen", "127.0.0.1:0", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    all.extend(["--listen", &listen, "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     let draw = Draw::start_command("console", &all, &dir);
     let line = draw.wait_for("avatar: the operator's page: ");
     let url = line.split("page: ").nth(1).unwrap().trim().to_string();
-    assert!(url.starts_with("http://127.0.0.1:") && url.contains("?token="), "{url}");
+    assert!(url.starts_with(&format!("http://{host}:")) && url.contains("?token="), "{url}");
     (draw, url, dir, out)
+}
+
+/// Waits for the page in `tab` to drive.
+fn drives(b: &mut Browser, tab: &tests::cdp::Tab, what: &str) {
+    b.wait_for(tab, "window.avatar && avatar.role === 'driver'", Duration::from_secs(30), what);
 }
 
 #[test]
@@ -57,12 +68,7 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
     let (draw, url, dir, out) = console("console-live", &["live", "--camera", "st"]);
     let mut b = Browser::launch(&dir);
     let tab = b.open(&url);
-    b.wait_for(
-        &tab,
-        "window.avatar && avatar.role === 'driver'",
-        Duration::from_secs(30),
-        "the page with the token drives",
-    );
+    drives(&mut b, &tab, "the page with the token drives");
     let viewer = b.open(url.split("?token").next().unwrap());
     b.wait_for(
         &viewer,
@@ -160,7 +166,7 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
     std::thread::sleep(Duration::from_secs(2));
     let back_ns = shm_types::ipc::monotonic_ns();
     let tab = b.open(&url);
-    b.wait_for(&tab, "window.avatar && avatar.role === 'driver'", Duration::from_secs(30), "a new page drives again");
+    drives(&mut b, &tab, "a new page drives again");
     b.eval(&tab, "(avatar.finish(), avatar.finish())");
 
     let (status, stdout, stderr) = draw.finish(Duration::from_secs(120));
@@ -263,7 +269,7 @@ fn the_drivers_camera_keys_steer_the_camera_and_a_second_holder_drives_once_the_
     let (draw, url, dir, out) = console("console-keys", &["circle", "--camera", "te", "--mode", "lockstep"]);
     let mut b = Browser::launch(&dir);
     let first = b.open(&url);
-    b.wait_for(&first, "window.avatar && avatar.role === 'driver'", Duration::from_secs(30), "the first page drives");
+    drives(&mut b, &first, "the first page drives");
     let second = b.open(&url);
     b.wait_for(&second, "window.avatar && avatar.role === 'holder'", Duration::from_secs(30), "the second watches");
     b.wait_for(&first, "avatar.phase === 'teleoperation'", Duration::from_secs(120), "drawing");
@@ -348,32 +354,8 @@ fn http_status(addr: &str, path: &str) -> String {
 fn on_a_network_address_the_page_needs_the_token_and_the_console_warns_without_tls() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
     let net = NetworkAddress::new();
-    let dir = scratch("console-network");
-    let cfg = config(&dir, &[]);
-    let out = dir.join("run");
-    let listen = format!("{}:0", net.ip);
-    let draw = Draw::start_command(
-        "console",
-        &[
-            "circle",
-            "--camera",
-            "st",
-            "--mode",
-            "lockstep",
-            "--listen",
-            &listen,
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &dir,
-    );
-    let warning = draw.wait_for("without TLS");
-    assert!(warning.contains(&net.ip), "{warning}");
-    let line = draw.wait_for("avatar: the operator's page: ");
-    let url = line.split("page: ").nth(1).unwrap().trim().to_string();
-    assert!(url.starts_with(&format!("http://{}:", net.ip)) && url.contains("?token="), "{url}");
+    let (draw, url, dir, out) =
+        console_at("console-network", &["circle", "--camera", "st", "--mode", "lockstep"], &net.ip);
     let bare = url.split("?token").next().unwrap().to_string();
     let addr = bare.trim_start_matches("http://").trim_end_matches('/').to_string();
     assert!(http_status(&addr, "/").contains(" 401 "), "the page without the token");
@@ -382,12 +364,7 @@ fn on_a_network_address_the_page_needs_the_token_and_the_console_warns_without_t
 
     let mut b = Browser::launch(&dir);
     let tab = b.open(&url);
-    b.wait_for(
-        &tab,
-        "window.avatar && avatar.role === 'driver'",
-        Duration::from_secs(30),
-        "the page with the token drives",
-    );
+    drives(&mut b, &tab, "the page with the token drives");
     let stranger = b.open(&bare);
     b.wait_for(
         &stranger,
@@ -404,6 +381,8 @@ fn on_a_network_address_the_page_needs_the_token_and_the_console_warns_without_t
     let (status, stdout, stderr) = draw.finish(Duration::from_secs(240));
     let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert!(status.success(), "{stdout}\n{stderr}\nmetrics: {m}");
+    let warning = stderr.lines().find(|l| l.contains("without TLS")).unwrap_or_default();
+    assert!(warning.contains(&net.ip), "the console warns that it serves {} without TLS:\n{stderr}", net.ip);
     let c = &m["console"];
     assert_eq!(c["pages_connected"], 1, "only the page with the token connected: {c}");
     assert!(c["refused"]["connections"].as_u64().unwrap() >= 3, "the loads without the token were counted: {c}");

@@ -110,11 +110,10 @@ impl Sessions {
 
     /// A page connects with `token`: its number and role, or `None` if it is turned away.
     pub fn admit(&mut self, token: Option<&str>) -> Option<(u32, Role)> {
-        let holder = self.is_token(token);
-        if self.token_required && !holder {
-            self.refused.connections += 1;
+        if !self.may_load(token) {
             return None;
         }
+        let holder = self.is_token(token);
         let id = self.next;
         self.next += 1;
         self.pages.insert(id, holder);

@@ -75,7 +75,13 @@ pub fn router(app: App) -> Router {
 }
 
 fn asset(kind: &'static str, body: &'static str) -> Response {
+    served(StatusCode::OK, kind, body)
+}
+
+/// A served text with its status: never cached, its type as given.
+fn served(status: StatusCode, kind: &'static str, body: &'static str) -> Response {
     (
+        status,
         [
             (header::CONTENT_TYPE, kind),
             (header::CACHE_CONTROL, "no-store"),
@@ -92,12 +98,7 @@ async fn index(Query(q): Query<HashMap<String, String>>, State(app): State<App>)
     let ok = app.shared.sessions.lock().map(|mut s| s.may_load(q.get("token").map(String::as_str)));
     match ok {
         Ok(true) => asset("text/html; charset=utf-8", INDEX_HTML),
-        Ok(false) => (
-            StatusCode::UNAUTHORIZED,
-            [(header::CONTENT_TYPE, "text/html; charset=utf-8"), (header::CACHE_CONTROL, "no-store")],
-            NEEDS_TOKEN_HTML,
-        )
-            .into_response(),
+        Ok(false) => served(StatusCode::UNAUTHORIZED, "text/html; charset=utf-8", NEEDS_TOKEN_HTML),
         Err(_) => (StatusCode::INTERNAL_SERVER_ERROR, "the session state was poisoned").into_response(),
     }
 }
@@ -373,9 +374,10 @@ async fn leave(app: &App, id: u32, last_sample: Option<TabletSample>) {
     if was_driver && let Some(mut sample) = last_sample {
         sample.buttons &= !TOUCH;
         sample.pressure = 0.0;
-        sample.time_ns = shm_types::ipc::monotonic_ns();
+        let now = shm_types::ipc::monotonic_ns();
+        sample.time_ns = now;
         let pen = ConsolePen { sample, client: id, left: 1, ..Default::default() };
-        let _ = app.to_robot.send(ToRobot::Pen { pen, sent_ns: 0, arrived_ns: shm_types::ipc::monotonic_ns() });
+        let _ = app.to_robot.send(ToRobot::Pen { pen, sent_ns: 0, arrived_ns: now });
     }
     if was_driver {
         app.driver.send_replace(next);

@@ -87,33 +87,33 @@ class Strip {
       this.t = this.t.slice(this.head); this.v = this.v.slice(this.head); this.base += this.head; this.head = 0;
     }
     const [lo, hi] = this.range(this.head);
-    const span = this.hi - this.lo;
+    const span = this.hi - this.lo, mean = this.means();
+    // A centred series' window mean more than a sixth of the axis off the offset it is drawn less.
+    const drifted = mean !== null && this.centre.some((c, i) => Math.abs(mean[c] - this.offset[i]) > 0.15 * span);
     const rescale = s.resized || !this.layer || (Number.isFinite(lo) &&
-      (lo < this.lo || hi > this.hi || (hi - lo) < 0.45 * span || this.drifted(0.15 * span)));
-    if (rescale) this.redraw(at, lo, hi); else this.scroll(at);
+      (lo < this.lo || hi > this.hi || (hi - lo) < 0.45 * span || drifted));
+    if (rescale) this.redraw(at, lo, hi, mean); else this.scroll(at);
     this.label();
   }
-  // Whether a centred series' window mean moved more than `by` from the offset it is drawn less.
-  drifted(by) {
+  // Each series' mean over the window, for a centred plot with samples in it (else null).
+  means() {
     const n = this.t.length - this.head;
-    if (!this.centre || !n) return false;
-    return this.centre.some((c, i) => {
-      let sum = 0;
-      for (let k = this.head; k < this.t.length; k++) sum += this.v[k][c];
-      return Math.abs(sum / n - this.offset[i]) > by;
-    });
+    if (!this.centre || !n) return null;
+    const sum = new Float64Array(this.series.length);
+    for (let k = this.head; k < this.t.length; k++) for (let j = 0; j < sum.length; j++) sum[j] += this.v[k][j];
+    for (let j = 0; j < sum.length; j++) sum[j] /= n;
+    return sum;
   }
-  // The whole layer anew: the offsets, the axis (a quarter of the data's range spare on each
-  // side, so that a drifting signal rescales seldom) and every point in the window.
-  redraw(at, lo, hi) {
+  // The whole layer anew: the offsets (from the window's `mean`, if centred), the axis (a quarter
+  // of the data's range spare on each side, so that a drifting signal rescales seldom) and every
+  // point in the window.
+  redraw(at, lo, hi, mean) {
     const s = this.surface, { W, H } = s;
     s.resized = false;
-    const n = this.t.length - this.head, off = this.offset;
+    const off = this.offset;
     off.fill(0);
-    if (this.centre && n) {
-      const sum = new Float64Array(this.series.length);
-      for (let k = this.head; k < this.t.length; k++) for (let j = 0; j < sum.length; j++) sum[j] += this.v[k][j];
-      for (let i = 0; i < off.length; i++) off[i] = sum[this.centre[i]] / n;
+    if (mean !== null) {
+      for (let i = 0; i < off.length; i++) off[i] = mean[this.centre[i]];
       [lo, hi] = this.range(this.head);
     }
     if (!Number.isFinite(lo)) { lo = 0; hi = 1; }

@@ -62,6 +62,11 @@ fn drives(b: &mut Browser, tab: &tests::cdp::Tab, what: &str) {
     b.wait_for(tab, "window.avatar && avatar.role === 'driver'", Duration::from_secs(30), what);
 }
 
+/// Waits (up to `limit`) for the page in `tab` to have decoded some of the camera's video.
+fn decodes(b: &mut Browser, tab: &tests::cdp::Tab, limit: Duration, what: &str) {
+    b.wait_for(tab, "!!avatar.video && avatar.video.framesDecoded > 30", limit, what);
+}
+
 #[test]
 fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_the_pen() {
     let _one = ONE_STACK.lock().unwrap_or_else(|e| e.into_inner());
@@ -76,12 +81,7 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
         Duration::from_secs(30),
         "a page without it watches",
     );
-    b.wait_for(
-        &tab,
-        "!!avatar.video && avatar.video.framesDecoded > 30",
-        Duration::from_secs(60),
-        "the camera's frames decode in the page",
-    );
+    decodes(&mut b, &tab, Duration::from_secs(60), "the camera's frames decode in the page");
     b.wait_for(&tab, "avatar.plotUpdates > 30", Duration::from_secs(30), "the plots update");
     b.wait_for(
         &tab,
@@ -372,12 +372,7 @@ fn on_a_network_address_the_page_needs_the_token_and_the_console_warns_without_t
         Duration::from_secs(30),
         "a browser without the token is told it needs it",
     );
-    b.wait_for(
-        &tab,
-        "!!avatar.video && avatar.video.framesDecoded > 30",
-        Duration::from_secs(120),
-        "the video over the network address decodes",
-    );
+    decodes(&mut b, &tab, Duration::from_secs(120), "the video over the network address decodes");
     let (status, stdout, stderr) = draw.finish(Duration::from_secs(240));
     let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert!(status.success(), "{stdout}\n{stderr}\nmetrics: {m}");

@@ -6,6 +6,8 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use robot_model::Model;
 use robot_model::ik::PandaIk;
 
+use crate::raster::Mipmap;
+
 /// Radius of the circle the pen follows and that is inked, m.
 pub const CIRCLE_M: f64 = 0.08;
 
@@ -16,7 +18,7 @@ pub struct DrawingScene {
     pub t_w_paper: Isometry3<f64>,
     /// Canvas size, pixels, and its pixels (0 ink, 255 paper).
     pub canvas_size: (usize, usize),
-    pub canvas: Vec<u8>,
+    pub canvas: Mipmap,
     /// The drawing arm's joints with the pen at `poses.len()` points round the circle.
     pub poses: Vec<[f64; 7]>,
 }
@@ -33,12 +35,12 @@ impl DrawingScene {
         let (cw, ch) = ((paper.size_m[0] / px).round() as usize, (paper.size_m[1] / px).round() as usize);
         let centre = [0.5 * paper.size_m[0], 0.5 * paper.size_m[1]];
         let on_circle = |a: f64| [centre[0] + CIRCLE_M * a.cos(), centre[1] + CIRCLE_M * a.sin()];
-        let mut canvas = vec![255u8; cw * ch];
+        let mut canvas = Mipmap::new(cw, ch, 255);
         for k in 0..8000 {
             let [x, y] = on_circle(k as f64 / 8000.0 * std::f64::consts::TAU);
             let (c, r) = ((x / px) as usize, (y / px) as usize);
             for (dc, dr) in [(0, 0), (1, 0), (0, 1), (1, 1), (2, 1), (1, 2)] {
-                canvas[(r + dr) * cw + c + dc] = 0;
+                canvas.set(c + dc, r + dr, 0);
             }
         }
         let mut q = cfg.scene.drawing_arm.q_start;

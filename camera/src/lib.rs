@@ -3,8 +3,8 @@
 //!
 //! | concept | module |
 //! |---|---|
-//! | z-buffer triangle rasteriser, perspective-correct textures, near-plane clipping | [`raster`] |
-//! | the cell: drawing arm meshes, pen, table, the sheet with its ink | [`scene`] |
+//! | z-buffer triangle rasteriser, perspective-correct mip-mapped textures, near-plane clipping | [`raster`] |
+//! | the cell: drawing arm meshes (back faces culled), pen, table, the sheet with its ink | [`scene`] |
 //! | H.264 of the rendered frames (openh264) | [`video`] |
 //! | the drawing scene of the benchmarks and tests | [`fixture`] |
 //! | the `camera` process: ink copy, lockstep and realtime pacing, ports, summary | [`process`] |

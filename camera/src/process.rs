@@ -31,7 +31,7 @@ use shm_types::{
     ValidationError, VideoHeader,
 };
 
-use crate::raster::{Image, Intrinsics, Surface};
+use crate::raster::{Image, Intrinsics, Mipmap, Surface};
 use crate::scene::Scene;
 use crate::video::{Video, VideoConfig};
 
@@ -77,8 +77,8 @@ impl std::fmt::Display for Note {
 pub struct InkCopy {
     pub width: usize,
     pub height: usize,
-    /// 0 ink, 255 paper.
-    pub canvas: Vec<u8>,
+    /// 0 ink, 255 paper, with its mip levels for the renderer.
+    pub canvas: Mipmap,
     /// Every inked pixel, `row * width + col` (capacity for the whole canvas: never reallocates).
     pub inked: Vec<u32>,
     /// Pixels inked in the run so far as the deltas counted them (including any missed).
@@ -96,7 +96,7 @@ impl InkCopy {
         Self {
             width,
             height,
-            canvas: vec![255; width * height],
+            canvas: Mipmap::new(width, height, 255),
             inked: Vec::with_capacity(width * height),
             expected: 0,
             missed: 0,
@@ -108,15 +108,18 @@ impl InkCopy {
     /// Takes over the simulator's whole canvas (`sim/canvas`) if it is of this size and holds at
     /// least what the deltas so far told of; whether it did.
     pub fn load_snapshot(&mut self, h: &CanvasHeader, pixels: &[u8]) -> bool {
-        if h.width as usize != self.width || h.height as usize != self.height || pixels.len() != self.canvas.len() {
+        if h.width as usize != self.width
+            || h.height as usize != self.height
+            || pixels.len() != self.canvas.texels().len()
+        {
             return false;
         }
         if h.inked < self.expected {
             return false;
         }
-        self.canvas.copy_from_slice(pixels);
+        self.canvas.load(pixels);
         self.inked.clear();
-        self.inked.extend(self.canvas.iter().enumerate().filter(|(_, p)| **p == 0).map(|(i, _)| i as u32));
+        self.inked.extend(self.canvas.texels().iter().enumerate().filter(|(_, p)| **p == 0).map(|(i, _)| i as u32));
         self.expected = h.inked;
         self.missed = 0;
         self.needs_snapshot = false;
@@ -132,9 +135,9 @@ impl InkCopy {
             self.needs_snapshot = true;
         }
         for &p in &d.pixels[..d.count as usize] {
-            let c = &mut self.canvas[p as usize];
-            if *c != 0 {
-                *c = 0;
+            let (col, row) = (p as usize % self.width, p as usize / self.width);
+            if self.canvas.at(0, col, row) != 0 {
+                self.canvas.set(col, row, 0);
                 self.inked.push(p);
             }
         }

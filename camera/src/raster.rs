@@ -5,7 +5,9 @@
 //! everything else on a shared core. What makes this one fast enough: triangles are filled span by
 //! span (each row's span solved from the three edge equations, so no pixel outside a triangle is
 //! tested), attributes step by one addition per pixel, depth is `1/z` (affine in screen space),
-//! and the sheet's texture coordinates are perspective-correct with one division per pixel.
+//! and the sheet's texture coordinates are perspective-correct with one division per pixel, read
+//! from the texture's mip level of the sheet's size on screen ([`Mipmap`]: at 720p the full-size
+//! canvas spends most of the sheet's time waiting on memory, and speckles thin lines).
 //!
 //! Frames: the camera's optical frame (x right, y down, z forward), pixel (0, 0) at the image's
 //! top left, pixel centres at half-integers.
@@ -74,7 +76,8 @@ pub struct Image {
     pub height: usize,
     /// Row-major, 3 bytes a pixel.
     pub rgb: Vec<u8>,
-    /// `1/z` of the nearest surface drawn, 1/m.
+    /// `1/z` of the nearest surface drawn, 1/m (0 where nothing was, or only a surface painted
+    /// by [`Image::clear_to`]).
     pub inv_z: Vec<f32>,
     /// [`Surface`] as u8.
     pub surface: Vec<u8>,
@@ -91,6 +94,22 @@ impl Image {
     pub fn clear(&mut self) {
         self.inv_z.fill(0.0);
         self.surface.fill(Surface::Background as u8);
+    }
+
+    /// Clears depth, and paints every pixel `rgb` as `surface`: for a surface that fills the
+    /// view from behind everything drawn after it (a table seen from above), which then costs a
+    /// copy per row instead of a rasterised pass. Its depth stays 0, so everything drawn wins.
+    pub fn clear_to(&mut self, rgb: [u8; 3], surface: Surface) {
+        self.inv_z.fill(0.0);
+        self.surface.fill(surface as u8);
+        let row = 3 * self.width;
+        let (first, rest) = self.rgb.split_at_mut(row);
+        for px in first.chunks_exact_mut(3) {
+            px.copy_from_slice(&rgb);
+        }
+        for r in rest.chunks_exact_mut(row) {
+            r.copy_from_slice(first);
+        }
     }
 
     /// Colours every pixel nothing was drawn on.
@@ -115,15 +134,110 @@ pub struct Vertex {
     pub uv: [f32; 2],
 }
 
-/// A greyscale texture (0 black, 255 white) with the colours its two ends map to.
-#[derive(Debug, Clone, Copy)]
-pub struct Texture<'a> {
-    pub texels: &'a [u8],
-    pub width: usize,
-    pub height: usize,
-    /// Colour of texel value 0 and of 255 (values between are blended linearly).
-    pub dark: [u8; 3],
-    pub light: [u8; 3],
+/// A greyscale texture (0 black, 255 white) and its mip levels: level 0 is the texture, and each
+/// level after it is half the size of the one before (rounded up), a texel the mean of the (up to
+/// four) texels it covers. A textured triangle samples the level whose texels come nearest a
+/// pixel's size without being larger, so a sheet seen from afar is neither speckled (aliased) nor
+/// slow: the nearest texels of a full-size texture lie rows apart for neighbouring pixels, and the
+/// rasteriser then waits on memory for most of them.
+///
+/// Sized once; [`Mipmap::set`] keeps the levels up to date in O(levels) for every texel written.
+#[derive(Debug, Clone)]
+pub struct Mipmap {
+    levels: Vec<Level>,
+}
+
+#[derive(Debug, Clone)]
+struct Level {
+    width: usize,
+    height: usize,
+    texels: Vec<u8>,
+}
+
+impl Mipmap {
+    /// A `width` x `height` texture of one `value`, with its levels down to one texel.
+    pub fn new(width: usize, height: usize, value: u8) -> Self {
+        assert!(width > 0 && height > 0, "a texture of {width} x {height} texels");
+        let mut levels = vec![Level { width, height, texels: vec![value; width * height] }];
+        while let Some(l) = levels.last().filter(|l| l.width > 1 || l.height > 1) {
+            let (w, h) = (l.width.div_ceil(2), l.height.div_ceil(2));
+            levels.push(Level { width: w, height: h, texels: vec![value; w * h] });
+        }
+        Self { levels }
+    }
+
+    /// Level 0's size, texels.
+    pub fn width(&self) -> usize {
+        self.levels[0].width
+    }
+
+    pub fn height(&self) -> usize {
+        self.levels[0].height
+    }
+
+    /// Level 0, row-major.
+    pub fn texels(&self) -> &[u8] {
+        &self.levels[0].texels
+    }
+
+    /// How many levels there are (level 0 included).
+    pub fn levels(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Texel (x, y) of level `level`.
+    pub fn at(&self, level: usize, x: usize, y: usize) -> u8 {
+        let l = &self.levels[level];
+        l.texels[y * l.width + x]
+    }
+
+    /// Sets level 0's texel (x, y) to `value` and mends the levels above it.
+    pub fn set(&mut self, x: usize, y: usize, value: u8) {
+        let l0 = &mut self.levels[0];
+        let i = y * l0.width + x;
+        if l0.texels[i] == value {
+            return;
+        }
+        l0.texels[i] = value;
+        let (mut x, mut y) = (x, y);
+        for n in 1..self.levels.len() {
+            (x, y) = (x / 2, y / 2);
+            if !self.mend(n, x, y) {
+                break;
+            }
+        }
+    }
+
+    /// Takes over level 0 from `texels` (of level 0's size) and rebuilds the levels above.
+    pub fn load(&mut self, texels: &[u8]) {
+        self.levels[0].texels.copy_from_slice(texels);
+        for n in 1..self.levels.len() {
+            let (w, h) = (self.levels[n].width, self.levels[n].height);
+            for y in 0..h {
+                for x in 0..w {
+                    self.mend(n, x, y);
+                }
+            }
+        }
+    }
+
+    /// Texel (x, y) of level `n` as the mean of the texels below it; whether it changed.
+    fn mend(&mut self, n: usize, x: usize, y: usize) -> bool {
+        let (below, this) = self.levels.split_at_mut(n);
+        let (b, l) = (&below[n - 1], &mut this[0]);
+        let (mut sum, mut count) = (0u32, 0u32);
+        for yy in 2 * y..(2 * y + 2).min(b.height) {
+            for xx in 2 * x..(2 * x + 2).min(b.width) {
+                sum += b.texels[yy * b.width + xx] as u32;
+                count += 1;
+            }
+        }
+        let mean = ((sum + count / 2) / count) as u8;
+        let t = &mut l.texels[y * l.width + x];
+        let changed = *t != mean;
+        *t = mean;
+        changed
+    }
 }
 
 /// How a triangle is filled.
@@ -131,8 +245,10 @@ pub struct Texture<'a> {
 pub enum Fill<'a> {
     /// One colour.
     Flat([u8; 3]),
-    /// Nearest texel of a texture, perspective-correct.
-    Textured(&'a Texture<'a>, &'a [[u8; 3]; 256]),
+    /// Nearest texel of a texture's level (the one of the triangle's texel size on screen),
+    /// perspective-correct, through a palette of its 256 values. Texture coordinates are level
+    /// 0's texels.
+    Textured(&'a Mipmap, &'a [[u8; 3]; 256]),
 }
 
 /// The 256 colours of a texture's values, `dark` to `light`.
@@ -200,8 +316,30 @@ fn raster(img: &mut Image, k: &Intrinsics, v: [Vertex; 3], fill: Fill<'_>, surfa
     if area.abs().partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
         return;
     }
-    let s = if area > 0.0 { s } else { [s[0], s[2], s[1]] };
+    let mut s = if area > 0.0 { s } else { [s[0], s[2], s[1]] };
     let area = area.abs();
+    let paint = match fill {
+        Fill::Flat(c) => Paint::Flat(c),
+        Fill::Textured(m, pal) => {
+            // Texels (level 0) a pixel covers on average; the level of that size, its texture
+            // coordinates scaled down to it.
+            let (d1, d2) = (
+                [v[1].uv[0] - v[0].uv[0], v[1].uv[1] - v[0].uv[1]],
+                [v[2].uv[0] - v[0].uv[0], v[2].uv[1] - v[0].uv[1]],
+            );
+            let texels_per_pixel = (d1[0] * d2[1] - d2[0] * d1[1]).abs() / area;
+            let mut level = 0;
+            while level + 1 < m.levels.len() && 4f32.powi(level as i32 + 1) <= texels_per_pixel {
+                level += 1;
+            }
+            let scale = 1.0 / (1u32 << level) as f32;
+            for p in &mut s {
+                p.a[1] *= scale;
+                p.a[2] *= scale;
+            }
+            Paint::Textured(&m.levels[level], pal)
+        }
+    };
     // Edge i runs from s[i] to s[i+1]; inside where e_i(x, y) = A x + B y + C >= 0.
     let edge = |a: Screen, b: Screen| {
         let (ea, eb) = (-(b.y - a.y), b.x - a.x);
@@ -250,8 +388,15 @@ fn raster(img: &mut Image, k: &Intrinsics, v: [Vertex; 3], fill: Fill<'_>, surfa
         let xc = c0 as f32 + 0.5;
         let at = |g: &[f32; 3]| g[0] + g[1] * xc + g[2] * yc;
         let base = row as usize * img.width;
-        span(img, base + c0, base + c1 + 1, [at(&grad[0]), at(&grad[1]), at(&grad[2])], grad, fill, surface);
+        span(img, base + c0, base + c1 + 1, [at(&grad[0]), at(&grad[1]), at(&grad[2])], grad, paint, surface);
     }
+}
+
+/// A [`Fill`] as one triangle is drawn: a texture's level chosen.
+#[derive(Clone, Copy)]
+enum Paint<'a> {
+    Flat([u8; 3]),
+    Textured(&'a Level, &'a [[u8; 3]; 256]),
 }
 
 #[inline(always)]
@@ -261,15 +406,15 @@ fn span(
     end: usize,
     mut a: [f32; 3],
     grad: [[f32; 3]; 3],
-    fill: Fill<'_>,
+    paint: Paint<'_>,
     surface: Surface,
 ) {
     let da = [grad[0][1], grad[1][1], grad[2][1]];
     let inv_z = &mut img.inv_z[start..end];
     let surf = &mut img.surface[start..end];
     let rgb = &mut img.rgb[3 * start..3 * end];
-    match fill {
-        Fill::Flat(c) => {
+    match paint {
+        Paint::Flat(c) => {
             for i in 0..inv_z.len() {
                 if a[0] > inv_z[i] {
                     inv_z[i] = a[0];
@@ -279,7 +424,7 @@ fn span(
                 a[0] += da[0];
             }
         }
-        Fill::Textured(t, pal) => {
+        Paint::Textured(t, pal) => {
             let (tw, th) = (t.width as i32 - 1, t.height as i32 - 1);
             for i in 0..inv_z.len() {
                 if a[0] > inv_z[i] {
@@ -361,9 +506,9 @@ mod tests {
         // A floor quad receding from z = 1 to z = 3 with v running 0..2 (two texel rows): the
         // boundary between the rows lies where the floor is at its middle in depth (z = 2), not
         // half-way down the screen.
-        let texels = [0u8, 255u8];
-        let t = Texture { texels: &texels, width: 1, height: 2, dark: [0; 3], light: [255; 3] };
-        let pal = palette(t.dark, t.light);
+        let mut t = Mipmap::new(1, 2, 255);
+        t.set(0, 0, 0);
+        let pal = palette([0; 3], [255; 3]);
         let mut img = Image::new(64, 48);
         img.clear();
         let q = |x: f32, z: f32, vv: f32| Vertex { p: Vector3::new(x, 0.5, z), uv: [0.5, vv] };
@@ -376,5 +521,54 @@ mod tests {
         let px = |row: usize| img.rgb[3 * (row * 64 + 32)];
         assert_eq!(px(row_at(1.8)), 0, "texel row 0 up to z = 2 (screen-affine v would be 1.33 here)");
         assert_eq!(px(row_at(2.5)), 255, "far half is texel row 1");
+    }
+
+    #[test]
+    fn the_mip_levels_stay_the_means_of_the_texels_under_them() {
+        let (w, h) = (37, 20);
+        let mut m = Mipmap::new(w, h, 255);
+        assert_eq!(m.levels(), 7, "37 x 20, 19 x 10, 10 x 5, 5 x 3, 3 x 2, 2 x 1, 1 x 1");
+        let mut base = vec![255u8; w * h];
+        for k in 0..300usize {
+            let (x, y, v) = ((k * 7) % w, (k * 13) % h, ((k * 31) % 256) as u8);
+            m.set(x, y, v);
+            base[y * w + x] = v;
+        }
+        let mut rebuilt = Mipmap::new(w, h, 0);
+        rebuilt.load(&base);
+        assert_eq!(m.texels(), &base[..]);
+        for l in 0..m.levels() {
+            assert_eq!(m.levels[l].texels, rebuilt.levels[l].texels, "level {l}");
+        }
+        // An odd edge: the last column of level 1 is the mean of level 0's last column alone.
+        let col = |y: usize| base[y * w + 36] as u32;
+        assert_eq!(m.at(1, 18, 0) as u32, (col(0) + col(1)).div_ceil(2));
+    }
+
+    #[test]
+    fn a_texture_seen_from_afar_is_sampled_from_its_coarser_level() {
+        // A checkerboard of single texels, 4 x 4 texels to a pixel: from level 0 every pixel
+        // would be black or white by where its centre falls (aliasing); from level 2 it is grey.
+        let n = 256;
+        let mut t = Mipmap::new(n, n, 255);
+        for y in 0..n {
+            for x in (y % 2..n).step_by(2) {
+                t.set(x, y, 0);
+            }
+        }
+        let pal = palette([0; 3], [255; 3]);
+        let mut img = Image::new(64, 48);
+        img.clear();
+        // The square x, y in -1..1 at z = 1 spans the image's 64 x 48 pixels: 4 x 5.3 texels a
+        // pixel.
+        let q = |x: f32, y: f32, u: f32, v: f32| Vertex { p: Vector3::new(x, y, 1.0), uv: [u, v] };
+        let (a, b, c, d) =
+            (q(-1.0, -1.0, 0.0, 0.0), q(1.0, -1.0, 256.0, 0.0), q(1.0, 1.0, 256.0, 256.0), q(-1.0, 1.0, 0.0, 256.0));
+        for tri in [[a, b, c], [a, c, d]] {
+            draw_triangle(&mut img, &k(), &tri, Fill::Textured(&t, &pal), Surface::Sheet);
+        }
+        for px in img.rgb.chunks(3) {
+            assert!((100..=155).contains(&px[0]), "a pixel of {} (grey expected)", px[0]);
+        }
     }
 }

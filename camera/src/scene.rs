@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use robot_model::{Data, FrameId, Model, PackagePaths, fk};
 use shm_types::PenTipView;
 
-use crate::raster::{self, Fill, Image, Intrinsics, Surface, Texture, Vertex};
+use crate::raster::{self, Fill, Image, Intrinsics, Mipmap, Surface, Vertex};
 
 /// The sheet is drawn this far above the table top (its thickness, rounded up so that the two
 /// never fight over depth), m.
@@ -31,6 +31,9 @@ struct Part {
     triangles: Vec<[u32; 3]>,
     rgb: [f32; 3],
     surface: Surface,
+    /// Closed and wound outward ([`closed_and_outward`]): its faces turned away from the camera
+    /// are hidden behind its own, and are not drawn.
+    cull_back_faces: bool,
 }
 
 /// The scene, sized once; [`Scene::render`] allocates nothing.
@@ -77,9 +80,11 @@ impl Scene {
         for g in &geometry {
             let mesh = g.shape.mesh().map_err(|e| e.to_string())?;
             let origin = g.origin.to_isometry();
+            let vertices: Vec<Point3<f64>> = mesh.vertices.iter().map(|v| origin * v).collect();
             parts.push(Part {
                 frame: g.frame,
-                vertices: mesh.vertices.iter().map(|v| origin * v).collect(),
+                cull_back_faces: closed_and_outward(&vertices, &mesh.triangles),
+                vertices,
                 triangles: mesh.triangles.clone(),
                 rgb: ARM_RGB,
                 surface: Surface::DrawingArm,
@@ -95,6 +100,7 @@ impl Scene {
         let vertices: Vec<Point3<f64>> = mesh.vertices.iter().map(|v| origin * v).collect();
         parts.push(Part {
             frame: flange,
+            cull_back_faces: closed_and_outward(&vertices, &mesh.triangles),
             vertices,
             triangles: mesh.triangles.clone(),
             rgb: PEN_RGB,
@@ -109,8 +115,16 @@ impl Scene {
             })
             .collect();
         vertices.push(Point3::new(0.0, 0.0, pen.length_m));
-        let triangles = (0..n).map(|i| [i, (i + 1) % n, n]).collect();
-        parts.push(Part { frame: flange, vertices, triangles, rgb: PEN_RGB, surface: Surface::PenTip });
+        let triangles: Vec<[u32; 3]> = (0..n).map(|i| [i, (i + 1) % n, n]).collect();
+        let cull_back_faces = closed_and_outward(&vertices, &triangles);
+        parts.push(Part {
+            frame: flange,
+            vertices,
+            triangles,
+            rgb: PEN_RGB,
+            surface: Surface::PenTip,
+            cull_back_faces,
+        });
         let most = parts.iter().map(|p| p.vertices.len()).max().unwrap_or(0);
         let t_w_br = cfg.scene.drawing_arm.base.to_isometry();
         let t_w_bl = cfg.scene.camera_arm.base.to_isometry();
@@ -151,11 +165,30 @@ impl Scene {
         self.t_w_bl * self.data.o_m_i[self.flange].to_isometry() * self.t_flange_cam
     }
 
-    /// Renders the drawing arm at `q_draw` and the sheet with `canvas` (0 ink, 255 paper, its
-    /// size as given to [`Scene::new`]) from `t_w_cam` into `img` (of the intrinsics' size).
-    pub fn render(&mut self, img: &mut Image, q_draw: &[f64; 7], t_w_cam: &Isometry3<f64>, canvas: &[u8]) {
+    /// Renders the drawing arm at `q_draw` and the sheet with `canvas` (0 ink, 255 paper, level
+    /// 0 of the size given to [`Scene::new`]) from `t_w_cam` into `img` (of the intrinsics' size).
+    pub fn render(&mut self, img: &mut Image, q_draw: &[f64; 7], t_w_cam: &Isometry3<f64>, canvas: &Mipmap) {
+        self.render_as(img, q_draw, t_w_cam, canvas, Shortcuts::Taken);
+    }
+
+    fn render_as(
+        &mut self,
+        img: &mut Image,
+        q_draw: &[f64; 7],
+        t_w_cam: &Isometry3<f64>,
+        canvas: &Mipmap,
+        shortcuts: Shortcuts,
+    ) {
         let k = self.intrinsics;
-        img.clear();
+        let taken = shortcuts == Shortcuts::Taken;
+        // Seen from above with the whole view on it, the table is behind everything else: the
+        // frame starts as the table (most of the pixels, a third of the rasterising otherwise).
+        let table_fills_view = taken && self.table_fills_view(t_w_cam);
+        if table_fills_view {
+            img.clear_to(TABLE_RGB, Surface::Table);
+        } else {
+            img.clear();
+        }
         self.triangles_drawn = 0;
         let t_cam_w = t_w_cam.inverse();
         fk(&self.model, &mut self.data, q_draw);
@@ -175,6 +208,9 @@ impl Scene {
                 // Flat shading by a head light: the face's normal against the view ray.
                 let n = (p[1] - p[0]).cross(&(p[2] - p[0]));
                 let c = (p[0] + p[1] + p[2]) / 3.0;
+                if taken && part.cull_back_faces && n.dot(&c) > 0.0 {
+                    continue;
+                }
                 let lambert = n.dot(&c).abs() / (n.norm() * c.norm()).max(1e-12);
                 let shade = 0.35 + 0.65 * lambert;
                 let rgb = part.rgb.map(|v| (v * shade).min(255.0) as u8);
@@ -187,18 +223,40 @@ impl Scene {
         let [tw, th] = self.sheet_texels;
         let uv = [[0.0, 0.0], [tw, 0.0], [tw, th], [0.0, th]];
         let sheet = self.sheet_w.map(|p| to_cam(&p));
-        let texture =
-            Texture { texels: canvas, width: tw as usize, height: th as usize, dark: INK_RGB, light: PAPER_RGB };
         for [a, b, c] in [[0, 1, 2], [0, 2, 3]] {
             let tri = [a, b, c].map(|i| Vertex { p: sheet[i], uv: uv[i] });
-            raster::draw_triangle(img, &k, &tri, Fill::Textured(&texture, &self.palette), Surface::Sheet);
+            raster::draw_triangle(img, &k, &tri, Fill::Textured(canvas, &self.palette), Surface::Sheet);
         }
-        let table = self.table_w.map(|p| to_cam(&p));
-        for [a, b, c] in [[0, 1, 2], [0, 2, 3]] {
-            let tri = [a, b, c].map(|i| Vertex { p: table[i], uv: [0.0, 0.0] });
-            raster::draw_triangle(img, &k, &tri, Fill::Flat(TABLE_RGB), Surface::Table);
+        if !table_fills_view {
+            let table = self.table_w.map(|p| to_cam(&p));
+            for [a, b, c] in [[0, 1, 2], [0, 2, 3]] {
+                let tri = [a, b, c].map(|i| Vertex { p: table[i], uv: [0.0, 0.0] });
+                raster::draw_triangle(img, &k, &tri, Fill::Flat(TABLE_RGB), Surface::Table);
+            }
+            img.fill_background(BACKGROUND_RGB);
         }
-        img.fill_background(BACKGROUND_RGB);
+    }
+
+    /// Whether the camera at `t_w_cam` is above the table top and sees nothing but it at the
+    /// image's edges: the rays through the image's four corners meet the table top inside it
+    /// (the table is convex, so then every pixel's ray does).
+    fn table_fills_view(&self, t_w_cam: &Isometry3<f64>) -> bool {
+        let k = &self.intrinsics;
+        let [lo, _, hi, _] = self.table_w;
+        let eye = t_w_cam.translation.vector;
+        if eye.z <= lo.z {
+            return false;
+        }
+        [(0.0, 0.0), (k.width as f64, 0.0), (0.0, k.height as f64), (k.width as f64, k.height as f64)].iter().all(
+            |&(x, y)| {
+                let d = t_w_cam.rotation * Vector3::new((x - k.cx) / k.fx, (y - k.cy) / k.fy, 1.0);
+                if d.z >= 0.0 {
+                    return false;
+                }
+                let p = eye + d * ((lo.z - eye.z) / d.z);
+                p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y
+            },
+        )
     }
 
     /// What `img`, just rendered by [`Scene::render`] from `t_w_cam`, shows of the pen tip, and
@@ -224,6 +282,34 @@ impl Scene {
     }
 }
 
+/// Whether [`Scene::render`] skips what cannot show (the tests draw everything to compare).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Shortcuts {
+    Taken,
+    #[cfg_attr(not(test), allow(dead_code))]
+    None,
+}
+
+/// Whether a mesh is closed and wound outward: every edge is shared by two triangles that run it
+/// in opposite directions, and the volume this winding encloses is positive. Seen from outside,
+/// such a mesh hides each of its faces turned away from the camera behind one turned towards it
+/// (half its triangles, which need not be drawn). A mesh that is open or wound either way
+/// (hand-made, or a converted scan) is drawn whole.
+fn closed_and_outward(vertices: &[Point3<f64>], triangles: &[[u32; 3]]) -> bool {
+    // Per edge (low vertex, high vertex): how often it runs low to high, and high to low.
+    let mut edges: std::collections::HashMap<(u32, u32), [u32; 2]> = std::collections::HashMap::new();
+    let mut volume = 0.0;
+    for t in triangles {
+        for i in 0..3 {
+            let (a, b) = (t[i], t[(i + 1) % 3]);
+            edges.entry((a.min(b), a.max(b))).or_default()[(a > b) as usize] += 1;
+        }
+        let [p0, p1, p2] = t.map(|i| vertices[i as usize].coords);
+        volume += p0.dot(&p1.cross(&p2)) / 6.0;
+    }
+    !triangles.is_empty() && volume > 0.0 && edges.values().all(|&n| n == [1, 1])
+}
+
 /// The centroid of the arm's and the barrel's pixels within `r` pixels of `(x, y)`; `[0, 0]`
 /// without one.
 fn arm_centroid(img: &Image, x: f64, y: f64, r: f64) -> [f64; 2] {
@@ -242,4 +328,85 @@ fn arm_centroid(img: &Image, x: f64, y: f64, r: f64) -> [f64; 2] {
         }
     }
     if n == 0 { [0.0; 2] } else { [sx / n as f64, sy / n as f64] }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fixture::DrawingScene;
+
+    fn cube(outward: bool, open: bool) -> (Vec<Point3<f64>>, Vec<[u32; 3]>) {
+        let v = (0..8).map(|i| Point3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)).collect();
+        // Two triangles a face, counter-clockwise seen from outside.
+        let mut t = vec![
+            [0, 2, 1],
+            [1, 2, 3],
+            [4, 5, 6],
+            [5, 7, 6],
+            [0, 1, 4],
+            [1, 5, 4],
+            [2, 6, 3],
+            [3, 6, 7],
+            [0, 4, 2],
+            [2, 4, 6],
+            [1, 3, 5],
+            [3, 7, 5],
+        ];
+        if !outward {
+            t.iter_mut().for_each(|t| t.swap(1, 2));
+        }
+        if open {
+            t.truncate(10);
+        }
+        (v, t)
+    }
+
+    #[test]
+    fn only_a_closed_mesh_wound_outward_has_its_back_faces_culled() {
+        let (v, t) = cube(true, false);
+        assert!(closed_and_outward(&v, &t));
+        let (v, t) = cube(false, false);
+        assert!(!closed_and_outward(&v, &t), "wound inward");
+        let (v, t) = cube(true, true);
+        assert!(!closed_and_outward(&v, &t), "a face missing");
+        let (v, mut t) = cube(true, false);
+        t[3].swap(1, 2);
+        assert!(!closed_and_outward(&v, &t), "one triangle the wrong way round");
+    }
+
+    #[test]
+    fn the_shortcuts_draw_the_picture_drawing_everything_draws() {
+        let cfg = Config::load(&Config::default_path()).unwrap();
+        let fixture = DrawingScene::new(&cfg, 6).unwrap();
+        let (w, h) = (320, 180);
+        let k = Intrinsics::from_fov(w, h, cfg.scene.camera.fov_deg);
+        let mut scene = Scene::new(&cfg, k, fixture.t_w_paper, fixture.canvas_size).unwrap();
+        assert!(scene.parts.iter().filter(|p| p.surface == Surface::DrawingArm).all(|p| p.cull_back_faces));
+        let (mut fast, mut full) = (Image::new(w, h), Image::new(w, h));
+        let q0 = cfg.scene.camera_arm.q_start;
+        let (mut differ, mut total, mut table_first) = (0usize, 0usize, 0usize);
+        // From the camera's start pose, turned, and tipped up to the horizon (the table then
+        // does not fill the view: the rasterised table).
+        for (j, d) in [(0usize, 0.0), (0, 0.3), (1, 0.3), (3, -0.3), (5, 0.4), (5, -1.2)] {
+            let mut q = q0;
+            q[j] += d;
+            let t = scene.camera_pose(&q);
+            table_first += scene.table_fills_view(&t) as usize;
+            for p in &fixture.poses {
+                scene.render_as(&mut fast, p, &t, &fixture.canvas, Shortcuts::Taken);
+                let drawn = scene.triangles_drawn;
+                scene.render_as(&mut full, p, &t, &fixture.canvas, Shortcuts::None);
+                assert!(drawn < scene.triangles_drawn * 3 / 4, "{drawn} of {} triangles", scene.triangles_drawn);
+                for i in 0..w * h {
+                    total += 1;
+                    differ += (fast.surface[i] != full.surface[i]
+                        || fast.rgb[3 * i..3 * i + 3] != full.rgb[3 * i..3 * i + 3])
+                        as usize;
+                }
+            }
+        }
+        assert!((1..6).contains(&table_first), "{table_first} of 6 camera poses with the table filling the view");
+        // Edge-on faces at a silhouette may cover a pixel centre or not by rounding.
+        assert!(differ * 10_000 <= total, "{differ} of {total} pixels differ");
+    }
 }

@@ -110,7 +110,7 @@ impl InkCopy {
     pub fn load_snapshot(&mut self, h: &CanvasHeader, pixels: &[u8]) -> bool {
         if h.width as usize != self.width
             || h.height as usize != self.height
-            || pixels.len() != self.canvas.texels().len()
+            || pixels.len() != self.width * self.height
         {
             return false;
         }
@@ -119,7 +119,7 @@ impl InkCopy {
         }
         self.canvas.load(pixels);
         self.inked.clear();
-        self.inked.extend(self.canvas.texels().iter().enumerate().filter(|(_, p)| **p == 0).map(|(i, _)| i as u32));
+        self.inked.extend(pixels.iter().enumerate().filter(|(_, p)| **p == 0).map(|(i, _)| i as u32));
         self.expected = h.inked;
         self.missed = 0;
         self.needs_snapshot = false;

@@ -141,6 +141,9 @@ pub struct Vertex {
 /// slow: the nearest texels of a full-size texture lie rows apart for neighbouring pixels, and the
 /// rasteriser then waits on memory for most of them.
 ///
+/// Each level is stored in tiles of 8 x 8 texels, a cache line each: a sheet turned on screen walks
+/// its texture across rows, and row-major texels would put nearly every pixel on a line of its own.
+///
 /// Sized once; [`Mipmap::set`] keeps the levels up to date in O(levels) for every texel written.
 #[derive(Debug, Clone)]
 pub struct Mipmap {
@@ -151,17 +154,35 @@ pub struct Mipmap {
 struct Level {
     width: usize,
     height: usize,
+    /// Tiles across.
+    tiles: usize,
     texels: Vec<u8>,
+}
+
+/// A tile's side, texels.
+const TILE: usize = 8;
+
+impl Level {
+    fn new(width: usize, height: usize, value: u8) -> Self {
+        let tiles = width.div_ceil(TILE);
+        Self { width, height, tiles, texels: vec![value; tiles * height.div_ceil(TILE) * TILE * TILE] }
+    }
+
+    /// Where texel (x, y) is stored.
+    #[inline(always)]
+    fn index(&self, x: usize, y: usize) -> usize {
+        ((y / TILE * self.tiles + x / TILE) * TILE + y % TILE) * TILE + x % TILE
+    }
 }
 
 impl Mipmap {
     /// A `width` x `height` texture of one `value`, with its levels down to one texel.
     pub fn new(width: usize, height: usize, value: u8) -> Self {
         assert!(width > 0 && height > 0, "a texture of {width} x {height} texels");
-        let mut levels = vec![Level { width, height, texels: vec![value; width * height] }];
+        let mut levels = vec![Level::new(width, height, value)];
         while let Some(l) = levels.last().filter(|l| l.width > 1 || l.height > 1) {
             let (w, h) = (l.width.div_ceil(2), l.height.div_ceil(2));
-            levels.push(Level { width: w, height: h, texels: vec![value; w * h] });
+            levels.push(Level::new(w, h, value));
         }
         Self { levels }
     }
@@ -175,11 +196,6 @@ impl Mipmap {
         self.levels[0].height
     }
 
-    /// Level 0, row-major.
-    pub fn texels(&self) -> &[u8] {
-        &self.levels[0].texels
-    }
-
     /// How many levels there are (level 0 included).
     pub fn levels(&self) -> usize {
         self.levels.len()
@@ -188,13 +204,13 @@ impl Mipmap {
     /// Texel (x, y) of level `level`.
     pub fn at(&self, level: usize, x: usize, y: usize) -> u8 {
         let l = &self.levels[level];
-        l.texels[y * l.width + x]
+        l.texels[l.index(x, y)]
     }
 
     /// Sets level 0's texel (x, y) to `value` and mends the levels above it.
     pub fn set(&mut self, x: usize, y: usize, value: u8) {
         let l0 = &mut self.levels[0];
-        let i = y * l0.width + x;
+        let i = l0.index(x, y);
         if l0.texels[i] == value {
             return;
         }
@@ -208,9 +224,17 @@ impl Mipmap {
         }
     }
 
-    /// Takes over level 0 from `texels` (of level 0's size) and rebuilds the levels above.
+    /// Takes over level 0 from `texels` (row-major, of level 0's size) and rebuilds the levels
+    /// above.
     pub fn load(&mut self, texels: &[u8]) {
-        self.levels[0].texels.copy_from_slice(texels);
+        let l0 = &mut self.levels[0];
+        assert_eq!(texels.len(), l0.width * l0.height, "a texture of {} x {} texels", l0.width, l0.height);
+        for (y, row) in texels.chunks_exact(l0.width).enumerate() {
+            for (x, &t) in row.iter().enumerate() {
+                let i = l0.index(x, y);
+                l0.texels[i] = t;
+            }
+        }
         for n in 1..self.levels.len() {
             let (w, h) = (self.levels[n].width, self.levels[n].height);
             for y in 0..h {
@@ -228,12 +252,13 @@ impl Mipmap {
         let (mut sum, mut count) = (0u32, 0u32);
         for yy in 2 * y..(2 * y + 2).min(b.height) {
             for xx in 2 * x..(2 * x + 2).min(b.width) {
-                sum += b.texels[yy * b.width + xx] as u32;
+                sum += b.texels[b.index(xx, yy)] as u32;
                 count += 1;
             }
         }
         let mean = ((sum + count / 2) / count) as u8;
-        let t = &mut l.texels[y * l.width + x];
+        let i = l.index(x, y);
+        let t = &mut l.texels[i];
         let changed = *t != mean;
         *t = mean;
         changed
@@ -245,6 +270,10 @@ impl Mipmap {
 pub enum Fill<'a> {
     /// One colour.
     Flat([u8; 3]),
+    /// One colour under everything: no depth test, and the depth is left as it is (0 after
+    /// [`Image::clear_to`]), so whatever is drawn after it wins. For a surface known to lie behind
+    /// all else (the table, seen from above).
+    Behind([u8; 3]),
     /// Nearest texel of a texture's level (the one of the triangle's texel size on screen),
     /// perspective-correct, through a palette of its 256 values. Texture coordinates are level
     /// 0's texels.
@@ -320,6 +349,7 @@ fn raster(img: &mut Image, k: &Intrinsics, v: [Vertex; 3], fill: Fill<'_>, surfa
     let area = area.abs();
     let paint = match fill {
         Fill::Flat(c) => Paint::Flat(c),
+        Fill::Behind(c) => Paint::Behind(c),
         Fill::Textured(m, pal) => {
             // Texels (level 0) a pixel covers on average; the level of that size, its texture
             // coordinates scaled down to it.
@@ -396,6 +426,7 @@ fn raster(img: &mut Image, k: &Intrinsics, v: [Vertex; 3], fill: Fill<'_>, surfa
 #[derive(Clone, Copy)]
 enum Paint<'a> {
     Flat([u8; 3]),
+    Behind([u8; 3]),
     Textured(&'a Level, &'a [[u8; 3]; 256]),
 }
 
@@ -424,6 +455,12 @@ fn span(
                 a[0] += da[0];
             }
         }
+        Paint::Behind(c) => {
+            surf.fill(surface as u8);
+            for px in rgb.chunks_exact_mut(3) {
+                px.copy_from_slice(&c);
+            }
+        }
         Paint::Textured(t, pal) => {
             let (tw, th) = (t.width as i32 - 1, t.height as i32 - 1);
             for i in 0..inv_z.len() {
@@ -433,7 +470,7 @@ fn span(
                     let z = 1.0 / a[0];
                     let u = ((a[1] * z) as i32).clamp(0, tw) as usize;
                     let v = ((a[2] * z) as i32).clamp(0, th) as usize;
-                    rgb[3 * i..3 * i + 3].copy_from_slice(&pal[t.texels[v * t.width + u] as usize]);
+                    rgb[3 * i..3 * i + 3].copy_from_slice(&pal[t.texels[t.index(u, v)] as usize]);
                 }
                 a[0] += da[0];
                 a[1] += da[1];
@@ -536,9 +573,14 @@ mod tests {
         }
         let mut rebuilt = Mipmap::new(w, h, 0);
         rebuilt.load(&base);
-        assert_eq!(m.texels(), &base[..]);
+        for (i, &b) in base.iter().enumerate() {
+            assert_eq!(m.at(0, i % w, i / w), b);
+        }
         for l in 0..m.levels() {
-            assert_eq!(m.levels[l].texels, rebuilt.levels[l].texels, "level {l}");
+            let (lw, lh) = (m.levels[l].width, m.levels[l].height);
+            for (x, y) in (0..lh).flat_map(|y| (0..lw).map(move |x| (x, y))) {
+                assert_eq!(m.at(l, x, y), rebuilt.at(l, x, y), "level {l}, texel ({x}, {y})");
+            }
         }
         // An odd edge: the last column of level 1 is the mean of level 0's last column alone.
         let col = |y: usize| base[y * w + 36] as u32;

@@ -181,11 +181,15 @@ impl Scene {
     ) {
         let k = self.intrinsics;
         let taken = shortcuts == Shortcuts::Taken;
-        // Seen from above with the whole view on it, the table is behind everything else: the
-        // frame starts as the table (most of the pixels, a third of the rasterising otherwise).
-        let table_fills_view = taken && self.table_fills_view(t_w_cam);
-        if table_fills_view {
+        // Seen from above, the table is behind everything else: the frame starts as the table
+        // (most of the pixels), painted without a depth test, or as a copy per row when the table
+        // fills the view. It is a third of the rasterising otherwise.
+        let table_first = taken && self.table_below_camera(t_w_cam);
+        if table_first && self.table_fills_view(t_w_cam) {
             img.clear_to(TABLE_RGB, Surface::Table);
+        } else if table_first {
+            img.clear_to(BACKGROUND_RGB, Surface::Background);
+            self.draw_table(img, &t_w_cam.inverse(), Fill::Behind(TABLE_RGB));
         } else {
             img.clear();
         }
@@ -227,24 +231,34 @@ impl Scene {
             let tri = [a, b, c].map(|i| Vertex { p: sheet[i], uv: uv[i] });
             raster::draw_triangle(img, &k, &tri, Fill::Textured(canvas, &self.palette), Surface::Sheet);
         }
-        if !table_fills_view {
-            let table = self.table_w.map(|p| to_cam(&p));
-            for [a, b, c] in [[0, 1, 2], [0, 2, 3]] {
-                let tri = [a, b, c].map(|i| Vertex { p: table[i], uv: [0.0, 0.0] });
-                raster::draw_triangle(img, &k, &tri, Fill::Flat(TABLE_RGB), Surface::Table);
-            }
+        if !table_first {
+            self.draw_table(img, &t_cam_w, Fill::Flat(TABLE_RGB));
             img.fill_background(BACKGROUND_RGB);
         }
     }
 
-    /// Whether the camera at `t_w_cam` is above the table top and sees nothing but it at the
-    /// image's edges: the rays through the image's four corners meet the table top inside it
-    /// (the table is convex, so then every pixel's ray does).
+    fn draw_table(&self, img: &mut Image, t_cam_w: &Isometry3<f64>, fill: Fill<'_>) {
+        let table = self.table_w.map(|p| (t_cam_w * Point3::from(p)).coords.cast::<f32>());
+        for [a, b, c] in [[0, 1, 2], [0, 2, 3]] {
+            let tri = [a, b, c].map(|i| Vertex { p: table[i], uv: [0.0, 0.0] });
+            raster::draw_triangle(img, &self.intrinsics, &tri, fill, Surface::Table);
+        }
+    }
+
+    /// Whether the camera at `t_w_cam` is above the table top: then nothing in the cell (all of
+    /// it above the table) can be behind the table from the camera.
+    fn table_below_camera(&self, t_w_cam: &Isometry3<f64>) -> bool {
+        t_w_cam.translation.vector.z > self.table_w[0].z
+    }
+
+    /// Whether the camera at `t_w_cam`, above the table top, sees nothing but it at the image's
+    /// edges: the rays through the image's four corners meet the table top inside it (the table
+    /// is convex, so then every pixel's ray does).
     fn table_fills_view(&self, t_w_cam: &Isometry3<f64>) -> bool {
         let k = &self.intrinsics;
         let [lo, _, hi, _] = self.table_w;
         let eye = t_w_cam.translation.vector;
-        if eye.z <= lo.z {
+        if !self.table_below_camera(t_w_cam) {
             return false;
         }
         [(0.0, 0.0), (k.width as f64, 0.0), (0.0, k.height as f64), (k.width as f64, k.height as f64)].iter().all(
@@ -384,14 +398,15 @@ mod tests {
         assert!(scene.parts.iter().filter(|p| p.surface == Surface::DrawingArm).all(|p| p.cull_back_faces));
         let (mut fast, mut full) = (Image::new(w, h), Image::new(w, h));
         let q0 = cfg.scene.camera_arm.q_start;
-        let (mut differ, mut total, mut table_first) = (0usize, 0usize, 0usize);
+        let (mut differ, mut total, mut fills) = (0usize, 0usize, 0usize);
         // From the camera's start pose, turned, and tipped up to the horizon (the table then
-        // does not fill the view: the rasterised table).
+        // does not fill the view: the table painted behind, not copied).
         for (j, d) in [(0usize, 0.0), (0, 0.3), (1, 0.3), (3, -0.3), (5, 0.4), (5, -1.2)] {
             let mut q = q0;
             q[j] += d;
             let t = scene.camera_pose(&q);
-            table_first += scene.table_fills_view(&t) as usize;
+            assert!(scene.table_below_camera(&t));
+            fills += scene.table_fills_view(&t) as usize;
             for p in &fixture.poses {
                 scene.render_as(&mut fast, p, &t, &fixture.canvas, Shortcuts::Taken);
                 let drawn = scene.triangles_drawn;
@@ -405,7 +420,7 @@ mod tests {
                 }
             }
         }
-        assert!((1..6).contains(&table_first), "{table_first} of 6 camera poses with the table filling the view");
+        assert!((1..6).contains(&fills), "{fills} of 6 camera poses with the table filling the view");
         // Edge-on faces at a silhouette may cover a pixel centre or not by rounding.
         assert!(differ * 10_000 <= total, "{differ} of {total} pixels differ");
     }

@@ -312,24 +312,39 @@ impl<H: Debug + ZeroCopySend + Copy + Default + Stamped + 'static> BlobWriter<H>
     }
 
     /// Sends `header` (stamped) and a blob of `len` bytes that `fill` writes straight into the
-    /// shared memory (zero-copy: a frame is rendered or copied once, into the sample).
-    pub fn send_with(&mut self, mut header: H, len: usize, fill: impl FnOnce(&mut [u8])) -> Result<(), SendError> {
+    /// shared memory (zero-copy: a frame is rendered or copied once, into the sample; the sample
+    /// is zeroed first).
+    pub fn send_with(&mut self, header: H, len: usize, fill: impl FnOnce(&mut [u8])) -> Result<(), SendError> {
+        self.publish(header, len, |sample| {
+            let mut sample = sample.write_from_fn(|_| 0u8);
+            fill(sample.payload_mut());
+            sample
+        })
+    }
+
+    /// Sends `header` and a copy of `bytes`, in one pass over them (the sample is not zeroed
+    /// first, as for [`BlobWriter::send_with`]; a 720p camera frame is 2.7 MB).
+    pub fn send(&mut self, header: H, bytes: &[u8]) -> Result<(), SendError> {
+        self.publish(header, bytes.len(), |sample| sample.write_from_slice(bytes))
+    }
+
+    fn publish(
+        &mut self,
+        mut header: H,
+        len: usize,
+        write: impl FnOnce(
+            iceoryx2::sample_mut_uninit::SampleMutUninit<ipc::Service, [core::mem::MaybeUninit<u8>], H>,
+        ) -> iceoryx2::sample_mut::SampleMut<ipc::Service, [u8], H>,
+    ) -> Result<(), SendError> {
         if len > self.max_len {
             return Err(SendError::TooLong);
         }
         stamp(header.header_mut(), &mut self.seq);
         let mut sample = self.publisher.loan_slice_uninit(len).map_err(|_| SendError::Loan)?;
         *sample.user_header_mut() = header;
-        let mut sample = sample.write_from_fn(|_| 0u8);
-        fill(sample.payload_mut());
-        sample.send().map_err(|_| SendError::Deliver)?;
+        write(sample).send().map_err(|_| SendError::Deliver)?;
         self.notifier.notify().map_err(|_| SendError::Deliver)?;
         Ok(())
-    }
-
-    /// Sends `header` and a copy of `bytes`.
-    pub fn send(&mut self, header: H, bytes: &[u8]) -> Result<(), SendError> {
-        self.send_with(header, bytes.len(), |dst| dst.copy_from_slice(bytes))
     }
 }
 

@@ -21,7 +21,8 @@ const token = new URLSearchParams(location.search).get('token');
 const avatar = window.avatar = {
   connected: false, role: null, config: null, phase: null, ended: null,
   framesShown: 0, stampedFrames: 0, plotUpdates: 0, statesReceived: 0, penSent: 0, refused: [], errors: [],
-  eventTimesReplaced: 0, lastBadEventAgeMs: null, longestFrameGapMs: 0, framesGapsOver200ms: 0, videoRetries: 0,
+  eventTimesReplaced: 0, lastBadEventAgeMs: null, longestFrameGapMs: 0, framesGapsOver200ms: 0, longestFrameGapEndedAtMs: null,
+  videoRetries: 0, closes: [],
   video: null, lastState: null, followedMs: null, finish: () => finish(), answersSaved: false, questionnaireShown: false,
 };
 
@@ -66,7 +67,9 @@ function connect() {
     try { m = JSON.parse(e.data); } catch (err) { avatar.errors.push(String(err)); return; }
     handle(m);
   };
-  ws.onclose = () => {
+  ws.onclose = (e) => {
+    // Why, for the bench and for a person's bug report (the page's `avatar.closes`).
+    avatar.closes.push({ atMs: Math.round(performance.now()), code: e.code, reason: e.reason, framesShown: avatar.framesShown });
     avatar.connected = false;
     closePeer();
     if (avatar.ended) { setBadge($('link'), 'run ended', 'mid'); return; }
@@ -249,7 +252,7 @@ function watchFrames() {
     // The longest time between two frames presented: a freeze as the person sees it.
     if (last !== null) {
       const gap = meta.presentationTime - last;
-      avatar.longestFrameGapMs = Math.max(avatar.longestFrameGapMs, gap);
+      if (gap > avatar.longestFrameGapMs) { avatar.longestFrameGapMs = gap; avatar.longestFrameGapEndedAtMs = Math.round(now); }
       if (gap > 200) avatar.framesGapsOver200ms++;
     }
     last = meta.presentationTime;

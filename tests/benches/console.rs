@@ -156,6 +156,10 @@ fn run(fec: bool, loss: u32, seconds: f64, (width, height): (u32, u32), playout:
         "fec_packets_received": v["fecPacketsReceived"], "fec_packets_discarded": v["fecPacketsDiscarded"],
         "retransmitted_packets_received": v["retransmittedPacketsReceived"], "nack_count": v["nackCount"],
         "pli_count": v["pliCount"], "pages_with_playout_delay": c["pages_with_playout_delay"],
+        // A page that connected again (its WebSocket closed, or its video never came: the page's
+        // own retry after 10 s) shows the gap of the reconnection.
+        "pages_connected": c["pages_connected"], "video_retries": page["videoRetries"], "page_errors": page["errors"],
+        "page_closes": page["closes"], "longest_frame_gap_ended_at_ms": page["longestFrameGapEndedAtMs"],
         "tracking_rms_mm": m["tracking_rms_mm"], "ink_coverage": m["ink_coverage"],
         // Where glass to glass goes: the camera's render and encode, the frames it had to skip
         // (behind its 30 Hz clock), the browser's jitter buffer per frame.

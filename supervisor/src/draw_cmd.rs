@@ -780,8 +780,12 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
             );
             last_progress = Instant::now();
         }
+        // Nothing new: the smallest buffer the recorder reads holds 8 camera frames (266 ms) and
+        // the per-tick ones 4096 ticks, so 2 ms between polls loses nothing. (At 200 us the
+        // recorder woke 3 300 times a second in realtime, 7 % of a core, beside the camera and
+        // the operator's browser.)
         if n == 0 {
-            std::thread::sleep(Duration::from_micros(200));
+            std::thread::sleep(Duration::from_millis(2));
         }
     };
     if let Some(f) = &failure {

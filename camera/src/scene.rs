@@ -184,17 +184,17 @@ impl Scene {
         // Seen from above, the table is behind everything else: the frame starts as the table
         // (most of the pixels), painted without a depth test, or as a copy per row when the table
         // fills the view. It is a third of the rasterising otherwise.
+        let t_cam_w = t_w_cam.inverse();
         let table_first = taken && self.table_below_camera(t_w_cam);
         if table_first && self.table_fills_view(t_w_cam) {
             img.clear_to(TABLE_RGB, Surface::Table);
         } else if table_first {
             img.clear_to(BACKGROUND_RGB, Surface::Background);
-            self.draw_table(img, &t_w_cam.inverse(), Fill::Behind(TABLE_RGB));
+            self.draw_table(img, &t_cam_w, Fill::Behind(TABLE_RGB));
         } else {
             img.clear();
         }
         self.triangles_drawn = 0;
-        let t_cam_w = t_w_cam.inverse();
         fk(&self.model, &mut self.data, q_draw);
         // Nearest first: the arm and the pen, then the sheet, then the table, so that the
         // texture is looked up only where the sheet is in view.

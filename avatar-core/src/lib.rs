@@ -19,3 +19,4 @@ pub mod runtime;
 pub mod shutdown;
 pub mod summary;
 pub mod token;
+pub mod whole_file;

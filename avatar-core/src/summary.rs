@@ -65,16 +65,14 @@ pub trait Summary: Serialize + DeserializeOwned {
     /// Its file name in the run folder.
     const FILE: &'static str;
 
-    /// Writes `dir/FILE` whole or not at all (a temporary file renamed over it).
+    /// Writes `dir/FILE` whole or not at all ([`crate::whole_file`]).
     fn write(&self, dir: &Path) -> Result<PathBuf, SummaryError> {
         let path = dir.join(Self::FILE);
-        let tmp = dir.join(format!(".{}.tmp", Self::FILE));
-        let io = |source| SummaryError::Io { path: path.clone(), source };
         let mut text = serde_json::to_string_pretty(self)
             .map_err(|e| SummaryError::Malformed { path: path.clone(), reason: e.to_string() })?;
         text.push('\n');
-        std::fs::write(&tmp, text).map_err(io)?;
-        std::fs::rename(&tmp, &path).map_err(io)?;
+        crate::whole_file::write(&path, text.as_bytes())
+            .map_err(|source| SummaryError::Io { path: path.clone(), source })?;
         Ok(path)
     }
 

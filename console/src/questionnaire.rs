@@ -104,7 +104,6 @@ impl Questionnaire {
 /// The file and the error.
 pub fn save(dir: &Path, q: &Questionnaire, answers: &[(String, i64)], client: u32) -> Result<PathBuf, String> {
     let path = dir.join("questionnaire.json");
-    let tmp = dir.join("questionnaire.json.tmp");
     let body = serde_json::json!({
         "title": q.title,
         "items": q.items,
@@ -112,8 +111,7 @@ pub fn save(dir: &Path, q: &Questionnaire, answers: &[(String, i64)], client: u3
         "client": client,
     });
     let text = serde_json::to_string_pretty(&body).map_err(|e| e.to_string())?;
-    std::fs::write(&tmp, text).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, &path).map_err(|e| format!("writing {}: {e}", path.display()))?;
+    avatar_core::whole_file::write(&path, text.as_bytes()).map_err(|e| format!("writing {}: {e}", path.display()))?;
     Ok(path)
 }
 
@@ -157,7 +155,7 @@ mod tests {
         let p = save(&dir, &q, &ok, 3).unwrap();
         let back: Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
         assert_eq!(back["answers"]["overall"], 10);
-        assert!(!dir.join("questionnaire.json.tmp").exists());
+        assert!(!avatar_core::whole_file::temporary(&dir.join("questionnaire.json")).exists());
     }
 
     #[test]

@@ -271,9 +271,7 @@ fn write_canvas(s: &Snapshot, path: &Path) -> Result<(), String> {
         "drawn": s.drawn,
         "last_seen_s": s.last_seen_s,
     });
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, json.to_string()).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+    avatar_core::whole_file::write(path, json.to_string().as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Restores the canvas memory a planner before this one saved; the number of points drawn.

@@ -100,15 +100,16 @@ impl Canvas {
         self.fresh_dropped = 0;
     }
 
-    /// Writes an 8-bit grayscale PNG.
+    /// Writes an 8-bit grayscale PNG, whole or not at all ([`avatar_core::whole_file`]).
     pub fn write_png(&self, path: &Path) -> std::io::Result<()> {
-        let file = std::io::BufWriter::new(std::fs::File::create(path)?);
-        let mut enc = png::Encoder::new(file, self.width as u32, self.height as u32);
+        let mut bytes = Vec::new();
+        let mut enc = png::Encoder::new(&mut bytes, self.width as u32, self.height as u32);
         enc.set_color(png::ColorType::Grayscale);
         enc.set_depth(png::BitDepth::Eight);
         let mut w = enc.write_header().map_err(std::io::Error::other)?;
         w.write_image_data(&self.pixels).map_err(std::io::Error::other)?;
-        w.finish().map_err(std::io::Error::other)
+        w.finish().map_err(std::io::Error::other)?;
+        avatar_core::whole_file::write(path, &bytes)
     }
 }
 

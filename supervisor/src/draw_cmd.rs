@@ -821,7 +821,13 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
         // Which arms the robot stopped, and with what, is the metrics' `arms_stopped`.
         Some(f) => json!({"status": "stopped", "cause": f}),
     };
-    let _ = std::fs::copy(out.join("ink.png"), out.join("drawing.png"));
+    // The drawing, whole or not at all (a full disk leaves no empty PNG); without the simulator's
+    // ink.png there is nothing to copy.
+    if let Ok(ink) = std::fs::read(out.join("ink.png"))
+        && let Err(e) = avatar_core::whole_file::write(&out.join("drawing.png"), &ink)
+    {
+        eprintln!("avatar: writing {}: {e}", out.join("drawing.png").display());
+    }
     let mut metrics = crate::metrics::metrics(&cfg, mode_s, camera, planner_restarts, &track, &shape, &out)?;
     metrics["camera_restarts"] = json!(camera_restarts);
     if console.is_some() {

@@ -342,7 +342,7 @@ fn write_strokes(
     }
     let write = || -> Result<(), String> {
         let bytes = crate::gray_png::encode(&buf, w, h)?;
-        std::fs::write(out_png, bytes).map_err(|e| e.to_string())
+        avatar_core::whole_file::write(out_png, &bytes).map_err(|e| e.to_string())
     };
     match write() {
         Ok(()) => true,

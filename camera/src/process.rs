@@ -75,9 +75,7 @@ impl std::fmt::Display for Note {
 /// The simulator's ink, as the camera keeps it: the canvas and the inked pixels in order.
 #[derive(Debug)]
 pub struct InkCopy {
-    pub width: usize,
-    pub height: usize,
-    /// 0 ink, 255 paper, with its mip levels for the renderer.
+    /// 0 ink, 255 paper, with its mip levels for the renderer (its size is the canvas's).
     pub canvas: Mipmap,
     /// Every inked pixel, `row * width + col` (capacity for the whole canvas: never reallocates).
     pub inked: Vec<u32>,
@@ -94,8 +92,6 @@ pub struct InkCopy {
 impl InkCopy {
     pub fn new(width: usize, height: usize) -> Self {
         Self {
-            width,
-            height,
             canvas: Mipmap::new(width, height, 255),
             inked: Vec::with_capacity(width * height),
             expected: 0,
@@ -108,10 +104,8 @@ impl InkCopy {
     /// Takes over the simulator's whole canvas (`sim/canvas`) if it is of this size and holds at
     /// least what the deltas so far told of; whether it did.
     pub fn load_snapshot(&mut self, h: &CanvasHeader, pixels: &[u8]) -> bool {
-        if h.width as usize != self.width
-            || h.height as usize != self.height
-            || pixels.len() != self.width * self.height
-        {
+        let (cols, rows) = (self.canvas.width(), self.canvas.height());
+        if h.width as usize != cols || h.height as usize != rows || pixels.len() != cols * rows {
             return false;
         }
         if h.inked < self.expected {
@@ -134,8 +128,9 @@ impl InkCopy {
         if gap > 0 {
             self.needs_snapshot = true;
         }
+        let cols = self.canvas.width();
         for &p in &d.pixels[..d.count as usize] {
-            let (col, row) = (p as usize % self.width, p as usize / self.width);
+            let (col, row) = (p as usize % cols, p as usize / cols);
             if self.canvas.at(0, col, row) != 0 {
                 self.canvas.set(col, row, 0);
                 self.inked.push(p);
@@ -159,9 +154,9 @@ impl InkCopy {
             return 1.0;
         }
         let step = self.inked.len().div_ceil(max_samples.max(1));
-        let (mut seen, mut total) = (0usize, 0usize);
+        let (mut seen, mut total, cols) = (0usize, 0usize, self.canvas.width());
         for &p in self.inked.iter().step_by(step) {
-            let (col, row) = (p as usize % self.width, p as usize / self.width);
+            let (col, row) = (p as usize % cols, p as usize / cols);
             let q = t_cam_paper * Point3::new((col as f64 + 0.5) * pixel_m, (row as f64 + 0.5) * pixel_m, 0.0);
             total += 1;
             if let Some((x, y)) = k.project(&q.coords)

@@ -823,10 +823,11 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
     };
     // The drawing, whole or not at all (a full disk leaves no empty PNG); without the simulator's
     // ink.png there is nothing to copy.
+    let drawing = out.join("drawing.png");
     if let Ok(ink) = std::fs::read(out.join("ink.png"))
-        && let Err(e) = avatar_core::whole_file::write(&out.join("drawing.png"), &ink)
+        && let Err(e) = avatar_core::whole_file::write(&drawing, &ink)
     {
-        eprintln!("avatar: writing {}: {e}", out.join("drawing.png").display());
+        eprintln!("avatar: writing {}: {e}", drawing.display());
     }
     let mut metrics = crate::metrics::metrics(&cfg, mode_s, camera, planner_restarts, &track, &shape, &out)?;
     metrics["camera_restarts"] = json!(camera_restarts);

@@ -371,6 +371,23 @@ pub struct PlannerSection {
     pub teleop_step_m: f64,
     /// Teleoperation: one key press turns the camera this much, degrees.
     pub teleop_step_deg: f64,
+    /// What `au` scores a candidate by: `"readable"` (each point's term weighted by how readable
+    /// the pose shows it) or `"seed"` (the seed paper's count of unhidden points, for the study's
+    /// ablation).
+    pub objective: String,
+    /// `readable`: a point seen at this resolution or better weighs fully, px/mm.
+    pub saturation_px_per_mm: f64,
+    /// `readable`: a point seen at a smaller angle to the sheet's plane weighs nothing, degrees.
+    pub grazing_floor_deg: f64,
+    /// `readable`: over this share of each half of the image, from its edge in, a point's weight
+    /// falls to 0 at the edge (keeps the pen tip and the ink well inside the frame).
+    pub frame_margin: f64,
+    /// `readable`: a candidate less than this beyond the guarded clearance band scores less,
+    /// down to half at the band (keeps the camera out of the drawing arm's way), m.
+    pub clearance_preferred_m: f64,
+    /// `readable`: the pen tip in view and unhidden weighs this share of the canvas's total
+    /// weight (the person follows the tip).
+    pub pen_tip_weight: f64,
 }
 
 /// `[camera]`: the camera process (the rendered view and its video).
@@ -392,6 +409,9 @@ pub struct CameraSection {
     /// glass-to-glass latency bench reads it back in the browser); off for a person.
     #[serde(default)]
     pub stamp_frame_number: bool,
+    /// Ink seen at this resolution on the paper or better counts as legible, px/mm (the image
+    /// measures, and the planner's prediction of them).
+    pub legible_px_per_mm: f64,
 }
 
 /// `[console]`: the operator's web page (issue 11).
@@ -769,6 +789,22 @@ impl Config {
         }
         positive("planner.teleop_step_m", p.teleop_step_m)?;
         positive("planner.teleop_step_deg", p.teleop_step_deg)?;
+        if p.objective != "readable" && p.objective != "seed" {
+            return bad("planner.objective", format!("\"{}\" is neither \"readable\" nor \"seed\"", p.objective));
+        }
+        positive("planner.saturation_px_per_mm", p.saturation_px_per_mm)?;
+        if !(p.grazing_floor_deg.is_finite() && (0.0..90.0).contains(&p.grazing_floor_deg)) {
+            return bad("planner.grazing_floor_deg", format!("{} is outside [0, 90)", p.grazing_floor_deg));
+        }
+        if !(p.clearance_preferred_m.is_finite() && p.clearance_preferred_m >= 0.0) {
+            return bad("planner.clearance_preferred_m", format!("must be >= 0, is {}", p.clearance_preferred_m));
+        }
+        if !(p.pen_tip_weight.is_finite() && p.pen_tip_weight >= 0.0) {
+            return bad("planner.pen_tip_weight", format!("must be >= 0, is {}", p.pen_tip_weight));
+        }
+        if !(p.frame_margin.is_finite() && (0.0..=1.0).contains(&p.frame_margin)) {
+            return bad("planner.frame_margin", format!("{} is outside [0, 1]", p.frame_margin));
+        }
         let cam = &self.scene.camera;
         if cam.fov_deg.iter().any(|a| !(a.is_finite() && *a > 0.0 && *a < 180.0)) {
             return bad("scene.camera.fov_deg", format!("{:?}: each must be within (0, 180)", cam.fov_deg));
@@ -785,6 +821,7 @@ impl Config {
             return bad("camera.video_bitrate_kbps", format!("{} is outside 50..=50000", c.video_bitrate_kbps));
         }
         positive("camera.idr_interval_s", c.idr_interval_s)?;
+        positive("camera.legible_px_per_mm", c.legible_px_per_mm)?;
         if c.lockstep_lead_frames == 0 {
             return bad("camera.lockstep_lead_frames", "must be at least 1".into());
         }

@@ -267,6 +267,17 @@ pub struct CameraSummary {
     /// was inked).
     pub visible_ink_fraction_mean: f64,
     pub visible_ink_fraction_min: f64,
+    /// What the frames showed of the drawing (`camera::measure`), over every frame: the sheet's
+    /// share of the frame, the resolution at the pen tip and over the visible ink (px/mm), the
+    /// legible ink's share. `metrics.json` has the same over the drawing's frames, with p10.
+    #[serde(default)]
+    pub sheet_share: MeanMin,
+    #[serde(default)]
+    pub px_per_mm_tip: MeanMin,
+    #[serde(default)]
+    pub px_per_mm_ink: MeanMin,
+    #[serde(default)]
+    pub legible_ink_fraction: MeanMin,
     /// Canvas pixels inked, as the camera's copy has them, and those it missed (lost deltas not
     /// yet mended from a snapshot).
     pub ink_pixels: u64,
@@ -283,6 +294,37 @@ pub struct CameraSummary {
 
 impl Summary for CameraSummary {
     const FILE: &'static str = "camera_summary.json";
+}
+
+/// A mean and a minimum over frames (the frames without a value left out).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeanMin {
+    pub mean: f64,
+    pub min: f64,
+    /// Frames with a value.
+    pub frames: u64,
+}
+
+/// Accumulates a [`MeanMin`] without allocating.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MeanMinAcc {
+    sum: f64,
+    min: f64,
+    n: u64,
+}
+
+impl MeanMinAcc {
+    /// Adds one frame's value.
+    pub fn add(&mut self, v: f64) {
+        self.min = if self.n == 0 { v } else { self.min.min(v) };
+        self.sum += v;
+        self.n += 1;
+    }
+
+    /// The mean and minimum so far (zeros without a value).
+    pub fn get(&self) -> MeanMin {
+        MeanMin { mean: if self.n > 0 { self.sum / self.n as f64 } else { 0.0 }, min: self.min, frames: self.n }
+    }
 }
 
 /// `tablet_io_summary.json`.

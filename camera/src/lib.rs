@@ -14,6 +14,7 @@
 //! at construction; rendering a frame allocates nothing.
 
 pub mod fixture;
+pub mod measure;
 pub mod process;
 pub mod raster;
 pub mod scene;

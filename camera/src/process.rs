@@ -21,9 +21,9 @@ use avatar_core::config::{Config, Mode};
 use avatar_core::histogram::Histogram;
 use avatar_core::row_major::to_row_major;
 use avatar_core::runtime::{Cycle, Ended, Flow, Task};
-use avatar_core::summary::{CameraSummary, Percentiles};
+use avatar_core::summary::{CameraSummary, MeanMinAcc, Percentiles};
 use avatar_core::{rt, shutdown};
-use nalgebra::{Isometry3, Point3};
+use nalgebra::Isometry3;
 use shm_types::ipc::{BlobReader, BlobWriter, Ipc, Reader, Writer};
 use shm_types::services::{CAMERA_REPORT, CANVAS, IMAGE, INK, KEYFRAME_REQUEST, ROBOT_STATE, VIDEO, VIDEO_MAX_BYTES};
 use shm_types::{
@@ -31,7 +31,7 @@ use shm_types::{
     ValidationError, VideoHeader,
 };
 
-use crate::raster::{Image, Intrinsics, Mipmap, Surface};
+use crate::raster::{Image, Intrinsics, Mipmap};
 use crate::scene::Scene;
 use crate::video::{Video, VideoConfig};
 
@@ -139,38 +139,6 @@ impl InkCopy {
         self.expected = self.expected.max(d.first + d.count as u64);
         gap
     }
-
-    /// Share of the inked pixels that `img` shows on the sheet (in view, not hidden), sampling at
-    /// most `max_samples` of them evenly; 1 while nothing is inked.
-    pub fn visible_fraction(
-        &self,
-        img: &Image,
-        k: &Intrinsics,
-        t_cam_paper: &Isometry3<f64>,
-        pixel_m: f64,
-        max_samples: usize,
-    ) -> f64 {
-        if self.inked.is_empty() {
-            return 1.0;
-        }
-        let step = self.inked.len().div_ceil(max_samples.max(1));
-        let (mut seen, mut total, cols) = (0usize, 0usize, self.canvas.width());
-        for &p in self.inked.iter().step_by(step) {
-            let (col, row) = (p as usize % cols, p as usize / cols);
-            let q = t_cam_paper * Point3::new((col as f64 + 0.5) * pixel_m, (row as f64 + 0.5) * pixel_m, 0.0);
-            total += 1;
-            if let Some((x, y)) = k.project(&q.coords)
-                && x >= 0.0
-                && y >= 0.0
-                && (x as usize) < img.width
-                && (y as usize) < img.height
-                && img.surface_at(x as usize, y as usize) == Surface::Sheet as u8
-            {
-                seen += 1;
-            }
-        }
-        seen as f64 / total as f64
-    }
 }
 
 /// The camera process.
@@ -212,6 +180,11 @@ pub struct CameraProcess {
     visible_sum: f64,
     visible_min: f64,
     visible_frames: u64,
+    legible_px_per_mm: f64,
+    sheet_share: MeanMinAcc,
+    px_per_mm_tip: MeanMinAcc,
+    px_per_mm_ink: MeanMinAcc,
+    legible: MeanMinAcc,
 }
 
 impl CameraProcess {
@@ -271,6 +244,11 @@ impl CameraProcess {
             visible_sum: 0.0,
             visible_min: 1.0,
             visible_frames: 0,
+            legible_px_per_mm: cfg.camera.legible_px_per_mm,
+            sheet_share: MeanMinAcc::default(),
+            px_per_mm_tip: MeanMinAcc::default(),
+            px_per_mm_ink: MeanMinAcc::default(),
+            legible: MeanMinAcc::default(),
         })
     }
 
@@ -313,7 +291,19 @@ impl CameraProcess {
         let t_w_cam = self.scene.camera_pose(&state.arms[CAMERA_ARM].q);
         self.scene.render(&mut self.img, &state.arms[DRAWING_ARM].q, &t_w_cam, &self.ink.canvas);
         let t_cam_paper = t_w_cam.inverse() * self.t_w_paper;
-        let visible = self.ink.visible_fraction(&self.img, self.scene.intrinsics(), &t_cam_paper, self.pixel_m, 4096);
+        let tip_paper = self.t_w_paper.inverse() * self.scene.pen_tip_w();
+        let m = crate::measure::measure(
+            &self.img,
+            self.scene.intrinsics(),
+            &t_cam_paper,
+            &self.ink.inked,
+            self.ink.canvas.width(),
+            self.pixel_m,
+            4096,
+            &tip_paper,
+            self.legible_px_per_mm,
+        );
+        let visible = m.visible_ink_fraction;
         let (pen_tip, pen_tip_px, arm_px) = self.scene.pen_tip_view(&self.img, &t_w_cam);
         if self.stamp_frame_number {
             crate::stamp::write(&mut self.img.rgb, self.img.width, self.img.height, tick / self.frame_ticks);
@@ -366,10 +356,25 @@ impl CameraProcess {
         self.visible_sum += visible;
         self.visible_min = self.visible_min.min(visible);
         self.visible_frames += 1;
+        self.sheet_share.add(m.sheet_share);
+        if m.px_per_mm_tip > 0.0 {
+            self.px_per_mm_tip.add(m.px_per_mm_tip);
+        }
+        if m.px_per_mm_ink > 0.0 {
+            self.px_per_mm_ink.add(m.px_per_mm_ink);
+        }
+        if !self.ink.inked.is_empty() {
+            self.legible.add(m.legible_ink_fraction);
+        }
         let report = CameraReport {
             tick,
             t_w_cam: t_w_cam_rm,
             visible_ink_fraction: visible,
+            sheet_share: m.sheet_share,
+            px_per_mm_tip: m.px_per_mm_tip,
+            px_per_mm_ink: m.px_per_mm_ink,
+            px_per_mm_ink_min: m.px_per_mm_ink_min,
+            legible_ink_fraction: m.legible_ink_fraction,
             render_ns: t1 - t0,
             encode_ns: t2 - t1,
             video_bytes: bytes as u64,
@@ -526,6 +531,10 @@ impl Task for CameraProcess {
                 1.0
             },
             visible_ink_fraction_min: self.visible_min,
+            sheet_share: self.sheet_share.get(),
+            px_per_mm_tip: self.px_per_mm_tip.get(),
+            px_per_mm_ink: self.px_per_mm_ink.get(),
+            legible_ink_fraction: self.legible.get(),
             ink_pixels: self.ink.inked.len() as u64,
             ink_pixels_missed: self.ink.missed,
             ink_snapshots: self.ink.snapshots,

@@ -273,6 +273,12 @@ impl Scene {
         )
     }
 
+    /// The pen tip in the world at the drawing arm's pose of the last [`Scene::render`], m.
+    pub fn pen_tip_w(&self) -> Point3<f64> {
+        let t_w_flange = self.t_w_br * self.data.o_m_i[self.flange].to_isometry();
+        t_w_flange * Point3::new(0.0, 0.0, self.pen_length_m)
+    }
+
     /// What `img`, just rendered by [`Scene::render`] from `t_w_cam`, shows of the pen tip, and
     /// where the tip projects (pixels; 0 behind the camera). What the tip's pixel shows decides:
     /// the pen's cone or the sheet under it is the tip seen (from above the pen, the cone's end is
@@ -281,8 +287,7 @@ impl Scene {
     /// Also the centroid of the drawing arm's and the barrel's pixels within a tenth of the
     /// image's width of the tip (`[0, 0]` when none is): the side the arm covers the tip from.
     pub fn pen_tip_view(&self, img: &Image, t_w_cam: &Isometry3<f64>) -> (PenTipView, [f64; 2], [f64; 2]) {
-        let t_w_flange = self.t_w_br * self.data.o_m_i[self.flange].to_isometry();
-        let tip_cam = t_w_cam.inverse() * t_w_flange * Point3::new(0.0, 0.0, self.pen_length_m);
+        let tip_cam = t_w_cam.inverse() * self.pen_tip_w();
         let Some((x, y)) = self.intrinsics.project(&tip_cam.coords) else {
             return (PenTipView::OutOfView, [0.0; 2], [0.0; 2]);
         };

@@ -42,8 +42,9 @@ use crate::CandidateParams;
 use crate::clearance::{Clearance, ClearanceConfig, Violation};
 use crate::occlusion::ArmOcclusion;
 use crate::plan::{CameraArm, Planner, PlannerConfig};
-use crate::score::{CanvasGrid, Fov, Scorer, Weights};
+use crate::score::{Assessment, CanvasGrid, Fov, Scorer, Weights};
 use crate::teleop::{self, Step};
+use crate::view::{Objective, ViewModel};
 use shm_types::{CameraCondition, FrameStatus};
 
 /// The fastest the drawing arm is taken to close in on the camera arm, m/s (about the pen's
@@ -84,10 +85,14 @@ pub struct FrameOutput {
     pub q_target: [f64; 7],
     /// `T_w_cam` of the target.
     pub t_w_cam_target: Isometry3<f64>,
-    /// Viewpoint quality of the measured pose, 0..=1.
+    /// The seed's viewpoint quality of the measured pose, 0..=1.
     pub quality: f64,
-    /// Viewpoint quality of the target pose, 0..=1.
+    /// The seed's viewpoint quality of the target pose, 0..=1.
     pub quality_target: f64,
+    /// What the measured pose and the target show ([`Scorer::assess`]): both objectives'
+    /// qualities and the predicted resolution of the drawing.
+    pub actual: Assessment,
+    pub target: Assessment,
     /// The measured pose sees the pen tip.
     pub pen_tip_visible: bool,
     /// What the frame did.
@@ -160,7 +165,25 @@ pub fn planner_config(cfg: &Config) -> PlannerConfig {
         weights: Weights { c_m_per_s: p.memory_rate_per_s, undrawn: p.undrawn_weight },
         grid_nx: p.grid[0],
         grid_ny: p.grid[1],
+        view: view_model(cfg),
+        clearance_preferred_m: p.clearance_preferred_m,
+        // The config's check admits only the two names.
+        objective: Objective::parse(&p.objective).unwrap_or(Objective::Readable),
         ..PlannerConfig::default()
+    }
+}
+
+/// The camera as the planner models it (`scene.camera`) with the readability rule of
+/// `[planner]` and the legibility threshold of `[camera]`.
+pub fn view_model(cfg: &Config) -> ViewModel {
+    let p = &cfg.planner;
+    ViewModel {
+        saturation_px_per_mm: p.saturation_px_per_mm,
+        grazing_floor_sin: p.grazing_floor_deg.to_radians().sin(),
+        frame_margin: p.frame_margin,
+        legible_px_per_mm: cfg.camera.legible_px_per_mm,
+        pen_tip_share: p.pen_tip_weight,
+        ..ViewModel::from_fov(cfg.scene.camera.resolution, cfg.scene.camera.fov_deg)
     }
 }
 
@@ -185,6 +208,7 @@ pub struct CameraPlanner {
     t_w_br: Isometry3<f64>,
     pen_length_m: f64,
     pen_width_m: f64,
+    paper_size_m: [f64; 2],
     step_m: f64,
     step_rad: f64,
     arm: CameraArm,
@@ -247,7 +271,7 @@ impl CameraPlanner {
         let ik = PandaIk::from_model(&model)
             .ok_or_else(|| format!("{}: not a 7-joint arm with finite joint limits", cfg.robot.urdf.display()))?;
         let planner = Planner::new(pc, arm, q0, &grid, &occlusion).with_clearance(clearance).with_ik(ik);
-        let scorer = Scorer::new(pc.weights, pc.fov, &grid, &occlusion);
+        let scorer = Scorer::new(pc.weights, pc.fov, &grid, &occlusion).with_view(pc.view, pc.objective);
         let t_target = arm.t_w_base * ik.fk_flange(&q0) * arm.t_flange_cam;
         let data = Data::new(&model);
         Ok(CameraPlanner {
@@ -258,6 +282,7 @@ impl CameraPlanner {
             t_w_br,
             pen_length_m: cfg.scene.pen.length_m,
             pen_width_m: cfg.scene.pen.width_m,
+            paper_size_m: cfg.scene.paper.size_m,
             step_m: cfg.planner.teleop_step_m,
             step_rad: cfg.planner.teleop_step_deg.to_radians(),
             arm,
@@ -505,6 +530,82 @@ impl CameraPlanner {
         self.keep_target_clear(measured)
     }
 
+    /// The stationary pose's joints (`scene.camera_arm.q_start`), rad.
+    pub fn q_stationary(&self) -> &[f64; 7] {
+        &self.q_stationary
+    }
+
+    /// The sheet's size (paper x, y), m.
+    pub fn paper_size_m(&self) -> [f64; 2] {
+        self.paper_size_m
+    }
+
+    /// The camera arm's base in the world, m.
+    pub fn camera_base_w(&self) -> Vector3<f64> {
+        self.arm.t_w_base.translation.vector
+    }
+
+    /// The camera's model and the readability rule.
+    pub fn view_model(&self) -> &ViewModel {
+        self.scorer.view()
+    }
+
+    /// The camera's field of view.
+    pub fn fov(&self) -> &Fov {
+        self.scorer.fov()
+    }
+
+    /// The drawing arm's link meshes as last placed.
+    pub fn occlusion(&self) -> &ArmOcclusion {
+        &self.occlusion
+    }
+
+    /// Places the drawing arm at `q` (rad) for the occlusion and the clearance (as a frame does).
+    pub fn set_drawing_arm(&mut self, q: &[f64; 7]) {
+        fk(&self.model, &mut self.data, q);
+        self.occlusion.update_from_data(&self.data);
+        if let Some(cl) = self.planner.clearance_mut() {
+            cl.update_drawing_arm(q);
+        }
+    }
+
+    /// Joints that put the camera at `t_w_cam` (every IK branch, q7 swept over its range), every
+    /// joint the planner's margin inside its limits, the nearest to `q_near` (the configured start:
+    /// the branch an operator would keep); `None` if none does.
+    pub fn reach_fixed(&self, t_w_cam: &Isometry3<f64>, q_near: &[f64; 7]) -> Option<[f64; 7]> {
+        let t_base_flange = self.arm.t_w_base.inverse() * t_w_cam * self.arm.t_flange_cam.inverse();
+        let m = self.planner.config().joint_margin_rad;
+        let (lo, hi) = (self.ik.q_min(), self.ik.q_max());
+        let within = |q: &[f64; 7]| (0..7).all(|j| q[j] >= lo[j] + m && q[j] <= hi[j] - m);
+        let distance = |q: &[f64; 7]| (0..7).map(|j| (q[j] - q_near[j]).powi(2)).sum::<f64>();
+        (0..=24)
+            .map(|i| lo[6] + m + (hi[6] - lo[6] - 2.0 * m) * i as f64 / 24.0)
+            .filter_map(|q7| self.ik.solve_all(&t_base_flange, q7).ok())
+            .flat_map(|sols| sols.iter().copied().filter(within).collect::<Vec<_>>())
+            .min_by(|a, b| distance(a).total_cmp(&distance(b)))
+    }
+
+    /// The drawing arm's joints with the pen upright on the sheet at paper points `points` (m),
+    /// by IK from `q_start` (q7 from pi/4 outwards, as a person turns the wrist); the points it
+    /// cannot reach are left out. For the survey's clearance and occlusion.
+    pub fn drawing_poses_at(&self, points: &[[f64; 2]], q_start: &[f64; 7]) -> Vec<[f64; 7]> {
+        let t_br_w = self.t_w_br.inverse();
+        let t_w_paper = *self.grid.t_w_paper();
+        points
+            .iter()
+            .filter_map(|&[x, y]| {
+                let p_br = t_br_w * (t_w_paper * Point3::new(x, y, 0.0)) + Vector3::z() * self.pen_length_m;
+                let t = Isometry3::from_parts(
+                    nalgebra::Translation3::from(p_br.coords),
+                    nalgebra::UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+                );
+                (0..40)
+                    .map(|i| std::f64::consts::FRAC_PI_4 + if i % 2 == 0 { 1.0 } else { -1.0 } * (i / 2) as f64 * 0.05)
+                    .find_map(|q7| self.ik.solve_case_consistent(&t, q7, q_start).ok())
+            })
+            .collect()
+    }
+
     /// The pen tip in the world as of the last frame, m.
     pub fn pen_tip_w(&self) -> Vector3<f64> {
         self.pen_w
@@ -526,7 +627,8 @@ impl CameraPlanner {
         // memory of what it sees.
         let t_actual = self.camera_pose(&input.camera_q);
         self.scorer.prepare(&self.grid, now);
-        let actual = self.scorer.score(&t_actual, &self.occlusion, &self.grid);
+        self.scorer.set_pen_tip(&self.pen_w);
+        let actual = self.scorer.assess(&t_actual, &self.occlusion, &self.grid);
         let pen_tip_visible = self.scorer.sees(&t_actual, &self.occlusion, &self.pen_w);
         let (clearance_arm_m, measured, violation) = match self.planner.clearance_mut() {
             Some(c) => {
@@ -577,12 +679,15 @@ impl CameraPlanner {
         let clearance_target_m = self.planner.clearance_mut().map_or(f64::INFINITY, |c| c.distances(&q_sent).0);
         // The target's quality with this frame's weights (after the measured view was marked).
         self.scorer.prepare(&self.grid, now);
-        let quality_target = self.scorer.score(&self.t_target, &self.occlusion, &self.grid).quality;
+        self.scorer.set_pen_tip(&self.pen_w);
+        let target = self.scorer.assess(&self.t_target, &self.occlusion, &self.grid);
         FrameOutput {
             q_target: self.q_target,
             t_w_cam_target: self.t_target,
-            quality: actual.quality,
-            quality_target,
+            quality: actual.seed_quality,
+            quality_target: target.seed_quality,
+            actual,
+            target,
             pen_tip_visible,
             status,
             reachable,

@@ -30,13 +30,16 @@ pub mod occlusion;
 pub mod plan;
 pub mod process;
 pub mod score;
+pub mod survey;
 pub mod teleop;
+pub mod view;
 
 pub use candidates::{CameraState, Candidate, CandidateParams, CandidateSet};
 pub use clearance::{Clearance, ClearanceConfig, Violation};
 pub use frame::{CameraPlanner, FrameInput, FrameOutput, KeyRefused};
 pub use occlusion::{ArmOcclusion, OcclusionError, pen_barrel};
 pub use plan::{CameraArm, PlanOutput, Planner, PlannerConfig};
-pub use score::{CanvasGrid, Fov, Score, Scorer, Weights};
+pub use score::{Assessment, CanvasGrid, Fov, Score, Scorer, Weights};
 /// The camera conditions and what a frame did, as they go on the wire.
 pub use shm_types::{CameraCondition, FrameStatus};
+pub use view::{Objective, ViewModel};

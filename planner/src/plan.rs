@@ -11,6 +11,7 @@ use crate::candidates::{CameraState, CandidateParams, CandidateSet};
 use crate::clearance::Clearance;
 use crate::occlusion::ArmOcclusion;
 use crate::score::{Bounded, CanvasGrid, Fov, Score, Scorer, Weights};
+use crate::view::{Objective, ViewModel};
 use nalgebra::{Isometry3, Vector3};
 use robot_model::ik::PandaIk;
 
@@ -48,6 +49,15 @@ pub struct PlannerConfig {
     /// limit (it sees more from farther away), where small camera steps need fast joint motion
     /// and, in a realtime run, the arm's joints 3 and 5 rang until the velocity reflex stopped it.
     pub joint_margin_rad: f64,
+    /// The camera's model and the readability rule. Default: 1280 x 720 over the field of view.
+    pub view: ViewModel,
+    /// What a candidate is scored by. Default [`Objective::Seed`] (the config file chooses).
+    pub objective: Objective,
+    /// Readable: a candidate whose clearance margin (beyond the guarded band) is under this has
+    /// its score scaled down linearly, to half at the band, so the camera keeps out of the
+    /// drawing arm's way rather than skimming its band, m. Default 0.1. (The seed's objective
+    /// has no such term.)
+    pub clearance_preferred_m: f64,
 }
 
 impl Default for PlannerConfig {
@@ -63,6 +73,9 @@ impl Default for PlannerConfig {
             mark_target_seen: true,
             shared_visibility: true,
             joint_margin_rad: 0.2,
+            view: ViewModel::default(),
+            objective: Objective::Seed,
+            clearance_preferred_m: 0.1,
         }
     }
 }
@@ -121,6 +134,8 @@ pub struct Planner {
     q_sol: Vec<[f64; 7]>,
     /// Per candidate: field-of-view bound, `-inf` if unreachable.
     bound: Vec<f64>,
+    /// Per candidate: the clearance preference's factor of its score (1 without one).
+    keep_away: Vec<f64>,
     order: Vec<u32>,
     clearance: Option<Clearance>,
     /// (clear, blocked, undecided) grid points of the last step's shared classification.
@@ -148,9 +163,10 @@ impl Planner {
             state: CameraState::at_rest(t_w_cam),
             q: q_start,
             candidates: CandidateSet::new(config.candidates),
-            scorer: Scorer::new(config.weights, config.fov, grid, occlusion),
+            scorer: Scorer::new(config.weights, config.fov, grid, occlusion).with_view(config.view, config.objective),
             q_sol: vec![[0.0; 7]; n],
             bound: vec![f64::NEG_INFINITY; n],
+            keep_away: vec![1.0; n],
             order: (0..n as u32).collect(),
             clearance: None,
             region: (0, 0, 0),
@@ -278,6 +294,7 @@ impl Planner {
         now_s: f64,
     ) -> PlanOutput {
         self.scorer.prepare(grid, now_s);
+        self.scorer.set_pen_tip(p_w_pen);
         let current = self.scorer.score(&self.state.t_w_cam, occlusion, grid);
         self.candidates.generate(&self.state, p_w_pen);
         let n = self.candidates.as_slice().len();
@@ -298,6 +315,19 @@ impl Planner {
         let (mut reachable, mut too_close) = (0, 0);
         let q_now = self.q;
         let margin_now = self.clearance.as_mut().map_or(0.0, |cl| cl.margin(&q_now));
+        let prefer = self.config.objective == Objective::Readable
+            && self.config.clearance_preferred_m > 0.0
+            && self.clearance.is_some();
+        // The margin's gradient in the joints by forward differences (7 distance queries a step).
+        let mut margin_grad = [0.0; 7];
+        if prefer && let Some(cl) = self.clearance.as_mut() {
+            let h = 1e-3;
+            for (j, g) in margin_grad.iter_mut().enumerate() {
+                let mut q = q_now;
+                q[j] += h;
+                *g = (cl.margin(&q) - margin_now) / h;
+            }
+        }
         for i in 0..n {
             let c = self.candidates.as_slice()[i];
             self.bound[i] = f64::NEG_INFINITY;
@@ -311,9 +341,14 @@ impl Planner {
                     too_close += 1;
                     continue;
                 }
+                // The margin at the candidate, linear about the current joints (the candidates
+                // lie within millimetres of them).
+                let m: f64 = margin_now + (0..7).map(|j| margin_grad[j] * (q[j] - q_now[j])).sum::<f64>();
+                self.keep_away[i] =
+                    if prefer { 0.5 + 0.5 * (m / self.config.clearance_preferred_m).clamp(0.0, 1.0) } else { 1.0 };
                 self.q_sol[i] = q;
                 self.bound[i] = if self.config.bound_pruning {
-                    self.scorer.fov_bound(&c.next.t_w_cam, grid)
+                    self.scorer.fov_bound(&c.next.t_w_cam, grid) * self.keep_away[i]
                 } else {
                     f64::INFINITY
                 };
@@ -344,10 +379,14 @@ impl Planner {
             }
             evaluated += 1;
             let t = self.candidates.as_slice()[i].next.t_w_cam;
+            let k = self.keep_away[i];
             let s = if self.config.bound_pruning {
-                self.scorer.score_bounded(&t, occlusion, grid, best_s)
+                match self.scorer.score_bounded(&t, occlusion, grid, best_s / k) {
+                    Bounded::Exact(s) => Bounded::Exact(s * k),
+                    Bounded::AtMost(s) => Bounded::AtMost(s * k),
+                }
             } else {
-                Bounded::Exact(self.scorer.score(&t, occlusion, grid).score)
+                Bounded::Exact(self.scorer.score(&t, occlusion, grid).score * k)
             };
             if let Bounded::Exact(s) = s
                 && s > best_s
@@ -355,7 +394,7 @@ impl Planner {
                 best = Some((i, s));
             }
         }
-        let total = self.scorer.total_weight();
+        let total = self.scorer.objective_total_weight();
         let quality = |s: f64| if total > 0.0 { s / total } else { 0.0 };
         let out = match best {
             Some((i, s)) => {

@@ -604,6 +604,15 @@ impl PlannerProcess {
             clearance_violations: self.cp.clearance_violations,
             clearance_backoffs: self.cp.backoff_frames,
             clearance_min_m: self.cp.clearance_min_m,
+            readable_quality: o.actual.readable_quality.clamp(0.0, 1.0),
+            readable_quality_target: o.target.readable_quality.clamp(0.0, 1.0),
+            drawn_px_per_mm: o.actual.drawn_px_per_mm,
+            drawn_px_per_mm_target: o.target.drawn_px_per_mm,
+            drawn_legible_share: if o.actual.drawn > 0 {
+                o.actual.drawn_legible as f64 / o.actual.drawn as f64
+            } else {
+                1.0
+            },
             ..Default::default()
         };
         let reports = &mut self.reports;

@@ -5,8 +5,14 @@
 //! x right, y down; REFERENCE.md section 9: about 69 x 42 degrees) and the segment camera->point
 //! misses every link mesh of the drawing arm ([`ArmOcclusion`]). A drawn point unseen for `t_l`
 //! seconds weighs `2 - exp(-c_m t_l)`; an undrawn point weighs `w_undrawn`.
+//!
+//! Under [`Objective::Readable`] each point's term is further weighted by how readable the pose
+//! shows it ([`ViewModel::readability`]: its projected area up to a saturation, nothing below a
+//! grazing floor, less near the frame's edge); under [`Objective::Seed`] it is not (the seed's
+//! Alg. 3). [`Scorer::assess`] reports both, and the resolution the pose gives the drawn points.
 
 use crate::occlusion::{ArmOcclusion, OriginScratch, Robust};
+use crate::view::{Objective, ViewModel};
 use nalgebra::{Isometry3, Point3, Vector3};
 
 /// The camera's field of view.
@@ -208,13 +214,33 @@ impl CanvasGrid {
     }
 }
 
-/// A viewpoint's score and quality.
+/// A viewpoint's score and quality under the scorer's objective.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Score {
-    /// Sum of the weights of the points seen (dimensionless).
+    /// Sum of the (objective-weighted) weights of the points seen (dimensionless).
     pub score: f64,
     /// `score / sum of all weights`, in [0, 1].
     pub quality: f64,
+}
+
+/// What a pose shows, for reports ([`Scorer::assess`]): both objectives' qualities and what the
+/// planner predicts of the drawing's resolution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Assessment {
+    /// Under the scorer's objective.
+    pub score: Score,
+    /// The seed's viewpoint quality (every unhidden point in view counts fully), in [0, 1].
+    pub seed_quality: f64,
+    /// The readable objective's quality, in [0, 1].
+    pub readable_quality: f64,
+    /// Drawn points in view and unhidden.
+    pub drawn_seen: usize,
+    /// Drawn points.
+    pub drawn: usize,
+    /// Mean projected resolution over the drawn points seen, px/mm (0 when none is seen).
+    pub drawn_px_per_mm: f64,
+    /// Drawn points seen at [`ViewModel::legible_px_per_mm`] or better.
+    pub drawn_legible: usize,
 }
 
 /// Scoring workspace: per-point weights for the current time and the ray-origin scratch. Sized
@@ -222,6 +248,14 @@ pub struct Score {
 pub struct Scorer {
     weights: Weights,
     fov: Fov,
+    view: ViewModel,
+    objective: Objective,
+    /// The pen tip in the world (the readable objective's tip term), m.
+    pen_w: Vector3<f64>,
+    /// The paper's normal in the world (out of the paper), from the grid's pose.
+    n_w: Vector3<f64>,
+    /// Per point, the objective's factor of the pose being scored (for the points in view).
+    factor: Vec<f64>,
     tan_h: f64,
     tan_v: f64,
     w: Vec<f64>,
@@ -249,6 +283,11 @@ impl Scorer {
         Scorer {
             weights,
             fov,
+            view: ViewModel::from_fov([1280, 720], [fov.horizontal_rad.to_degrees(), fov.vertical_rad.to_degrees()]),
+            objective: Objective::Seed,
+            pen_w: Vector3::zeros(),
+            n_w: grid.t_w_paper.rotation * Vector3::z(),
+            factor: vec![1.0; grid.len()],
             tan_h: (0.5 * fov.horizontal_rad).tan(),
             tan_v: (0.5 * fov.vertical_rad).tan(),
             w: vec![0.0; grid.len()],
@@ -288,6 +327,58 @@ impl Scorer {
         n
     }
 
+    /// The same scorer with the view model `view` and the objective `objective` (default: the
+    /// seed's, with a 1280 x 720 camera of the field of view).
+    pub fn with_view(mut self, view: ViewModel, objective: Objective) -> Self {
+        self.view = view;
+        self.objective = objective;
+        self
+    }
+
+    /// The view model.
+    pub fn view(&self) -> &ViewModel {
+        &self.view
+    }
+
+    /// The objective.
+    pub fn objective(&self) -> Objective {
+        self.objective
+    }
+
+    /// The objective's factor of a point at `p_cam` (optical frame, in view) on the sheet whose
+    /// normal in the optical frame is `n_cam`: 1 under the seed's, its readability otherwise.
+    #[inline]
+    fn factor_of(&self, p_cam: &Vector3<f64>, n_cam: &Vector3<f64>) -> f64 {
+        match self.objective {
+            Objective::Seed => 1.0,
+            Objective::Readable => self.view.readability_cam(p_cam, n_cam, self.tan_h, self.tan_v),
+        }
+    }
+
+    /// The pen tip in the world, m, for the readable objective's tip term (set each step).
+    pub fn set_pen_tip(&mut self, p_w: &Vector3<f64>) {
+        self.pen_w = *p_w;
+    }
+
+    /// The readable objective's pen-tip term of a pose whose optical frame holds the tip at
+    /// `tip_cam`, before occlusion (0 under the seed's, or out of view).
+    #[inline]
+    fn tip_term(&self, tip_cam: &Vector3<f64>) -> f64 {
+        if self.objective == Objective::Seed || !contains_tan(tip_cam, self.tan_h, self.tan_v, self.fov.near_m) {
+            return 0.0;
+        }
+        self.view.pen_tip_share * self.total * self.view.edge_factor(tip_cam, self.tan_h, self.tan_v)
+    }
+
+    /// The sum of all weights a pose could score under the objective: the points' and, readable,
+    /// the pen tip's.
+    fn objective_total(&self) -> f64 {
+        match self.objective {
+            Objective::Seed => self.total,
+            Objective::Readable => self.total * (1.0 + self.view.pen_tip_share),
+        }
+    }
+
     /// Ends [`Scorer::prepare_region`]: every point is cast again.
     pub fn clear_region(&mut self) {
         self.region_on = false;
@@ -301,6 +392,7 @@ impl Scorer {
     /// Computes every point's weight at time `now_s` (s). Call once per planning step before
     /// scoring. Allocation-free. Returns the sum of all weights.
     pub fn prepare(&mut self, grid: &CanvasGrid, now_s: f64) -> f64 {
+        self.n_w = grid.t_w_paper.rotation * Vector3::z();
         let mut total = 0.0;
         for i in 0..grid.len() {
             let w = self.weights.of(grid.drawn[i], now_s - grid.last_seen_s[i]);
@@ -316,17 +408,25 @@ impl Scorer {
         self.total
     }
 
+    /// The most a pose can score under the objective with the weights of the last
+    /// [`Scorer::prepare`] (the points' weights and, readable, the pen tip's term).
+    pub fn objective_total_weight(&self) -> f64 {
+        self.objective_total()
+    }
+
     /// Sum of the weights of the points inside the field of view of `t_w_cam`, ignoring
     /// occlusion: an upper bound of [`Scorer::score`]. Allocation-free.
     pub fn fov_bound(&self, t_w_cam: &Isometry3<f64>, grid: &CanvasGrid) -> f64 {
         let r_cam_w = t_w_cam.rotation.to_rotation_matrix().into_inner().transpose();
         let c = t_w_cam.translation.vector;
-        let mut s = 0.0;
+        let n_cam = r_cam_w * self.n_w;
+        let mut s = self.tip_term(&(r_cam_w * (self.pen_w - c)));
         for (i, p) in grid.points_w.iter().enumerate() {
-            if contains_tan(&(r_cam_w * (p - c)), self.tan_h, self.tan_v, self.fov.near_m)
+            let p_cam = r_cam_w * (p - c);
+            if contains_tan(&p_cam, self.tan_h, self.tan_v, self.fov.near_m)
                 && !(self.region_on && self.region[i] == Robust::Blocked)
             {
-                s += self.w[i];
+                s += self.w[i] * self.factor_of(&p_cam, &n_cam);
             }
         }
         s
@@ -338,7 +438,8 @@ impl Scorer {
         let s = match self.score_bounded(t_w_cam, occlusion, grid, f64::NEG_INFINITY) {
             Bounded::Exact(s) | Bounded::AtMost(s) => s,
         };
-        Score { score: s, quality: if self.total > 0.0 { s / self.total } else { 0.0 } }
+        let total = self.objective_total();
+        Score { score: s, quality: if total > 0.0 { s / total } else { 0.0 } }
     }
 
     /// As [`Scorer::score`], but stops as soon as the score can no longer exceed `bound`
@@ -352,34 +453,95 @@ impl Scorer {
     ) -> Bounded {
         let r_cam_w = t_w_cam.rotation.to_rotation_matrix().into_inner().transpose();
         let c = t_w_cam.translation.vector;
+        let n_cam = r_cam_w * self.n_w;
         self.in_view.clear();
-        let mut upper = 0.0;
+        let tip = self.tip_term(&(r_cam_w * (self.pen_w - c)));
+        let mut upper = tip;
         for (i, p) in grid.points_w.iter().enumerate() {
-            if contains_tan(&(r_cam_w * (p - c)), self.tan_h, self.tan_v, self.fov.near_m) {
+            let p_cam = r_cam_w * (p - c);
+            if contains_tan(&p_cam, self.tan_h, self.tan_v, self.fov.near_m) {
                 match (self.region_on, self.region[i]) {
                     (true, Robust::Blocked) => continue,
                     (true, Robust::Clear) => {}
                     _ => self.in_view.push(i as u32),
                 }
-                upper += self.w[i];
+                let f = self.factor_of(&p_cam, &n_cam);
+                self.factor[i] = f;
+                upper += self.w[i] * f;
             }
         }
         if upper <= bound {
             return Bounded::AtMost(upper);
         }
-        // Only the points that need a ray (all of them without a region).
+        // Only the points that need a ray (all of them without a region), the tip first.
         occlusion.prepare_origin(&c, &mut self.origin);
         let mut lost = 0.0;
+        if tip > 0.0 && occlusion.segment_blocked(&c, &self.pen_w) {
+            lost += tip;
+            if upper - lost <= bound {
+                return Bounded::AtMost(upper - lost);
+            }
+        }
         for &i in &self.in_view {
             let i = i as usize;
-            if occlusion.blocked_from(&mut self.origin, &grid.points_w[i]) {
-                lost += self.w[i];
+            if self.factor[i] > 0.0 && occlusion.blocked_from(&mut self.origin, &grid.points_w[i]) {
+                lost += self.w[i] * self.factor[i];
                 if upper - lost <= bound {
                     return Bounded::AtMost(upper - lost);
                 }
             }
         }
         Bounded::Exact(upper - lost)
+    }
+
+    /// What `t_w_cam` shows with the weights of the last [`Scorer::prepare`]: the objective's
+    /// score, both objectives' qualities, and the resolution it gives the drawn points (casting
+    /// every ray: for reports, once a frame). Allocation-free.
+    pub fn assess(&mut self, t_w_cam: &Isometry3<f64>, occlusion: &ArmOcclusion, grid: &CanvasGrid) -> Assessment {
+        let r_cam_w = t_w_cam.rotation.to_rotation_matrix().into_inner().transpose();
+        let (c, a) = crate::view::centre_and_axis(t_w_cam);
+        occlusion.prepare_origin(&c, &mut self.origin);
+        let (mut seed, mut readable) = (0.0, 0.0);
+        let (mut drawn_seen, mut drawn_legible, mut px_sum) = (0usize, 0usize, 0.0);
+        for (i, p) in grid.points_w.iter().enumerate() {
+            let p_cam = r_cam_w * (p - c);
+            if !contains_tan(&p_cam, self.tan_h, self.tan_v, self.fov.near_m)
+                || occlusion.blocked_from(&mut self.origin, p)
+            {
+                continue;
+            }
+            let r = self.view.px_per_mm(&c, &a, &self.n_w, p);
+            let elev = ViewModel::elevation_sin(&c, &self.n_w, p);
+            seed += self.w[i];
+            readable += self.w[i] * self.view.readability(&p_cam, r, elev, self.tan_h, self.tan_v);
+            if grid.drawn[i] {
+                drawn_seen += 1;
+                px_sum += r;
+                drawn_legible += (r >= self.view.legible_px_per_mm) as usize;
+            }
+        }
+        let tip_cam = r_cam_w * (self.pen_w - c);
+        let tip_share = self.view.pen_tip_share;
+        if contains_tan(&tip_cam, self.tan_h, self.tan_v, self.fov.near_m)
+            && !occlusion.segment_blocked(&c, &self.pen_w)
+        {
+            readable += tip_share * self.total * self.view.edge_factor(&tip_cam, self.tan_h, self.tan_v);
+        }
+        let q = |s: f64, total: f64| if total > 0.0 { s / total } else { 0.0 };
+        let readable_total = self.total * (1.0 + tip_share);
+        let (s, total) = match self.objective {
+            Objective::Seed => (seed, self.total),
+            Objective::Readable => (readable, readable_total),
+        };
+        Assessment {
+            score: Score { score: s, quality: q(s, total) },
+            seed_quality: q(seed, self.total),
+            readable_quality: q(readable, readable_total),
+            drawn_seen,
+            drawn: grid.drawn_count(),
+            drawn_px_per_mm: if drawn_seen > 0 { px_sum / drawn_seen as f64 } else { 0.0 },
+            drawn_legible,
+        }
     }
 
     /// Sets the last-seen time of every point `t_w_cam` sees (in view, unoccluded) to `now_s`.

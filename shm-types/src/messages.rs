@@ -565,6 +565,17 @@ pub struct ViewpointReport {
     pub clearance_backoffs: u64,
     /// Smallest measured clearance from the drawing arm so far (this planner process), m.
     pub clearance_min_m: f64,
+    /// The readable objective's quality of the measured pose and of the target, 0..=1 (the
+    /// drawn points weighted by how readable the pose shows them; `quality` is the seed's).
+    pub readable_quality: f64,
+    pub readable_quality_target: f64,
+    /// The planner's prediction of the mean resolution on the paper at the drawn grid points the
+    /// measured pose and the target see, px/mm (0 when they see none).
+    pub drawn_px_per_mm: f64,
+    pub drawn_px_per_mm_target: f64,
+    /// Share of the drawn grid points the measured pose shows at `camera.legible_px_per_mm` or
+    /// better, 0..=1 (1 while nothing is drawn).
+    pub drawn_legible_share: f64,
     /// [`CameraCondition`] as u32.
     pub condition: u32,
     /// [`FrameStatus`] as u32.
@@ -654,6 +665,19 @@ pub struct CameraReport {
     /// Share of the inked canvas pixels the frame shows unoccluded (in view, not hidden by the
     /// drawing arm or the pen), 0..=1; 1 while nothing is inked.
     pub visible_ink_fraction: f64,
+    /// Share of the frame's pixels that show the sheet, 0..=1.
+    pub sheet_share: f64,
+    /// Resolution on the paper under the pen tip (the tip's foot on the sheet), px/mm: the square
+    /// root of the image area of a square millimetre there, so a grazing angle counts against it;
+    /// 0 when the foot is out of view.
+    pub px_per_mm_tip: f64,
+    /// Mean and smallest resolution over the inked pixels the frame shows, px/mm (0 when it
+    /// shows none).
+    pub px_per_mm_ink: f64,
+    pub px_per_mm_ink_min: f64,
+    /// Share of the inked canvas pixels shown unoccluded at `camera.legible_px_per_mm` or better,
+    /// 0..=1; 1 while nothing is inked.
+    pub legible_ink_fraction: f64,
     /// Render and encode time of the frame, ns.
     pub render_ns: u64,
     pub encode_ns: u64,

@@ -288,6 +288,9 @@ impl Validate for CameraReport {
     fn validate(&self) -> Result<(), ValidationError> {
         rigid("t_w_cam", &self.t_w_cam)?;
         within("visible_ink_fraction", &[self.visible_ink_fraction], 0.0, 1.0)?;
+        within("sheet_share", &[self.sheet_share], 0.0, 1.0)?;
+        within("legible_ink_fraction", &[self.legible_ink_fraction], 0.0, 1.0)?;
+        within("px_per_mm", &[self.px_per_mm_tip, self.px_per_mm_ink, self.px_per_mm_ink_min], 0.0, 1e6)?;
         finite("pen_tip_px", &self.pen_tip_px)?;
         finite("arm_px", &self.arm_px)?;
         if PenTipView::from_u32(self.pen_tip).is_none() {
@@ -300,6 +303,9 @@ impl Validate for CameraReport {
 impl Validate for ViewpointReport {
     fn validate(&self) -> Result<(), ValidationError> {
         within("quality", &[self.quality, self.quality_target], 0.0, 1.0)?;
+        within("readable_quality", &[self.readable_quality, self.readable_quality_target], 0.0, 1.0)?;
+        within("drawn_legible_share", &[self.drawn_legible_share], 0.0, 1.0)?;
+        within("drawn_px_per_mm", &[self.drawn_px_per_mm, self.drawn_px_per_mm_target], 0.0, 1e6)?;
         finite("clearance_arm_m", &[self.clearance_arm_m])?;
         if CameraCondition::from_u32(self.condition).is_none() {
             return Err(ValidationError::UnknownEnum { field: "condition", value: self.condition });

@@ -119,14 +119,15 @@ fn control_message_layouts_are_pinned() {
     assert_eq!(size_of::<ControllerFeedback>(), 16 + 8 + 8 + 24 + 24 + 32 + 32 + 8 * 8);
     assert_eq!(size_of::<CameraTarget>(), 16 + 8 + 56 + 128 + 8 + 8);
     // header, tick, three f64 (quality, quality_target, clearance_arm_m), step_ns and five u64
-    // counters, clearance_min_m, six u32 (the last the explicit padding): no implicit padding.
-    assert_eq!(size_of::<ViewpointReport>(), 16 + 8 + 8 * 3 + 8 * 6 + 8 + 4 * 6);
+    // counters, clearance_min_m, five f64 of the view (issue 25), six u32 (the last the explicit
+    // padding): no implicit padding.
+    assert_eq!(size_of::<ViewpointReport>(), 16 + 8 + 8 * 3 + 8 * 6 + 8 + 8 * 5 + 4 * 6);
     assert_eq!(std::mem::offset_of!(ViewpointReport, clearance_violations), 16 + 8 + 8 * 3 + 8 * 4);
     assert_eq!(std::mem::offset_of!(ViewpointReport, clearance_min_m), 16 + 8 + 8 * 3 + 8 * 6);
-    assert_eq!(std::mem::offset_of!(ViewpointReport, condition), 16 + 8 + 8 * 3 + 8 * 6 + 8);
+    assert_eq!(std::mem::offset_of!(ViewpointReport, condition), 16 + 8 + 8 * 3 + 8 * 6 + 8 + 8 * 5);
     // The camera's messages (issue 10): no implicit padding either.
     assert_eq!(size_of::<InkDelta>(), 16 + 8 + 8 + 4 * 4 + 4 * INK_DELTA_MAX);
-    assert_eq!(size_of::<CameraReport>(), 16 + 8 + 128 + 8 * 7 + 8 * 4 + 4 * 2);
+    assert_eq!(size_of::<CameraReport>(), 16 + 8 + 128 + 8 * 7 + 8 * 5 + 8 * 4 + 4 * 2);
     assert_eq!(size_of::<VideoHeader>(), 16 + 8 + 8 + 4 * 4);
     assert_eq!(size_of::<ImageHeader>(), 16 + 8 + 128 + 4 * 2);
     assert_eq!(size_of::<CanvasHeader>(), 16 + 8 + 8 + 4 * 2);

@@ -92,8 +92,8 @@ pub(crate) struct Track {
     pub(crate) viewpoints: Vec<ViewpointReport>,
     /// Camera targets received.
     pub(crate) camera_targets: u64,
-    /// Every camera process frame: (tick, visible ink fraction).
-    pub(crate) camera_frames: Vec<(u64, f64)>,
+    /// Every camera process frame's report, in arrival order.
+    pub(crate) camera_frames: Vec<CameraReport>,
     /// H.264 access units logged.
     pub(crate) video_frames: u64,
     /// Every teleoperation target: (tick, tip position in bR, pen down); the pen-down ones are the
@@ -202,7 +202,7 @@ impl Recorder {
         while let Some(r) = self.camera_reports.try_next() {
             self.log.record(Raw::CameraReport, r.tick, r.wire_bytes())?;
             self.foxglove.camera_view(&mut self.log, &r)?;
-            t.camera_frames.push((r.tick, r.visible_ink_fraction));
+            t.camera_frames.push(r);
             n += 1;
         }
         let (log, foxglove) = (&mut self.log, &mut self.foxglove);
@@ -905,6 +905,19 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
             v["kbit_s"].as_f64().unwrap_or(0.0),
             m["visible_ink_fraction_mean"].as_f64().unwrap_or(0.0) * 100.0,
             m["visible_ink_fraction_min"].as_f64().unwrap_or(0.0) * 100.0,
+        );
+        let w = &m["view"];
+        let f = |k: &str, p: &str| w[k][p].as_f64().unwrap_or(0.0);
+        println!(
+            "  what it showed of the drawing: the sheet {:.0} % of the frame (p10 {:.0} %), the ink at {:.2} px/mm \
+             (least {:.2}), legible ink {:.0} % (p10 {:.0} %); the seed's viewpoint quality beside it {:.3}",
+            f("sheet_share", "mean") * 100.0,
+            f("sheet_share", "p10") * 100.0,
+            f("px_per_mm_ink", "mean"),
+            f("px_per_mm_ink_least", "min"),
+            f("legible_ink_fraction", "mean") * 100.0,
+            f("legible_ink_fraction", "p10") * 100.0,
+            m["viewpoint_quality_mean"].as_f64().unwrap_or(0.0),
         );
     }
     Ok(())

@@ -8,7 +8,7 @@ use avatar_core::config::Config;
 use avatar_core::summary::{CameraSummary, PlannerSummary, RtControlSummary, Summary, TabletIoSummary};
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde_json::{Value, json};
-use shm_types::{ArmState, DRAWING_ARM, RobotMode, RobotState, StopReason, ViewpointReport};
+use shm_types::{ArmState, CameraReport, DRAWING_ARM, RobotMode, RobotState, StopReason, ViewpointReport};
 
 use crate::draw_cmd::{PEN_UP_GRACE_TICKS, Track, pose};
 
@@ -82,6 +82,62 @@ pub(crate) fn arm_name(i: usize) -> &'static str {
 /// The name of what stopped `a` (`StopReason::as_str`).
 pub(crate) fn reason_name(a: &ArmState) -> &'static str {
     StopReason::from_u32(a.stop_reason).map_or("unknown", |r| r.as_str())
+}
+
+/// Mean, 10th percentile and minimum of `v` (`null` for an empty list).
+fn mean_p10_min(mut v: Vec<f64>) -> Value {
+    if v.is_empty() {
+        return Value::Null;
+    }
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let p10 = percentile(&mut v, 0.1);
+    json!({"mean": mean, "p10": p10, "min": v[0], "frames": v.len()})
+}
+
+/// What the drawing's frames showed a person (`camera::measure`, issue 25): the sheet's share of
+/// the frame, the resolution on the paper at the pen tip and over the visible ink (px/mm), the
+/// legible ink's share, and the planner's prediction of the ink's resolution against the frame
+/// rendered a camera frame after its target (the arm's time to get there).
+fn image_measures(frames: &[&CameraReport], viewpoints: &[&ViewpointReport], frame_ticks: u64) -> Value {
+    let of = |f: fn(&CameraReport) -> f64, keep: fn(&CameraReport) -> bool| {
+        mean_p10_min(frames.iter().filter(|r| keep(r)).map(|r| f(r)).collect())
+    };
+    let tip_in_view = frames.iter().filter(|r| r.px_per_mm_tip > 0.0).count();
+    // Predicted (target of frame k) against measured (frame k + 1), where both saw ink.
+    let mut errors: Vec<f64> = viewpoints
+        .iter()
+        .filter(|v| v.drawn_px_per_mm_target > 0.0)
+        .filter_map(|v| {
+            let r = frames.iter().find(|r| r.tick == v.tick + frame_ticks)?;
+            (r.px_per_mm_ink > 0.0).then(|| v.drawn_px_per_mm_target / r.px_per_mm_ink - 1.0)
+        })
+        .collect();
+    let abs: Vec<f64> = errors.iter().map(|e| e.abs()).collect();
+    let (bias, within) = if errors.is_empty() {
+        (Value::Null, Value::Null)
+    } else {
+        let n = errors.len() as f64;
+        (json!(percentile(&mut errors, 0.5)), json!(abs.iter().filter(|e| **e <= 0.1).count() as f64 / n))
+    };
+    let mut abs = abs;
+    json!({
+        "sheet_share": of(|r| r.sheet_share, |_| true),
+        "px_per_mm_tip": of(|r| r.px_per_mm_tip, |r| r.px_per_mm_tip > 0.0),
+        "tip_in_view_fraction": if frames.is_empty() { 0.0 } else { tip_in_view as f64 / frames.len() as f64 },
+        "px_per_mm_ink": of(|r| r.px_per_mm_ink, |r| r.px_per_mm_ink > 0.0),
+        "px_per_mm_ink_least": of(|r| r.px_per_mm_ink_min, |r| r.px_per_mm_ink > 0.0),
+        "legible_ink_fraction": of(|r| r.legible_ink_fraction, |_| true),
+        "readable_quality_mean": if viewpoints.is_empty() {
+            Value::Null
+        } else {
+            json!(viewpoints.iter().map(|v| v.readable_quality).sum::<f64>() / viewpoints.len() as f64)
+        },
+        "predicted_px_per_mm_error": json!({
+            "median": bias,
+            "abs_p90": if abs.is_empty() { Value::Null } else { json!(percentile(&mut abs, 0.9)) },
+            "within_10_percent": within,
+        }),
+    })
 }
 
 /// `p`-th percentile (0..=1) of `v` by nearest rank; 0 for an empty list.
@@ -207,9 +263,11 @@ pub fn metrics(
         frames.iter().filter(|v| v.pen_tip_visible == 1).count() as f64 / frames.len() as f64
     };
     // The rendered view: the share of the inked sheet each frame of the drawing showed.
-    let view: Vec<f64> = t.camera_frames.iter().filter(|(k, _)| *k >= t0 && *k < t1).map(|(_, v)| *v).collect();
+    let drawing_frames: Vec<&CameraReport> = t.camera_frames.iter().filter(|r| r.tick >= t0 && r.tick < t1).collect();
+    let view: Vec<f64> = drawing_frames.iter().map(|r| r.visible_ink_fraction).collect();
     let view_mean = (!view.is_empty()).then(|| view.iter().sum::<f64>() / view.len() as f64);
     let view_min = view.iter().copied().reduce(f64::min);
+    let seen = image_measures(&drawing_frames, &frames, cfg.planner.frame_ticks);
     let camera_summary: Option<CameraSummary> = summary(out);
     let mut step_ms: Vec<f64> = t.viewpoints.iter().map(|v| v.step_ns as f64 * 1e-6).collect();
     let step_max = step_ms.iter().copied().fold(0.0, f64::max);
@@ -252,6 +310,7 @@ pub fn metrics(
         "planner_refused_keys": planner.as_ref().map(|p| p.refused_keys),
         "visible_ink_fraction_mean": view_mean,
         "visible_ink_fraction_min": view_min,
+        "view": seen,
         "video_frames": t.video_frames,
         "video": camera_summary.as_ref().map(|c| json!({
             "frames": c.frames,

@@ -139,10 +139,15 @@ fn run() -> Result<(), String> {
     if check {
         let mut cp = planner::CameraPlanner::new(&cfg, camera)?;
         let poses = survey_drawing_poses(&cp, &cfg);
-        let best = cp.survey(&poses).into_iter().next();
         let legible = cfg.camera.legible_px_per_mm;
+        let readable = |v: &planner::survey::SurveyedView| v.sheet_in_view >= 0.999 && v.px_per_mm_min >= legible;
+        // The stationary pose is where every condition starts: when it shows the whole sheet
+        // legibly, the cell can; only otherwise is the whole survey run, for the reason.
+        let t_st = cp.camera_pose(&cfg.scene.camera_arm.q_start);
+        let st = cp.view_of(&t_st, &poses);
+        let best = if readable(&st) { Some(st) } else { cp.survey(&poses).into_iter().next() };
         match best {
-            Some(v) if v.sheet_in_view >= 0.999 && v.px_per_mm_min >= legible => {}
+            Some(v) if readable(&v) => {}
             Some(v) => {
                 return Err(format!(
                     "the camera arm cannot show the whole sheet legibly (at least camera.legible_px_per_mm = {legible} \

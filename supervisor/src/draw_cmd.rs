@@ -407,14 +407,16 @@ fn check_source(config: &Path, source: &str) -> Result<f64, String> {
     })
 }
 
-/// What `planner --check` says of a key script: it loads as a run would load it.
-fn check_keys(config: &Path, keys: &str) -> Result<(), String> {
+/// What `planner --check` says of the camera condition: that the camera arm can show the whole
+/// sheet legibly (issue 25), and that a key script loads as a run would load it.
+fn check_planner(config: &Path, camera: CameraCondition, keys: Option<&str>) -> Result<(), String> {
     let exe = sibling("planner");
     if !exe.is_file() {
         return Err(crate::children::SpawnError::NotFound { exe }.to_string());
     }
     let o = std::process::Command::new(&exe)
-        .args(["--check", "--camera", "te", "--config", &config.display().to_string(), "--keys", keys])
+        .args(["--check", "--camera", camera.as_str(), "--config", &config.display().to_string()])
+        .args(keys.iter().flat_map(|k| ["--keys", k]))
         .stdin(std::process::Stdio::null())
         .output()
         .map_err(|e| format!("draw: cannot run {} --check: {e}", exe.display()))?;
@@ -422,7 +424,8 @@ fn check_keys(config: &Path, keys: &str) -> Result<(), String> {
         return Ok(());
     }
     let stderr = String::from_utf8_lossy(&o.stderr);
-    Err(format!("draw: --keys {keys} was refused before anything started:\n{}", stderr.trim_end()))
+    let what = keys.map_or_else(|| format!("--camera {}", camera.as_str()), |k| format!("--keys {k}"));
+    Err(format!("draw: {what} was refused before anything started:\n{}", stderr.trim_end()))
 }
 
 /// What `avatar draw` and `avatar console` take alike.
@@ -541,11 +544,9 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
     }
     let (source, shape) = if live { ("console".to_string(), "live".to_string()) } else { source_arg(&what)? };
     let config = crate::run_dir::config_path(config)?;
-    if let Some(k) = &keys {
-        // Checked by the planner itself before anything starts, so that a bad script stops the
-        // start with the planner's message (file and line).
-        check_keys(&config, k)?;
-    }
+    // Checked by the planner itself before anything starts, so that a bad script (file and
+    // line) or a camera that cannot show the sheet stops the start with the planner's message.
+    check_planner(&config, condition, keys.as_deref())?;
     let cfg = Config::load(&config).map_err(|e| e.to_string())?;
     let model =
         robot_model::Model::from_urdf(&cfg.robot.urdf).map_err(|e| format!("{}: {e}", cfg.robot.urdf.display()))?;

@@ -93,6 +93,10 @@ fn config_with(dir: &Path, edits: &[(&str, &str)], unpinned: bool) -> PathBuf {
         ("lockstep_wait_ms = 250 ", "lockstep_wait_ms = 1000 ".to_string()),
         // The camera renders and encodes a small view: dozens of stacks share two cores.
         ("resolution = [1280, 720]", "resolution = [320, 180]".to_string()),
+        // ... so the readable view's thresholds, in px/mm of that view, scale with it (a quarter
+        // of 720p's): the same angular resolution, the same choices.
+        ("saturation_px_per_mm = 2.0 ", "saturation_px_per_mm = 0.5 ".to_string()),
+        ("legible_px_per_mm = 1.0 ", "legible_px_per_mm = 0.25 ".to_string()),
     ];
     let all = paths.iter().chain(unpinned.then_some(&processes).into_iter().flatten()).chain(&crowded);
     for (from, to) in all.map(|(f, t)| (*f, t.as_str())) {

@@ -118,6 +118,27 @@ fn an_unknown_shape_is_refused_by_name() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("hexagon"));
 }
 
+/// A camera arm placed where its camera cannot show the sheet legibly from any pose it reaches
+/// (1.5 m to the side: the sheet at a few tenths of a pixel per millimetre at best) is refused by
+/// the planner's check before anything starts, with the best view it found; the shipped cell
+/// passes the same check (every other test here draws through it).
+#[test]
+fn a_camera_that_cannot_show_the_sheet_is_refused_before_anything_moves() {
+    let dir = scratch("unseen-sheet");
+    let cfg = config(&dir, &[("base = { xyz = [0.0, 0.6, 0.0]", "base = { xyz = [0.0, 1.5, 0.0]")]);
+    let out = dir.join("run");
+    let o = Command::new(bin("avatar"))
+        .args(["draw", "circle", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--camera au was refused before anything started"), "{stderr}");
+    assert!(stderr.contains("cannot show the whole sheet legibly") || stderr.contains("reaches no pose"), "{stderr}");
+    assert!(stderr.contains("scene.camera_arm.base"), "the message names the key to check: {stderr}");
+    assert!(!out.join("metrics.json").exists(), "no run folder was written");
+}
+
 #[test]
 fn a_killed_child_stops_the_stack_and_the_next_draw_succeeds() {
     for victim in ["rt-control", "tablet-io", "sim"] {

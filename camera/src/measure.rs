@@ -146,7 +146,8 @@ mod tests {
         let t_paper_cam = Isometry3::face_towards(&eye, &Point3::new(0.2, 0.1, 0.0), &Vector3::z());
         let r = px_per_mm_at(&k, &t_paper_cam.inverse(), 0.2, 0.1);
         let face_on = px_per_mm_at(&k, &above(0.2, 0.1, d), 0.2, 0.1);
-        assert!((r / face_on - tilt.cos().sqrt()).abs() < 1e-4, "{r} vs {face_on}");
+        // The millimetre step is a finite difference: at 60 deg perspective bends it by 0.04 %.
+        assert!((r / face_on - tilt.cos().sqrt()).abs() < 1e-3, "{r} vs {face_on}");
     }
 
     #[test]

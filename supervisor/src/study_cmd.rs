@@ -184,7 +184,19 @@ pub(crate) fn write_config(
         .and_then(|c| c.as_table_mut())
         .ok_or("the config has no [scene.camera]")?;
     if let Some(r) = resolution {
+        let old_h =
+            camera.get("resolution").and_then(|v| v.as_array()).and_then(|a| a.get(1)).and_then(|v| v.as_integer());
         camera.insert("resolution".into(), toml::Value::Array(r.map(|v| toml::Value::Integer(v as i64)).to_vec()));
+        // The readable view's thresholds are px/mm of the configured view: they scale with its
+        // height, so the study's smaller view keeps the same angular thresholds (issue 25).
+        if let Some(old_h) = old_h.filter(|h| *h > 0) {
+            let k = r[1] as f64 / old_h as f64;
+            for key in [["planner", "saturation_px_per_mm"], ["camera", "legible_px_per_mm"]] {
+                if let Some(v) = t.get(key[0]).and_then(|s| s.get(key[1])).and_then(|v| v.as_float()) {
+                    set(&mut t, &key, toml::Value::Float(v * k));
+                }
+            }
+        }
     }
     // Lockstep needs no real-time scheduling, and trials run side by side: every process unpinned
     // and SCHED_OTHER, and rt-control waiting longer for the planner's frame before it goes on

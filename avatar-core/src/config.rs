@@ -164,6 +164,16 @@ pub struct CameraConfig {
     pub resolution: [usize; 2],
 }
 
+impl CameraConfig {
+    /// The pinhole focal lengths, pixels, of an image `resolution` pixels wide and high spanning
+    /// `fov_deg` (horizontal, vertical): `f = (n / 2) / tan(fov / 2)`. The one formula the
+    /// renderer's intrinsics and the planner's view model both take.
+    pub fn focal_px(resolution: [usize; 2], fov_deg: [f64; 2]) -> [f64; 2] {
+        let f = |px: usize, deg: f64| 0.5 * px as f64 / (0.5 * deg.to_radians()).tan();
+        [f(resolution[0], fov_deg[0]), f(resolution[1], fov_deg[1])]
+    }
+}
+
 /// `[scene]`: geometry of the work cell.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]

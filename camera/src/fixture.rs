@@ -2,7 +2,7 @@
 //! circle of 8 cm round the sheet's centre (by IK, pen vertical), a drawn circle on the canvas.
 
 use avatar_core::config::Config;
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3};
 use robot_model::Model;
 use robot_model::ik::PandaIk;
 
@@ -47,19 +47,9 @@ impl DrawingScene {
         let mut poses = Vec::with_capacity(n);
         for k in 0..n {
             let [x, y] = on_circle(k as f64 / n as f64 * std::f64::consts::TAU);
-            let p_br = t_w_br.inverse_transform_point(&(t_w_paper * Point3::new(x, y, 0.0))).coords
-                + Vector3::z() * cfg.scene.pen.length_m;
-            let t = Isometry3::from_parts(
-                Translation3::from(p_br),
-                UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
-            );
-            // q7 (the redundancy) from pi/4 outwards until one works, as a person would turn the
-            // wrist.
-            let q7s = (0..40)
-                .map(|i| std::f64::consts::FRAC_PI_4 + if i % 2 == 0 { 1.0 } else { -1.0 } * (i / 2) as f64 * 0.05);
-            q = q7s
-                .filter_map(|q7| ik.solve_case_consistent(&t, q7, &q).ok())
-                .next()
+            let tip_br = t_w_br.inverse_transform_point(&(t_w_paper * Point3::new(x, y, 0.0))).coords;
+            q = ik
+                .solve_pen_upright(&tip_br, cfg.scene.pen.length_m, &q)
                 .ok_or_else(|| format!("no IK solution for the pen at ({x:.3}, {y:.3}) on the paper"))?;
             poses.push(q);
         }

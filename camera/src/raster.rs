@@ -49,16 +49,8 @@ impl Intrinsics {
     /// A camera of `width` x `height` pixels whose image spans `fov_deg` (horizontal, vertical),
     /// principal point at the centre.
     pub fn from_fov(width: usize, height: usize, fov_deg: [f64; 2]) -> Self {
-        let f = |px: usize, deg: f64| 0.5 * px as f64 / (0.5 * deg.to_radians()).tan();
-        Self {
-            width,
-            height,
-            fx: f(width, fov_deg[0]),
-            fy: f(height, fov_deg[1]),
-            cx: 0.5 * width as f64,
-            cy: 0.5 * height as f64,
-            near_m: 0.02,
-        }
+        let [fx, fy] = avatar_core::config::CameraConfig::focal_px([width, height], fov_deg);
+        Self { width, height, fx, fy, cx: 0.5 * width as f64, cy: 0.5 * height as f64, near_m: 0.02 }
     }
 
     /// The pixel (x, y, continuous) of a point in the optical frame, if it is in front of the

@@ -594,14 +594,8 @@ impl CameraPlanner {
         points
             .iter()
             .filter_map(|&[x, y]| {
-                let p_br = t_br_w * (t_w_paper * Point3::new(x, y, 0.0)) + Vector3::z() * self.pen_length_m;
-                let t = Isometry3::from_parts(
-                    nalgebra::Translation3::from(p_br.coords),
-                    nalgebra::UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
-                );
-                (0..40)
-                    .map(|i| std::f64::consts::FRAC_PI_4 + if i % 2 == 0 { 1.0 } else { -1.0 } * (i / 2) as f64 * 0.05)
-                    .find_map(|q7| self.ik.solve_case_consistent(&t, q7, q_start).ok())
+                let tip_br = (t_br_w * (t_w_paper * Point3::new(x, y, 0.0))).coords;
+                self.ik.solve_pen_upright(&tip_br, self.pen_length_m, q_start)
             })
             .collect()
     }

@@ -83,10 +83,10 @@ impl ViewModel {
     /// A camera of `resolution` pixels spanning `fov_deg` (horizontal, vertical), with the
     /// default readability rule.
     pub fn from_fov(resolution: [usize; 2], fov_deg: [f64; 2]) -> Self {
-        let f = |px: usize, deg: f64| 0.5 * px as f64 / (0.5 * deg.to_radians()).tan();
+        let [fx, fy] = avatar_core::config::CameraConfig::focal_px(resolution, fov_deg);
         ViewModel {
-            fx: f(resolution[0], fov_deg[0]),
-            fy: f(resolution[1], fov_deg[1]),
+            fx,
+            fy,
             width_px: resolution[0] as f64,
             height_px: resolution[1] as f64,
             saturation_px_per_mm: 2.0,

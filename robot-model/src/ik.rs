@@ -833,6 +833,25 @@ impl PandaIk {
         }
     }
 
+    /// Joints that hold a pen of `pen_length_m` along the flange's z upright (the flange's z
+    /// along the base's -z) with its tip at `tip_base` (base frame, m): case-consistent with
+    /// `q_current`, q7 (the redundancy) tried from pi/4 outwards in 0.05 rad steps, 40 of them, as
+    /// a person turns the wrist; the first that solves. `None` if none does.
+    pub fn solve_pen_upright(
+        &self,
+        tip_base: &Vector3<f64>,
+        pen_length_m: f64,
+        q_current: &[f64; 7],
+    ) -> Option<[f64; 7]> {
+        let t = Isometry3::from_parts(
+            Translation3::from(tip_base + Vector3::z() * pen_length_m),
+            UnitQuaternion::from_euler_angles(PI, 0.0, 0.0),
+        );
+        (0..40)
+            .map(|i| core::f64::consts::FRAC_PI_4 + if i % 2 == 0 { 1.0 } else { -1.0 } * (i / 2) as f64 * 0.05)
+            .find_map(|q7| self.solve_case_consistent(&t, q7, q_current).ok())
+    }
+
     /// Case-consistent solution for a tool frame: `t_base_tool` is the desired tool pose in the
     /// base frame and `t_flange_tool` the fixed tool pose in the flange frame (metres); the flange
     /// target is `t_base_tool · t_flange_tool⁻¹`. Otherwise identical to
@@ -901,6 +920,17 @@ mod tests {
             let (dp, dr) = pose_error(&ik.fk_flange(s), &t);
             assert!(dp < 1e-12 && dr < 1e-12);
         }
+    }
+
+    #[test]
+    fn the_pen_upright_puts_its_tip_on_the_point_with_the_flange_down() {
+        let ik = PandaIk::default();
+        let tip = Vector3::new(0.45, 0.1, 0.02);
+        let q = ik.solve_pen_upright(&tip, 0.2, &Q_READY).unwrap();
+        let t = ik.fk_flange(&q);
+        assert!((t.translation.vector - (tip + Vector3::z() * 0.2)).amax() < 1e-9, "{t:?}");
+        assert!((t.rotation * Vector3::z() - Vector3::new(0.0, 0.0, -1.0)).amax() < 1e-9);
+        assert!(ik.solve_pen_upright(&Vector3::new(3.0, 0.0, 0.0), 0.2, &Q_READY).is_none(), "out of reach");
     }
 
     #[test]

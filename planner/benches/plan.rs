@@ -55,13 +55,22 @@ fn main() {
     for (n, target_ms) in [(2usize, 8.0), (3, 20.0)] {
         // Scoring every candidate; with bound pruning; and as the planner process runs it, with
         // pruning and the clearance check of every IK-reachable candidate.
-        for (bound_pruning, with_clearance, shared_visibility) in
-            [(false, false, true), (true, false, false), (true, false, true), (true, true, true)]
-        {
+        // The last row again under the readable objective (`[planner] objective`, the default
+        // of the shipped config: each point weighted by its projected resolution, the pen-tip
+        // term and the keep-away factor from the clearance).
+        for (bound_pruning, with_clearance, shared_visibility, objective) in [
+            (false, false, true, Objective::Seed),
+            (true, false, false, Objective::Seed),
+            (true, false, true, Objective::Seed),
+            (true, true, true, Objective::Seed),
+            (true, true, true, Objective::Readable),
+        ] {
             let cfg = PlannerConfig {
                 bound_pruning,
                 shared_visibility,
                 candidates: CandidateParams { n, ..CandidateParams::default() },
+                view: frame::view_model(&config),
+                objective,
                 ..PlannerConfig::default()
             };
             let mut planner = Planner::new(cfg, arm, q_cam, &grid, &occlusion);
@@ -91,11 +100,12 @@ fn main() {
                 planner.step(&occlusion, &mut g, &pen, 5.0).score.score
             });
             let name = format!(
-                "plan step n={n} ({} cand.){}{}{}",
+                "plan step n={n} ({} cand.){}{}{}, {} objective",
                 cfg.candidates.count(),
                 if bound_pruning { ", bound pruning" } else { "" },
                 if shared_visibility { "" } else { ", rays per candidate" },
-                if with_clearance { ", clearance" } else { "" }
+                if with_clearance { ", clearance" } else { "" },
+                objective.as_str()
             );
             report(&name, &m, Some(target_ms * 1e6));
             println!(

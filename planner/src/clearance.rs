@@ -137,6 +137,9 @@ pub struct Clearance {
     camera_w: Vec<Isometry3<f64>>,
     /// (camera body, drawing body) of the smallest distance of the last query.
     closest: (usize, usize),
+    /// Scratch, one per pair: (bounding-sphere gap, camera body, drawing body), sorted by gap in
+    /// a query so that the exact distances stop at the first gap beyond the least found.
+    pairs: Vec<(f64, u16, u16)>,
 }
 
 impl Clearance {
@@ -245,6 +248,7 @@ impl Clearance {
             drawing_c: vec![Vector3::zeros(); nd],
             camera_w: vec![Isometry3::identity(); nc],
             closest: (0, 0),
+            pairs: Vec::with_capacity(nd * nc),
         };
         cl.update_drawing_arm(&vec![0.0; model.nv]);
         Ok(cl)
@@ -347,19 +351,35 @@ impl Clearance {
         // Pairs whose spheres are farther apart than this need no exact distance.
         let min_arm = cfg.min_arm_m + cfg.guard_arm_m;
         let reach = if early_exit { min_arm } else { 0.5 };
-        let mut arm = f64::INFINITY;
+        // The pairs nearest first by their bounding spheres' gap (a lower bound of their distance):
+        // once a pair's gap is past the least distance found, no later pair can be nearer, and
+        // the exact distances (GJK) stop there.
+        self.pairs.clear();
         for (i, (cb, ct)) in self.camera.iter().zip(&self.camera_w).enumerate() {
             let cc = ct.transform_point(&Point3::from(cb.center)).coords;
             for (j, db) in self.drawing.iter().enumerate() {
                 let gap = (cc - self.drawing_c[j]).norm() - cb.radius_m - db.radius_m;
-                let d = if gap >= reach { gap.min(0.5) } else { pair_distance(cb, ct, db, &self.drawing_w[j]) };
-                if d < arm {
-                    arm = d;
+                self.pairs.push((gap, i as u16, j as u16));
+            }
+        }
+        self.pairs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        let mut arm = f64::INFINITY;
+        for &(gap, i, j) in &self.pairs {
+            let (i, j) = (usize::from(i), usize::from(j));
+            if gap >= arm || gap >= reach {
+                if gap.min(0.5) < arm {
+                    arm = gap.min(0.5);
                     self.closest = (i, j);
                 }
-                if early_exit && arm < min_arm {
-                    return Err(Violation::Arm { distance_m: arm });
-                }
+                break;
+            }
+            let d = pair_distance(&self.camera[i], &self.camera_w[i], &self.drawing[j], &self.drawing_w[j]);
+            if d < arm {
+                arm = d;
+                self.closest = (i, j);
+            }
+            if early_exit && arm < min_arm {
+                return Err(Violation::Arm { distance_m: arm });
             }
         }
         Ok((arm, table))

@@ -243,6 +243,16 @@ pub struct Assessment {
     pub drawn_legible: usize,
 }
 
+impl Assessment {
+    /// The quality under `objective`, in [0, 1].
+    pub fn quality(&self, objective: Objective) -> f64 {
+        match objective {
+            Objective::Seed => self.seed_quality,
+            Objective::Readable => self.readable_quality,
+        }
+    }
+}
+
 /// Scoring workspace: per-point weights for the current time and the ray-origin scratch. Sized
 /// once for a grid and an arm; nothing allocates afterwards.
 pub struct Scorer {
@@ -361,22 +371,26 @@ impl Scorer {
     }
 
     /// The readable objective's pen-tip term of a pose whose optical frame holds the tip at
-    /// `tip_cam`, before occlusion (0 under the seed's, or out of view).
+    /// `tip_cam`, before occlusion (0 out of view): `pen_tip_share` of the canvas's weight, less
+    /// near the frame's edge.
     #[inline]
-    fn tip_term(&self, tip_cam: &Vector3<f64>) -> f64 {
-        if self.objective == Objective::Seed || !contains_tan(tip_cam, self.tan_h, self.tan_v, self.fov.near_m) {
+    fn readable_tip(&self, tip_cam: &Vector3<f64>) -> f64 {
+        if !contains_tan(tip_cam, self.tan_h, self.tan_v, self.fov.near_m) {
             return 0.0;
         }
         self.view.pen_tip_share * self.total * self.view.edge_factor(tip_cam, self.tan_h, self.tan_v)
     }
 
-    /// The sum of all weights a pose could score under the objective: the points' and, readable,
-    /// the pen tip's.
-    fn objective_total(&self) -> f64 {
-        match self.objective {
-            Objective::Seed => self.total,
-            Objective::Readable => self.total * (1.0 + self.view.pen_tip_share),
-        }
+    /// The objective's pen-tip term: [`Scorer::readable_tip`], 0 under the seed's.
+    #[inline]
+    fn tip_term(&self, tip_cam: &Vector3<f64>) -> f64 {
+        if self.objective == Objective::Seed { 0.0 } else { self.readable_tip(tip_cam) }
+    }
+
+    /// The most a pose can score under the readable objective: the points' weights and the pen
+    /// tip's term.
+    fn readable_total(&self) -> f64 {
+        self.total * (1.0 + self.view.pen_tip_share)
     }
 
     /// Ends [`Scorer::prepare_region`]: every point is cast again.
@@ -411,7 +425,10 @@ impl Scorer {
     /// The most a pose can score under the objective with the weights of the last
     /// [`Scorer::prepare`] (the points' weights and, readable, the pen tip's term).
     pub fn objective_total_weight(&self) -> f64 {
-        self.objective_total()
+        match self.objective {
+            Objective::Seed => self.total,
+            Objective::Readable => self.readable_total(),
+        }
     }
 
     /// Sum of the weights of the points inside the field of view of `t_w_cam`, ignoring
@@ -438,7 +455,7 @@ impl Scorer {
         let s = match self.score_bounded(t_w_cam, occlusion, grid, f64::NEG_INFINITY) {
             Bounded::Exact(s) | Bounded::AtMost(s) => s,
         };
-        let total = self.objective_total();
+        let total = self.objective_total_weight();
         Score { score: s, quality: if total > 0.0 { s / total } else { 0.0 } }
     }
 
@@ -500,6 +517,7 @@ impl Scorer {
     pub fn assess(&mut self, t_w_cam: &Isometry3<f64>, occlusion: &ArmOcclusion, grid: &CanvasGrid) -> Assessment {
         let r_cam_w = t_w_cam.rotation.to_rotation_matrix().into_inner().transpose();
         let (c, a) = crate::view::centre_and_axis(t_w_cam);
+        let n_cam = r_cam_w * self.n_w;
         occlusion.prepare_origin(&c, &mut self.origin);
         let (mut seed, mut readable) = (0.0, 0.0);
         let (mut drawn_seen, mut drawn_legible, mut px_sum) = (0usize, 0usize, 0.0);
@@ -510,33 +528,28 @@ impl Scorer {
             {
                 continue;
             }
-            let r = self.view.px_per_mm(&c, &a, &self.n_w, p);
-            let elev = ViewModel::elevation_sin(&c, &self.n_w, p);
             seed += self.w[i];
-            readable += self.w[i] * self.view.readability(&p_cam, r, elev, self.tan_h, self.tan_v);
+            readable += self.w[i] * self.view.readability_cam(&p_cam, &n_cam, self.tan_h, self.tan_v);
             if grid.drawn[i] {
+                let r = self.view.px_per_mm(&c, &a, &self.n_w, p);
                 drawn_seen += 1;
                 px_sum += r;
                 drawn_legible += (r >= self.view.legible_px_per_mm) as usize;
             }
         }
-        let tip_cam = r_cam_w * (self.pen_w - c);
-        let tip_share = self.view.pen_tip_share;
-        if contains_tan(&tip_cam, self.tan_h, self.tan_v, self.fov.near_m)
-            && !occlusion.segment_blocked(&c, &self.pen_w)
-        {
-            readable += tip_share * self.total * self.view.edge_factor(&tip_cam, self.tan_h, self.tan_v);
+        let tip = self.readable_tip(&(r_cam_w * (self.pen_w - c)));
+        if tip > 0.0 && !occlusion.segment_blocked(&c, &self.pen_w) {
+            readable += tip;
         }
         let q = |s: f64, total: f64| if total > 0.0 { s / total } else { 0.0 };
-        let readable_total = self.total * (1.0 + tip_share);
-        let (s, total) = match self.objective {
-            Objective::Seed => (seed, self.total),
-            Objective::Readable => (readable, readable_total),
+        let s = match self.objective {
+            Objective::Seed => seed,
+            Objective::Readable => readable,
         };
         Assessment {
-            score: Score { score: s, quality: q(s, total) },
+            score: Score { score: s, quality: q(s, self.objective_total_weight()) },
             seed_quality: q(seed, self.total),
-            readable_quality: q(readable, readable_total),
+            readable_quality: q(readable, self.readable_total()),
             drawn_seen,
             drawn: grid.drawn_count(),
             drawn_px_per_mm: if drawn_seen > 0 { px_sum / drawn_seen as f64 } else { 0.0 },

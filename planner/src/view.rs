@@ -114,28 +114,38 @@ impl ViewModel {
 
     /// [`ViewModel::readability`] of a point at `p_cam` (optical frame, in view) on a plane whose
     /// normal in the optical frame is `n_cam`, from optical-frame quantities only (the planner's
-    /// inner loop: one square root). The same value as `readability(p_cam, px_per_mm(..),
-    /// elevation_sin(..), ..)`.
+    /// inner loop). The same value as `readability(p_cam, px_per_mm(..), elevation_sin(..), ..)`.
+    ///
+    /// No square root: `cos(theta) r` is `-p_cam . n_cam`, and the grazing floor is compared
+    /// squared against `|p_cam|^2`; one division, `1 / z`.
     #[inline]
     pub fn readability_cam(&self, p_cam: &Vector3<f64>, n_cam: &Vector3<f64>, tan_h: f64, tan_v: f64) -> f64 {
         let z = p_cam.z;
-        let r = p_cam.norm();
-        let cos = -p_cam.dot(n_cam) / r;
-        if z <= 0.0 || cos < self.grazing_floor_sin || cos <= 0.0 {
+        // r cos(theta): positive on the side of the sheet the camera sees.
+        let r_cos = -p_cam.dot(n_cam);
+        let floor = self.grazing_floor_sin;
+        if z <= 0.0 || r_cos <= 0.0 || r_cos * r_cos < floor * floor * p_cam.norm_squared() {
             return 0.0;
         }
+        let inv_z = 1.0 / z;
         let sat_m = self.saturation_px_per_mm * 1e3;
-        let area = (self.fx * self.fy * cos * r / (z * z * z * sat_m * sat_m)).min(1.0);
-        area * self.edge_factor(p_cam, tan_h, tan_v)
+        let area = (self.fx * self.fy / (sat_m * sat_m) * r_cos * inv_z * inv_z * inv_z).min(1.0);
+        area * self.edge_factor_inv_z(p_cam, inv_z, tan_h, tan_v)
     }
 
     /// 1 inside the frame's margin, falling linearly to 0 at the image's edge.
     #[inline]
     pub fn edge_factor(&self, p_cam: &Vector3<f64>, tan_h: f64, tan_v: f64) -> f64 {
+        self.edge_factor_inv_z(p_cam, 1.0 / p_cam.z, tan_h, tan_v)
+    }
+
+    /// [`ViewModel::edge_factor`] given `1 / p_cam.z` (`p_cam.z > 0`).
+    #[inline]
+    fn edge_factor_inv_z(&self, p_cam: &Vector3<f64>, inv_z: f64, tan_h: f64, tan_v: f64) -> f64 {
         if self.frame_margin <= 0.0 {
             return 1.0;
         }
-        let e = (p_cam.x / (tan_h * p_cam.z)).abs().max((p_cam.y / (tan_v * p_cam.z)).abs());
+        let e = (p_cam.x.abs() / tan_h).max(p_cam.y.abs() / tan_v) * inv_z;
         ((1.0 - e) / self.frame_margin).clamp(0.0, 1.0)
     }
 

@@ -7,13 +7,42 @@
 //! the next bound cannot. The argmax is the same as scoring everything
 //! ([`PlannerConfig::bound_pruning`] = `false` does that; a test checks both agree).
 
+use std::cell::Cell;
+
 use crate::candidates::{CameraState, CandidateParams, CandidateSet};
 use crate::clearance::Clearance;
 use crate::occlusion::ArmOcclusion;
 use crate::score::{Bounded, CanvasGrid, Fov, Score, Scorer, Weights};
 use crate::view::{Objective, ViewModel};
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::{Isometry3, Matrix6, SMatrix, Vector3, Vector6};
 use robot_model::ik::PandaIk;
+
+/// How far beyond [`PlannerConfig::clearance_preferred_m`] the current margin must be for the
+/// step to skip the keep-away factor, m: more than a step's candidates can move the camera arm's
+/// links (`planner.max_speed_m_s`, 1 m/s, over a 30 Hz frame: 3.3 cm).
+const KEEP_AWAY_SLACK_M: f64 = 0.05;
+
+/// The differential IK's ([`Planner::reach_differential`]) Gauss-Newton steps (with the
+/// Jacobian of the step's start), ...
+const DLS_ITERATIONS: usize = 3;
+/// ... its damping (on the pose error's metres and scaled radians) ...
+const DLS_DAMPING: f64 = 0.01;
+/// ... the length a radian of the camera's rotation counts as (its optical axis 10 cm out) ...
+const DLS_LENGTH_M: f64 = 0.1;
+/// ... the joint step of its forward-difference Jacobian ...
+const DLS_DIFF_RAD: f64 = 1e-6;
+/// ... and how near the candidate's pose it must land to count as reaching it: far under what a
+/// frame's score can tell (a grid point is 1 cm apart, a pixel at 0.5 m under 1 mm).
+const DLS_TOLERANCE_M: f64 = 5e-4;
+const DLS_TOLERANCE_RAD: f64 = 1e-3;
+
+/// The pose error of `a` from `b` for the differential IK: position, m, and rotation (the
+/// axis-angle vector of `a b^-1`) times [`DLS_LENGTH_M`], in their common frame.
+fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> Vector6<f64> {
+    let dp = a.translation.vector - b.translation.vector;
+    let dr = (a.rotation * b.rotation.inverse()).scaled_axis() * DLS_LENGTH_M;
+    Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
+}
 
 /// Planner settings (the config file has no `[planner]` table yet; these are the defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -140,6 +169,8 @@ pub struct Planner {
     clearance: Option<Clearance>,
     /// (clear, blocked, undecided) grid points of the last step's shared classification.
     region: (usize, usize, usize),
+    /// The differential IK's inverse and the joints it is for ([`Planner::dls_inverse`]).
+    dls: Cell<Option<([f64; 7], SMatrix<f64, 7, 6>)>>,
 }
 
 impl Planner {
@@ -170,6 +201,7 @@ impl Planner {
             order: (0..n as u32).collect(),
             clearance: None,
             region: (0, 0, 0),
+            dls: Cell::new(None),
         }
     }
 
@@ -265,7 +297,8 @@ impl Planner {
     /// Reachability of a camera pose from joint positions `q_from`: case-consistent IK with q7
     /// tried at the current value and then moved by +-1/2 and +-1 of its velocity bound; the
     /// solution must respect the joint limits (the solver's) and `|q - q_from| <= dq_max dt`.
-    fn reach(&self, t_w_cam: &Isometry3<f64>, q_from: &[f64; 7]) -> Option<[f64; 7]> {
+    /// Where that fails, the differential IK of the whole arm ([`Planner::reach_differential`]).
+    pub fn reach(&self, t_w_cam: &Isometry3<f64>, q_from: &[f64; 7]) -> Option<[f64; 7]> {
         let dt = self.config.candidates.dt_s;
         let t_base_cam = self.t_base_w * t_w_cam;
         let dq7 = self.config.dq_max_rad_s[6] * dt;
@@ -278,7 +311,78 @@ impl Planner {
                 return Some(q);
             }
         }
-        None
+        self.reach_differential(&t_base_cam, q_from)
+    }
+
+    /// The camera pose `t_base_cam` (camera arm's base frame) by damped least squares on the
+    /// whole arm's Jacobian at `q_from`: a few Gauss-Newton steps on that Jacobian (a chord
+    /// method, [`Planner::dls_inverse`]), the joint step held within
+    /// `dq_max dt` (scaled as a whole, so its direction stays) and the joint margin. Some if it
+    /// lands within [`DLS_TOLERANCE_M`] and [`DLS_TOLERANCE_RAD`] of the pose.
+    ///
+    /// The analytic IK fixes q7 and solves the other six joints; where that six-joint arm is near
+    /// singular (measured: the camera arm with joint 2 at -0.23 rad and joint 4 folded to -2.87,
+    /// where a 1 mm move needs joints 1 and 3 to turn 0.1-0.5 rad against each other, or has no
+    /// solution for that q7) no q7 of the five tried gives a step within a frame's joint speed,
+    /// and the camera froze for 15 s of a drawing. The seven-joint arm is not singular there: its
+    /// redundancy carries the move. Everything is fixed-size; nothing allocates.
+    fn reach_differential(&self, t_base_cam: &Isometry3<f64>, q_from: &[f64; 7]) -> Option<[f64; 7]> {
+        let dt = self.config.candidates.dt_s;
+        let p = self.dls_inverse(q_from)?;
+        let mut q = *q_from;
+        for _ in 0..DLS_ITERATIONS {
+            let dq = p * pose_error(t_base_cam, &self.camera_in_base(&q));
+            for j in 0..7 {
+                q[j] += dq[j];
+            }
+            // The whole step from `q_from` within a frame's joint speed, its direction kept.
+            let over =
+                (0..7).map(|j| (q[j] - q_from[j]).abs() / (self.config.dq_max_rad_s[j] * dt)).fold(0.0, f64::max);
+            if over > 1.0 {
+                for j in 0..7 {
+                    q[j] = q_from[j] + (q[j] - q_from[j]) / over;
+                }
+            }
+        }
+        let t = self.camera_in_base(&q);
+        let (dp, dr) =
+            ((t_base_cam.translation.vector - t.translation.vector).norm(), t_base_cam.rotation.angle_to(&t.rotation));
+        let (lo, hi) = (self.ik.q_min(), self.ik.q_max());
+        (dp <= DLS_TOLERANCE_M
+            && dr <= DLS_TOLERANCE_RAD
+            && (0..7).all(|j| q[j] >= lo[j] && q[j] <= hi[j])
+            && self.keeps_joint_margin(&q, q_from))
+        .then_some(q)
+    }
+
+    /// The camera's pose in the camera arm's base frame at joints `q`.
+    fn camera_in_base(&self, q: &[f64; 7]) -> Isometry3<f64> {
+        self.ik.fk_flange(q) * self.arm.t_flange_cam
+    }
+
+    /// The damped least-squares inverse `J^T (J J^T + lambda^2 I)^-1` of the camera's Jacobian at
+    /// `q` (by forward differences of the forward kinematics), kept for the step: every
+    /// candidate of a step starts from the same joints, so it is computed once a step and each
+    /// candidate's Gauss-Newton steps reuse it (a chord method: the candidates lie within a
+    /// frame's motion, where the Jacobian barely changes). `None` if the damped matrix is not
+    /// positive definite (not for a finite `q`).
+    fn dls_inverse(&self, q: &[f64; 7]) -> Option<SMatrix<f64, 7, 6>> {
+        if let Some((at, p)) = self.dls.get()
+            && at == *q
+        {
+            return Some(p);
+        }
+        let t = self.camera_in_base(q);
+        let mut jac = SMatrix::<f64, 6, 7>::zeros();
+        for j in 0..7 {
+            let mut qh = *q;
+            qh[j] += DLS_DIFF_RAD;
+            jac.set_column(j, &(pose_error(&self.camera_in_base(&qh), &t) / DLS_DIFF_RAD));
+        }
+        let jjt = jac * jac.transpose() + Matrix6::identity() * (DLS_DAMPING * DLS_DAMPING);
+        let p = jjt.cholesky()?.solve(&jac).transpose();
+        self.dls.set(Some((*q, p)));
+        Some(p)
     }
 
     /// One planning step at time `now_s` (s): `occlusion` must hold the drawing arm's current
@@ -315,9 +419,13 @@ impl Planner {
         let (mut reachable, mut too_close) = (0, 0);
         let q_now = self.q;
         let margin_now = self.clearance.as_mut().map_or(0.0, |cl| cl.margin(&q_now));
+        // Far beyond the preferred margin no candidate of this step can come under it (they lie
+        // within a step's motion of the current joints): the factor is 1 for all and the
+        // gradient is not needed.
         let prefer = self.config.objective == Objective::Readable
             && self.config.clearance_preferred_m > 0.0
-            && self.clearance.is_some();
+            && self.clearance.is_some()
+            && margin_now < self.config.clearance_preferred_m + KEEP_AWAY_SLACK_M;
         // The margin's gradient in the joints by forward differences (7 distance queries a step).
         let mut margin_grad = [0.0; 7];
         if prefer && let Some(cl) = self.clearance.as_mut() {

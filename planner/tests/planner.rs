@@ -296,3 +296,80 @@ fn shared_visibility_gives_every_candidate_exactly_its_own_score() {
     );
     assert!(blocked > 0, "the scene blocks something");
 }
+
+#[test]
+fn the_report_scores_a_pose_as_the_search_does_under_both_objectives() {
+    // `Scorer::assess` (the reports) and `Scorer::score` (the search) are one formula: the same
+    // score under the scorer's objective, and the seed's quality whichever objective scores.
+    let Occluded { s, grid, pen, q_cam } = occluded_scene();
+    let arm = CameraArm::from_config(&s.config);
+    let ik = PandaIk::default();
+    let view = planner::frame::view_model(&s.config);
+    let mut seed =
+        Scorer::new(Weights::default(), Fov::default(), &grid, &s.occlusion).with_view(view, Objective::Seed);
+    let mut readable =
+        Scorer::new(Weights::default(), Fov::default(), &grid, &s.occlusion).with_view(view, Objective::Readable);
+    for sc in [&mut seed, &mut readable] {
+        sc.prepare(&grid, 6.0);
+        sc.set_pen_tip(&pen);
+    }
+    let mut rng = common::SplitMix(5);
+    let (mut seen, mut tip_seen) = (0, 0);
+    for _ in 0..40 {
+        let q: [f64; 7] = std::array::from_fn(|j| q_cam[j] + rng.uniform(-0.4, 0.4));
+        let t = arm.t_w_base * ik.fk_flange(&q) * arm.t_flange_cam;
+        let (a_seed, a_read) = (seed.assess(&t, &s.occlusion, &grid), readable.assess(&t, &s.occlusion, &grid));
+        let (s_seed, s_read) = (seed.score(&t, &s.occlusion, &grid), readable.score(&t, &s.occlusion, &grid));
+        assert!((a_seed.score.score - s_seed.score).abs() < 1e-9, "seed: {a_seed:?} vs {s_seed:?}");
+        assert!((a_read.score.score - s_read.score).abs() < 1e-9, "readable: {a_read:?} vs {s_read:?}");
+        assert!(
+            (a_read.seed_quality - s_seed.quality).abs() < 1e-12
+                && (a_seed.readable_quality - s_read.quality).abs() < 1e-9
+        );
+        seen += (s_read.score > 0.0) as usize;
+        tip_seen += readable.sees(&t, &s.occlusion, &pen) as usize;
+    }
+    assert!(seen > 10 && tip_seen > 0, "the poses see the sheet ({seen}) and the tip ({tip_seen})");
+}
+
+#[test]
+fn a_camera_arm_where_the_analytic_ik_cannot_step_still_moves_by_its_redundancy() {
+    // Where the square's camera froze for 15 s (joint 2 at -0.23 rad, joint 4 folded to -2.87):
+    // with q7 held, a millimetre's move needs joints 1 and 3 to turn 0.1-0.5 rad, or has no
+    // solution, so no q7 the analytic IK tries steps within a frame's joint speed. The planner's
+    // reach carries small moves and turns of the camera by the whole arm instead.
+    let s = common::scene();
+    let paper = &s.config.scene.paper;
+    let grid = CanvasGrid::new(paper.nominal.to_isometry(), paper.size_m, 8, 8);
+    let arm = CameraArm::from_config(&s.config);
+    let q = [-0.78506, -0.22831, -0.61439, -2.86922, 1.56440, 2.60624, -1.43618];
+    let planner = Planner::new(PlannerConfig::default(), arm, q, &grid, &s.occlusion);
+    let ik = PandaIk::default();
+    let t = arm.t_w_base * ik.fk_flange(&q) * arm.t_flange_cam;
+    let cfg = planner.config();
+    let dq_frame: Vec<f64> = cfg.dq_max_rad_s.iter().map(|v| v * cfg.candidates.dt_s).collect();
+    let moves = [
+        Translation3::new(0.002, 0.0, 0.0) * t,
+        Translation3::new(-0.002, 0.0, 0.0) * t,
+        Translation3::new(0.0, 0.0, 0.002) * t,
+        Translation3::new(0.0, -0.002, 0.001) * t,
+        Isometry3::from_parts(t.translation, UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.01) * t.rotation),
+    ];
+    for (k, target) in moves.iter().enumerate() {
+        // The analytic IK alone (as before): no q7 of those tried gives a step within a frame.
+        let analytic = [0.0, 0.5, -0.5, 1.0, -1.0].iter().any(|f| {
+            let t_base = arm.t_w_base.inverse() * target;
+            ik.solve_tool_case_consistent(&t_base, &arm.t_flange_cam, q[6] + f * dq_frame[6], &q)
+                .is_ok_and(|s| (0..7).all(|j| (s[j] - q[j]).abs() <= dq_frame[j]))
+        });
+        assert!(!analytic, "move {k}: the analytic IK reaches it after all");
+        let r = planner.reach(target, &q).unwrap_or_else(|| panic!("move {k}: not reached"));
+        let got = arm.t_w_base * ik.fk_flange(&r) * arm.t_flange_cam;
+        assert!((got.translation.vector - target.translation.vector).norm() <= 5e-4, "move {k}: {got:?}");
+        assert!(got.rotation.angle_to(&target.rotation) <= 1e-3, "move {k}");
+        assert!((0..7).all(|j| (r[j] - q[j]).abs() <= dq_frame[j] + 1e-12), "move {k}: {r:?} from {q:?}");
+    }
+    // A move that would fold joint 4 deeper into the joint margin's band (its edge at -2.872) is
+    // still refused.
+    assert_eq!(planner.reach(&(Translation3::new(0.0, 0.002, -0.001) * t), &q), None);
+}

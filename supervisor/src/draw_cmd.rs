@@ -920,6 +920,15 @@ fn run_stack(a: DrawArgs, console: Option<Console>) -> Result<(), String> {
             f("legible_ink_fraction", "p10") * 100.0,
             m["viewpoint_quality_mean"].as_f64().unwrap_or(0.0),
         );
+        // The frames the planner could not move the camera: it held the last pose there.
+        let held = m["planner_unreachable_frames"].as_u64().unwrap_or(0);
+        if held > 0 {
+            println!(
+                "  the planner reached no candidate view in {held} frames ({:.1} s): the camera held its last pose \
+                 there (metrics.json planner_unreachable_frames)",
+                held as f64 * cfg.planner.frame_ticks as f64 * 1e-3
+            );
+        }
     }
     Ok(())
 }

@@ -63,6 +63,9 @@ fn check_drawing(shape: &str, camera: &str) -> Value {
     eprintln!("{shape} ({camera}): {m}");
     assert_eq!(m["camera"], camera);
     assert_eq!(m["arms_stopped"], serde_json::json!([]), "an arm was stopped: {m}");
+    // The frames the planner held the camera for want of a reachable view are counted and said.
+    let held = m["planner_unreachable_frames"].as_u64().unwrap();
+    assert_eq!(held > 0, stdout.contains("the planner reached no candidate view in"), "{held} held frames: {stdout}");
     for key in ["p50", "p99", "max"] {
         assert!(m["planner_step_ms"][key].as_f64().is_some_and(|v| v > 0.0), "{m}");
     }

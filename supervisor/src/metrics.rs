@@ -103,23 +103,17 @@ fn image_measures(frames: &[&CameraReport], viewpoints: &[&ViewpointReport], fra
         mean_p10_min(frames.iter().filter(|r| keep(r)).map(|r| f(r)).collect())
     };
     let tip_in_view = frames.iter().filter(|r| r.px_per_mm_tip > 0.0).count();
-    // Predicted (target of frame k) against measured (frame k + 1), where both saw ink.
-    let mut errors: Vec<f64> = viewpoints
-        .iter()
-        .filter(|v| v.drawn_px_per_mm_target > 0.0)
-        .filter_map(|v| {
-            let r = frames.iter().find(|r| r.tick == v.tick + frame_ticks)?;
-            (r.px_per_mm_ink > 0.0).then(|| v.drawn_px_per_mm_target / r.px_per_mm_ink - 1.0)
-        })
-        .collect();
-    let abs: Vec<f64> = errors.iter().map(|e| e.abs()).collect();
-    let (bias, within) = if errors.is_empty() {
-        (Value::Null, Value::Null)
-    } else {
-        let n = errors.len() as f64;
-        (json!(percentile(&mut errors, 0.5)), json!(abs.iter().filter(|e| **e <= 0.1).count() as f64 / n))
+    // The planner's prediction of the ink's resolution against the rendered frame's, where both
+    // saw ink: for its target (frame k) in the frame after (the arm's time to get there), and for
+    // the measured pose in the same frame (the view model alone, without the arm's tracking).
+    let against = |at: u64, predicted: f64| {
+        let r = frames.iter().find(|r| r.tick == at)?;
+        (predicted > 0.0 && r.px_per_mm_ink > 0.0).then(|| predicted / r.px_per_mm_ink - 1.0)
     };
-    let mut abs = abs;
+    let target = prediction_errors(
+        viewpoints.iter().filter_map(|v| against(v.tick + frame_ticks, v.drawn_px_per_mm_target)).collect(),
+    );
+    let at_pose = prediction_errors(viewpoints.iter().filter_map(|v| against(v.tick, v.drawn_px_per_mm)).collect());
     json!({
         "sheet_share": of(|r| r.sheet_share, |_| true),
         "px_per_mm_tip": of(|r| r.px_per_mm_tip, |r| r.px_per_mm_tip > 0.0),
@@ -132,11 +126,23 @@ fn image_measures(frames: &[&CameraReport], viewpoints: &[&ViewpointReport], fra
         } else {
             json!(viewpoints.iter().map(|v| v.readable_quality).sum::<f64>() / viewpoints.len() as f64)
         },
-        "predicted_px_per_mm_error": json!({
-            "median": bias,
-            "abs_p90": if abs.is_empty() { Value::Null } else { json!(percentile(&mut abs, 0.9)) },
-            "within_10_percent": within,
-        }),
+        "predicted_px_per_mm_error": target,
+        "predicted_px_per_mm_error_at_pose": at_pose,
+    })
+}
+
+/// The median relative error, the 90th percentile of its size and the share within 10 % (`null`s
+/// for none).
+fn prediction_errors(mut errors: Vec<f64>) -> Value {
+    if errors.is_empty() {
+        return json!({"median": null, "abs_p90": null, "within_10_percent": null});
+    }
+    let mut abs: Vec<f64> = errors.iter().map(|e| e.abs()).collect();
+    let within = abs.iter().filter(|e| **e <= 0.1).count() as f64 / abs.len() as f64;
+    json!({
+        "median": percentile(&mut errors, 0.5),
+        "abs_p90": percentile(&mut abs, 0.9),
+        "within_10_percent": within,
     })
 }
 

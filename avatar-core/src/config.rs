@@ -498,6 +498,12 @@ pub struct OperatorSection {
     pub correction_rate_per_s: f64,
     /// The visual feedback delay: the operator acts on the frame this old, ms.
     pub visual_delay_ms: f64,
+    /// Visual acuity on the video, in the camera's pixels: the least detail the operator
+    /// resolves. A stroke thinner than this is seen in proportion to its width, and an error of
+    /// the hand smaller than this many pixels at the pen tip is not seen. About one pixel: 20/20
+    /// vision resolves 1 arcminute (Snellen), and a pixel of a 24-inch 1080p screen at 60 cm
+    /// subtends 1.6, so the display, not the eye, is the limit.
+    pub acuity_px: f64,
     /// `te`: the view counts as bad when the tip is not visible or less than this share of the
     /// ink is; the operator then stops drawing and steers the camera.
     pub view_ok_ink_fraction: f64,
@@ -875,6 +881,7 @@ impl Config {
         within("correction_rate_per_s", o.correction_rate_per_s, 0.0, 100.0)?;
         within("visual_delay_ms", o.visual_delay_ms, 0.0, 1000.0)?;
         within("view_ok_ink_fraction", o.view_ok_ink_fraction, 0.0, 1.0)?;
+        within("acuity_px", o.acuity_px, 0.1, 20.0)?;
         within("reaction_time_ms", o.reaction_time_ms, 0.0, 2000.0)?;
         within("key_interval_ms", o.key_interval_ms, 33.0, 5000.0)?;
         within("max_keys_per_episode", o.max_keys_per_episode as f64, 1.0, 1000.0)?;

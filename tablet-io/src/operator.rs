@@ -20,14 +20,22 @@
 //! **Visual feedback.** The operator acts on the frame `visual_delay_ms` old (about 150 ms before
 //! visual feedback corrects a moving hand: Saunders and Knill, Experimental Brain Research 152,
 //! 2003). While the frame shows the pen tip, the hand's error from the reference decays at
-//! `correction_rate_per_s` times the share of the drawn ink the frame shows (the ink is what the
-//! stroke is placed against); while it does not, the hand drifts at `drift_speed_m_s` in a
+//! `correction_rate_per_s` times the share of the drawn ink the operator resolves in the frame
+//! (the ink is what the stroke is placed against); while it does not, the hand drifts at `drift_speed_m_s` in a
 //! direction drawn each time the view is lost (unseen hands drift: Wann and Ibrahim, Experimental
 //! Brain Research 91, 1992), and a random walk of `drift_noise_m_sqrt_s` acts always. The error
 //! moves with a velocity that relaxes toward its aim, so the hand's path stays smooth.
 //!
+//! **Acuity.** What the frame shows is seen only as far as the operator can resolve it
+//! (`acuity_px`, about one display pixel): the drawn ink counts in proportion to the stroke's
+//! width in the picture (the pen's width times the resolution at the ink, px/mm) up to
+//! `acuity_px`, so a 0.8 mm line at 0.27 px/mm (a fifth of a pixel) is a fifth seen; and an error
+//! of the hand smaller than `acuity_px` pixels at the pen tip is not seen at all (the correction
+//! acts on the error less that dead zone), so a sheet shown at a few tenths of a pixel per
+//! millimetre leaves millimetres of error uncorrected.
+//!
 //! **Steering (`te`).** When the frame hides the tip or shows less than `view_ok_ink_fraction` of
-//! the ink, the operator notices after `reaction_time_ms` (a simple visual reaction, about 0.2-0.3
+//! the ink (as resolved), the operator notices after `reaction_time_ms` (a simple visual reaction, about 0.2-0.3
 //! s), stops drawing (the hand holds, the pen down), and presses a camera key every
 //! `key_interval_ms` (Card, Moran and Newell's Keystroke-Level Model, CACM 23, 1980: 0.28 s a key
 //! for an average typist) until the view is good again or `max_keys_per_episode` keys are in;
@@ -73,6 +81,10 @@ pub struct View {
     pub tip_px: [f64; 2],
     /// Share of the drawn ink the frame shows (1 before any).
     pub ink_fraction: f64,
+    /// The resolution on the paper at the pen tip and over the visible ink (0 when none is
+    /// visible), px/mm.
+    pub px_per_mm_tip: f64,
+    pub px_per_mm_ink: f64,
     /// Where the camera was and where it looked (its optical axis), world: what a person sees
     /// of the camera's own motion in the picture.
     pub cam_position_m: Vector3<f64>,
@@ -163,6 +175,8 @@ pub struct OperatorSource {
     p: OperatorSection,
     shape: ShapeSource,
     paper_size_m: [f64; 2],
+    /// The pen's stroke width, m (what the acuity is held against).
+    pub(crate) pen_width_m: f64,
     scale: f64,
     offset_m: [f64; 2],
     strokes: [Stroke; MAX_STROKES],
@@ -233,6 +247,7 @@ impl OperatorSource {
         Ok(Self {
             p,
             paper_size_m: cfg.scene.paper.size_m,
+            pen_width_m: cfg.scene.pen.width_m,
             shape: reference,
             scale,
             offset_m,
@@ -299,6 +314,11 @@ impl OperatorSource {
         self.counts
     }
 
+    /// The length of this trial's path (the reference's, scaled), m.
+    pub fn path_length_m(&self) -> f64 {
+        self.shape.path_length_m() * self.scale
+    }
+
     /// The reference path's point at arc length `s_m` of this trial (scaled and moved), paper m.
     pub fn reference_point_m(&self, s_m: f64) -> [f64; 2] {
         let c = self.shape.centre_m();
@@ -318,9 +338,24 @@ impl OperatorSource {
         (LEAD_IN_S..LEAD_IN_S + self.stroke_end_s).contains(&self.motor_s)
     }
 
-    /// The view is bad for steering: the tip not visible, or too little of the ink.
+    /// The view is bad for steering: the tip not visible, or too little of the ink resolved.
     fn bad_view(&self) -> bool {
-        self.view.is_some_and(|v| v.tip != PenTipView::Visible || v.ink_fraction < self.p.view_ok_ink_fraction)
+        self.view.is_some_and(|v| v.tip != PenTipView::Visible || self.resolved_ink(&v) < self.p.view_ok_ink_fraction)
+    }
+
+    /// The share of the drawn ink the operator resolves in `v`: what the frame shows, times the
+    /// stroke's width in the picture over the acuity (at most 1). Before any ink is visible the
+    /// resolution at the tip stands in for the ink's.
+    fn resolved_ink(&self, v: &View) -> f64 {
+        let px_per_mm = if v.px_per_mm_ink > 0.0 { v.px_per_mm_ink } else { v.px_per_mm_tip };
+        let stroke_px = self.pen_width_m * 1e3 * px_per_mm;
+        v.ink_fraction * (stroke_px / self.p.acuity_px).clamp(0.0, 1.0)
+    }
+
+    /// The least error of the hand the operator sees in `v`: `acuity_px` pixels at the pen tip, m
+    /// (unbounded when the resolution is unknown or zero).
+    fn unresolved_m(&self, v: &View) -> f64 {
+        if v.px_per_mm_tip > 0.0 { self.p.acuity_px / v.px_per_mm_tip * 1e-3 } else { f64::INFINITY }
     }
 
     /// The next key of a steering episode, from the newest view; `None` when every key that
@@ -419,8 +454,11 @@ impl OperatorSource {
         let p = &self.p;
         let seen = self.view.is_none_or(|v| v.tip == PenTipView::Visible);
         let aim = if seen {
-            let w = self.view.map_or(1.0, |v| v.ink_fraction);
-            self.error_m.map(|e| -p.correction_rate_per_s * w * e)
+            // Before the first frame: the operator's own eyes on the tablet, everything seen.
+            let (w, dead_m) = self.view.map_or((1.0, 0.0), |v| (self.resolved_ink(&v), self.unresolved_m(&v)));
+            let e = self.error_m[0].hypot(self.error_m[1]);
+            let seen_share = if e > dead_m { 1.0 - dead_m / e } else { 0.0 };
+            self.error_m.map(|x| -p.correction_rate_per_s * w * seen_share * x)
         } else {
             if self.seen_before {
                 let a = self.rng.uniform(0.0, TAU);
@@ -512,6 +550,8 @@ mod tests {
             tip: PenTipView::Visible,
             tip_px: [640.0, 360.0],
             ink_fraction: 1.0,
+            px_per_mm_tip: 2.0,
+            px_per_mm_ink: 2.0,
             cam_position_m: Vector3::zeros(),
             cam_axis: Vector3::z(),
             cam_right: Vector3::x(),
@@ -590,6 +630,27 @@ mod tests {
             sighted.counts()
         );
         assert!(blind.counts().unseen_s > 5.0 && sighted.counts().unseen_s == 0.0);
+    }
+
+    #[test]
+    fn a_sheet_seen_at_a_few_tenths_of_a_pixel_per_millimetre_leaves_the_hand_uncorrected() {
+        let c = cfg();
+        // The seed's sliver (0.27 px/mm: the 0.8 mm stroke a fifth of a pixel, the tip's dead zone
+        // 3.7 mm) against a readable view (1.5 px/mm), the same trial.
+        let at = |px_per_mm: f64| {
+            move |t: f64| View { px_per_mm_tip: px_per_mm, px_per_mm_ink: px_per_mm, ..seen((t * 1000.0) as u64) }
+        };
+        let mut sliver = OperatorSource::new(ReferenceShape::Circle, 4, false, &c).unwrap();
+        run(&mut sliver, at(0.27));
+        let mut readable = OperatorSource::new(ReferenceShape::Circle, 4, false, &c).unwrap();
+        run(&mut readable, at(1.5));
+        let (a, b) = (sliver.counts().max_error_m, readable.counts().max_error_m);
+        assert!(a > 1.5 * b && a > 0.003, "sliver {a} m against readable {b} m");
+        // What the operator resolves of the ink: the stroke's share of a pixel, at most all of it.
+        let v = at(0.27)(0.0);
+        assert!((sliver.resolved_ink(&v) - 0.8 * 0.27).abs() < 1e-9);
+        assert_eq!(sliver.resolved_ink(&at(1.5)(0.0)), 1.0);
+        assert!((sliver.unresolved_m(&v) - 1e-3 / 0.27).abs() < 1e-12);
     }
 
     #[test]

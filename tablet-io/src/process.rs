@@ -155,6 +155,8 @@ impl Eyes {
                 tip,
                 tip_px: r.pen_tip_px,
                 ink_fraction: r.visible_ink_fraction,
+                px_per_mm_tip: r.px_per_mm_tip,
+                px_per_mm_ink: r.px_per_mm_ink,
                 cam_position_m: Vector3::new(m[3], m[7], m[11]),
                 cam_axis: Vector3::new(m[2], m[6], m[10]),
                 cam_right: Vector3::new(m[0], m[4], m[8]),

@@ -1,5 +1,7 @@
 //! `avatar study`: the evaluation of the drawing robot avatar (issue 12).
 //!
+//! * [`accuracy`]: the drawing's ink against the reference path in millimetres (chamfer
+//!   distances, coverage and precision within 1 mm), which rank drawings as the eye does.
 //! * [`hu`]: image moments, Hu's moment invariants and the Hu-based shape distances, reproducing
 //!   OpenCV's `moments`, `HuMoments` and `matchShapes` without OpenCV at run time.
 //! * [`stats`]: descriptive statistics (mean, standard deviation, NumPy's quantiles, Tukey box
@@ -9,6 +11,7 @@
 //! * [`report`]: `summary.md` and the figures from a trials table.
 //! * [`figures`]: box plots per condition and the drawings side by side, as SVG and PNG.
 
+pub mod accuracy;
 pub mod figures;
 pub mod hu;
 pub mod report;

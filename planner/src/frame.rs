@@ -550,6 +550,11 @@ impl CameraPlanner {
         self.scorer.view()
     }
 
+    /// The objective the planner scores candidates under (`[planner] objective`).
+    pub fn objective(&self) -> crate::view::Objective {
+        self.scorer.objective()
+    }
+
     /// The camera's field of view.
     pub fn fov(&self) -> &Fov {
         self.scorer.fov()

@@ -4,8 +4,9 @@
 //! the pen's contacts (the drawn points) and the calibrated paper. A fixed camera pose is scored
 //! over the whole drawing with the live planner's own formula ([`CameraPlanner::frame`] in the
 //! stationary condition: the same grid, memory weights, occlusion and field of view), its mean
-//! quality over the frames of the drawing (`teleoperation_start_s` to its end, from the run's
-//! `metrics.json`) is its value. A pose is admissible when, at every frame, the camera arm keeps
+//! quality under the planner's objective (`[planner] objective`, so the readable view's by
+//! default, and the seed's viewpoint quality in the ablation) over the frames of the drawing
+//! (`teleoperation_start_s` to its end, from the run's `metrics.json`) is its value. A pose is admissible when, at every frame, the camera arm keeps
 //! the planner's clearance band from the drawing arm (so a stationary camera there never backs
 //! off) and the table clearance, within the joint limits less the planner's margin.
 //!
@@ -44,7 +45,8 @@ pub struct Recorded {
 /// A fixed pose's value.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Evaluation {
-    /// Mean viewpoint quality over the frames scored, 0..=1.
+    /// Mean quality under the planner's objective (`[planner] objective`: the readable view's by
+    /// default, the seed's viewpoint quality for the ablation) over the frames scored, 0..=1.
     pub quality: f64,
     /// The least distance to the drawing arm over them, m.
     pub clearance_min_m: f64,
@@ -202,7 +204,7 @@ impl<'a> Hindsight<'a> {
                 return None;
             }
             clearance_min_m = clearance_min_m.min(out.clearance_arm_m);
-            sum += out.quality;
+            sum += out.actual.quality(self.cp.objective());
             n += 1;
         }
         Some(Evaluation { quality: sum / n.max(1) as f64, clearance_min_m, frames: n })

@@ -30,7 +30,7 @@ pub struct Measure {
 }
 
 /// The measures, in the tables' order.
-pub const MEASURES: [Measure; 9] = [
+pub const MEASURES: [Measure; 16] = [
     Measure {
         key: "viewpoint_quality",
         name: "viewpoint quality",
@@ -47,6 +47,69 @@ pub const MEASURES: [Measure; 9] = [
         get: |t| t.visible_ink_fraction,
         higher_better: true,
         plotted: true,
+        log_plot: false,
+    },
+    Measure {
+        key: "legible_ink",
+        name: "legible ink",
+        axis: "share of the ink shown at a legible resolution (0-1)",
+        get: |t| t.legible_ink_fraction,
+        higher_better: true,
+        plotted: true,
+        log_plot: false,
+    },
+    Measure {
+        key: "px_per_mm_ink",
+        name: "resolution at the ink (px/mm)",
+        axis: "resolution at the visible ink (px/mm)",
+        get: |t| t.px_per_mm_ink,
+        higher_better: true,
+        plotted: true,
+        log_plot: false,
+    },
+    Measure {
+        key: "sheet_share",
+        name: "sheet's share of the frame",
+        axis: "sheet's share of the frame (0-1)",
+        get: |t| t.sheet_share,
+        higher_better: true,
+        plotted: false,
+        log_plot: false,
+    },
+    Measure {
+        key: "chamfer",
+        name: "chamfer distance (mm)",
+        axis: "chamfer distance to the reference, mean both ways (mm)",
+        get: |t| t.accuracy.chamfer_mean_mm,
+        higher_better: false,
+        plotted: true,
+        log_plot: false,
+    },
+    Measure {
+        key: "chamfer_p95",
+        name: "chamfer distance p95 (mm)",
+        axis: "chamfer distance to the reference, p95 (mm)",
+        get: |t| t.accuracy.chamfer_p95_mm,
+        higher_better: false,
+        plotted: false,
+        log_plot: false,
+    },
+    Measure {
+        key: "reference_within_1mm",
+        name: "reference within 1 mm of ink",
+        axis: "share of the reference within 1 mm of ink (0-1)",
+        get: |t| t.accuracy.reference_covered,
+        higher_better: true,
+        plotted: true,
+        log_plot: false,
+    },
+    Measure {
+        key: "ink_within_1mm",
+        name: "ink within 1 mm of the reference",
+        axis: "share of the ink within 1 mm of the reference (0-1)",
+        get: |t| t.accuracy.ink_on_reference,
+        higher_better: true,
+        plotted: false,
         log_plot: false,
     },
     Measure {
@@ -309,7 +372,7 @@ fn directions(trials: &[Trial], shapes: &[String]) -> String {
         let (x, y) = (means(m, shape, a)?, means(m, shape, b)?);
         Some((if m.higher_better { x >= y } else { x <= y }, x, y))
     };
-    for key in ["viewpoint_quality", "visible_ink"] {
+    for key in ["legible_ink", "viewpoint_quality", "visible_ink"] {
         let m = m_of(key);
         let _ = writeln!(s, "- **AU at least ST in {}** (a target):", m.name);
         for shape in shapes {
@@ -333,6 +396,32 @@ fn directions(trials: &[Trial], shapes: &[String]) -> String {
                 );
             }
         }
+    }
+    // Where the seed's Hu distance and the distance in millimetres rank the conditions apart.
+    let _ = writeln!(
+        s,
+        "- **Hu against the millimetres**: per shape, the conditions from the most accurate drawing to the least \
+         (mean), by the shape distance I2 and by the chamfer distance; where they differ, the eye sides with the \
+         millimetres (the drawings figure shows both):"
+    );
+    let (hu, chamfer) = (m_of("shape_distance"), m_of("chamfer"));
+    for shape in shapes {
+        let order = |m: &Measure| {
+            let mut v: Vec<(Condition, f64)> = Condition::ALL
+                .into_iter()
+                .filter_map(|c| means(m, Some(shape), c).filter(|x| x.is_finite()).map(|x| (c, x)))
+                .collect();
+            v.sort_by(|a, b| a.1.total_cmp(&b.1));
+            v.iter().map(|(c, _)| c.label()).collect::<Vec<_>>()
+        };
+        let (a, b) = (order(&hu), order(&chamfer));
+        let _ = writeln!(
+            s,
+            "  - {shape}: I2 {}; chamfer {}{}",
+            a.join(" < "),
+            b.join(" < "),
+            if a == b { "" } else { ": **they disagree**" }
+        );
     }
     for (key, what) in [("shape_distance", "shape distance I2"), ("completion_time", "completion time")] {
         let m = m_of(key);
@@ -392,7 +481,8 @@ fn capitalise(s: &str) -> String {
 }
 
 /// The drawings side by side (shape x condition): each cell the first completed trial's drawing
-/// (`drawing(trial)` gives its PNG and size), captioned with its shape distance.
+/// (`drawing(trial)` gives its PNG and size), captioned with its Hu shape distance, its chamfer
+/// distance and the share of the reference it covers.
 pub fn drawings_grid(trials: &[Trial], drawing: impl Fn(&Trial) -> Option<(Vec<u8>, u32, u32)>) -> String {
     let (conds, shapes) = present(trials);
     let cells = shapes
@@ -403,7 +493,13 @@ pub fn drawings_grid(trials: &[Trial], drawing: impl Fn(&Trial) -> Option<(Vec<u
                 .map(|c| {
                     let t = trials.iter().find(|t| &t.shape == sh && t.condition == *c && t.outcome == "completed")?;
                     let (png, width, height) = drawing(t)?;
-                    Some(GridImage { png, width, height, caption: Some(format!("I2 = {:.4}", t.hu[1])) })
+                    let caption = format!(
+                        "I2 {:.4}, chamfer {:.2} mm, {:.0} % within 1 mm",
+                        t.hu[1],
+                        t.accuracy.chamfer_mean_mm,
+                        t.accuracy.reference_covered * 100.0
+                    );
+                    Some(GridImage { png, width, height, caption: Some(caption) })
                 })
                 .collect()
         })
@@ -527,9 +623,18 @@ mod tests {
             outcome: "completed".into(),
             viewpoint_quality: q,
             visible_ink_fraction: q,
+            legible_ink_fraction: q,
+            px_per_mm_ink: 1.0 + q,
+            sheet_share: q / 2.0,
             pen_tip_visible_fraction: 1.0,
             completion_time_s: time,
             hu: [hu, hu / 2.0, hu / 3.0],
+            accuracy: crate::accuracy::Accuracy {
+                chamfer_mean_mm: hu,
+                chamfer_p95_mm: 2.0 * hu,
+                reference_covered: 1.0 - hu / 10.0,
+                ink_on_reference: 1.0 - hu / 20.0,
+            },
             tracking_rms_mm: 0.1,
             ink_coverage: 1.0,
             keys: 0,

@@ -241,11 +241,59 @@ fn run_logged(mut cmd: Command, log: &Path) -> Result<(bool, String), String> {
     Ok((status.success(), last))
 }
 
-/// The Hu invariants of a drawing: its ink (pixels darker than mid-grey) as a 0/1 image.
-fn hu_of(path: &Path) -> Result<[f64; 7], String> {
+/// A drawing's ink: the pixels darker than mid-grey, and the image's size.
+fn ink_of(path: &Path) -> Result<(Vec<bool>, usize, usize), String> {
     let (px, w, h) = crate::gray_png::read(path)?;
-    let m = study::hu::moments_binary_by(w, h, |x, y| px[y * w + x] < 128);
-    Ok(study::hu::hu_invariants(&m))
+    Ok((px.iter().map(|v| *v < 128).collect(), w, h))
+}
+
+/// The Hu invariants of a drawing's ink as a 0/1 image.
+fn hu_of(ink: &[bool], w: usize, h: usize) -> [f64; 7] {
+    study::hu::hu_invariants(&study::hu::moments_binary_by(w, h, |x, y| ink[y * w + x]))
+}
+
+/// A reference drawing, framed as the robot's (a shape's ideal path, or the path a simulated
+/// operator's trial aims at): its ink and its Hu invariants.
+pub(crate) struct Reference {
+    hu: [f64; 7],
+    ink: Vec<bool>,
+    width: usize,
+    height: usize,
+    /// The canvas's pixel, mm (`sim.canvas_pixel_m`).
+    pixel_mm: f64,
+}
+
+impl Reference {
+    /// Inks `source`'s path with the pen's width into `png` (`tablet-io --reference-png`), as
+    /// the simulator inks the sheet of `config`, and reads it back: a shape's ideal path, or
+    /// (`operator:SHAPE:SEED`) the one a simulated operator's trial aims at.
+    fn new(png: &Path, source: &str, config: &Path) -> Result<Self, String> {
+        let o = Command::new(sibling("tablet-io"))
+            .args(["--reference-png", &png.display().to_string(), "--source", source])
+            .args(["--config", &config.display().to_string()])
+            .output()
+            .map_err(|e| format!("tablet-io --reference-png: {e}"))?;
+        if !o.status.success() {
+            return Err(format!("tablet-io --reference-png: {}", String::from_utf8_lossy(&o.stderr).trim()));
+        }
+        let cfg = avatar_core::config::Config::load(config).map_err(|e| e.to_string())?;
+        let (ink, width, height) = ink_of(png)?;
+        Ok(Self { hu: hu_of(&ink, width, height), ink, width, height, pixel_mm: cfg.sim.canvas_pixel_m * 1e3 })
+    }
+
+    /// The Hu distances against this reference (matchShapes(reference, drawing): I3 is relative
+    /// to the reference's invariants; I1 and I2 are symmetric) and the accuracy in millimetres
+    /// against `intended` (the path the drawer aimed at), of the drawing in `strokes` (NaN for a
+    /// missing drawing or one on another canvas).
+    fn measure(&self, intended: &Reference, strokes: &Path) -> ([f64; 3], study::accuracy::Accuracy) {
+        match ink_of(strokes) {
+            Ok((ink, w, h)) if (w, h) == (self.width, self.height) && (w, h) == (intended.width, intended.height) => (
+                study::hu::shape_distances(&self.hu, &hu_of(&ink, w, h)),
+                study::accuracy::accuracy(&ink, &intended.ink, w, h, self.pixel_mm),
+            ),
+            _ => ([f64::NAN; 3], study::accuracy::Accuracy::NONE),
+        }
+    }
 }
 
 /// A small copy of a drawing for the figure: `factor` x `factor` blocks, a block inked if any of
@@ -266,7 +314,17 @@ fn thumbnail(path: &Path, factor: usize) -> Option<(Vec<u8>, u32, u32)> {
 }
 
 /// A trial's row from its finished run folder.
-fn trial_row(job: &Job, dir: &Path, rel: &str, reference: &[f64; 7], ok: bool, last: &str) -> Trial {
+/// `reference`: the shape's (for the Hu distances); `intended`: the path the drawer aimed at, when
+/// not the shape itself (a simulated operator's trial, scaled and moved), for the accuracy.
+fn trial_row(
+    job: &Job,
+    dir: &Path,
+    rel: &str,
+    reference: &Reference,
+    intended: Option<&Reference>,
+    ok: bool,
+    last: &str,
+) -> Trial {
     let metrics: serde_json::Value = std::fs::read_to_string(dir.join("metrics.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
@@ -279,10 +337,8 @@ fn trial_row(job: &Job, dir: &Path, rel: &str, reference: &[f64; 7], ok: bool, l
     } else {
         metrics["outcome"]["status"].as_str().map_or_else(|| format!("failed: {last}"), |s| s.to_string())
     };
-    // matchShapes(reference, drawing): I3 is relative to the reference's invariants (I1 and I2 are
-    // symmetric).
-    let hu =
-        hu_of(&dir.join("strokes.png")).map(|d| study::hu::shape_distances(reference, &d)).unwrap_or([f64::NAN; 3]);
+    let (hu, accuracy) = reference.measure(intended.unwrap_or(reference), &dir.join("strokes.png"));
+    let view = |k: &str| metrics["view"][k]["mean"].as_f64().unwrap_or(f64::NAN);
     Trial {
         participant: "sim".into(),
         shape: job.shape.clone(),
@@ -293,8 +349,12 @@ fn trial_row(job: &Job, dir: &Path, rel: &str, reference: &[f64; 7], ok: bool, l
         viewpoint_quality: f("viewpoint_quality_mean"),
         visible_ink_fraction: f("visible_ink_fraction_mean"),
         pen_tip_visible_fraction: f("pen_tip_visible_fraction"),
+        legible_ink_fraction: view("legible_ink_fraction"),
+        px_per_mm_ink: view("px_per_mm_ink"),
+        sheet_share: view("sheet_share"),
         completion_time_s: f("completion_time_s"),
         hu,
+        accuracy,
         tracking_rms_mm: f("tracking_rms_mm"),
         ink_coverage: f("ink_coverage"),
         keys: op["keys"].as_u64().unwrap_or(0),
@@ -324,11 +384,11 @@ impl Layout {
 }
 
 /// Runs one trial to its row: for ST-best, first the search over the trial's ST run.
-fn run_trial(job: &Job, lay: &Layout, resolution: [u32; 2], reference: &[f64; 7]) -> Trial {
+fn run_trial(job: &Job, lay: &Layout, resolution: [u32; 2], reference: &Reference) -> Trial {
     let dir = lay.run_dir(job);
     let rel = format!("runs/{}", job.name());
     let failed = |why: String| {
-        let mut t = trial_row(job, &dir, &rel, reference, false, &why);
+        let mut t = trial_row(job, &dir, &rel, reference, None, false, &why);
         t.outcome = format!("failed: {why}");
         t
     };
@@ -367,7 +427,22 @@ fn run_trial(job: &Job, lay: &Layout, resolution: [u32; 2], reference: &[f64; 7]
         .args(["--mode", "lockstep", "--config", &config.display().to_string()])
         .args(["--out", &dir.display().to_string()]);
     match run_logged(cmd, &lay.log(job)) {
-        Ok((ok, last)) => trial_row(job, &dir, &rel, reference, ok, &last),
+        Ok((ok, last)) => {
+            // The simulated operator's own path for this trial: the accuracy is the drawing's
+            // against what the hand aimed at, not the operator's chosen size and place.
+            let png = lay.out.join("reference").join(format!("{}.png", job.name()));
+            match Reference::new(&png, &format!("operator:{}:{}", job.shape, job.seed), &config) {
+                Ok(intended) => trial_row(job, &dir, &rel, reference, Some(&intended), ok, &last),
+                // The drawing stands; only its accuracy is unknown (never measured against the
+                // shape instead, which would count the operator's own size and place).
+                Err(e) => {
+                    eprintln!("avatar: {}: no accuracy: {e}", job.name());
+                    let mut t = trial_row(job, &dir, &rel, reference, None, ok, &last);
+                    t.accuracy = study::accuracy::Accuracy::NONE;
+                    t
+                }
+            }
+        }
         Err(e) => failed(e),
     }
 }
@@ -420,15 +495,7 @@ fn sim(a: SimArgs) -> Result<(), String> {
     let mut reference = BTreeMap::new();
     for s in &shapes {
         let png = out.join("reference").join(format!("{s}.png"));
-        let o = Command::new(sibling("tablet-io"))
-            .args(["--reference-png", &png.display().to_string(), "--source", s])
-            .args(["--config", &lay.base_config.display().to_string()])
-            .output()
-            .map_err(|e| format!("tablet-io --reference-png: {e}"))?;
-        if !o.status.success() {
-            return Err(format!("tablet-io --reference-png: {}", String::from_utf8_lossy(&o.stderr).trim()));
-        }
-        reference.insert(s.clone(), hu_of(&png)?);
+        reference.insert(s.clone(), Reference::new(&png, s, &lay.base_config)?);
     }
     let mut jobs = vec![];
     for s in &shapes {
@@ -506,7 +573,7 @@ fn run_all(
     jobs: &[Job],
     lay: &Layout,
     resolution: [u32; 2],
-    reference: &BTreeMap<String, [f64; 7]>,
+    reference: &BTreeMap<String, Reference>,
     parallel: usize,
 ) -> Vec<Option<Trial>> {
     use std::sync::Mutex;
@@ -560,16 +627,17 @@ fn run_all(
                         s.0
                     };
                     println!(
-                        "avatar: [{n}/{total}, {:.0} s] {} {} #{}: {}, viewpoint {:.3}, visible ink {:.3}, I1 {:.4}, \
-                         {:.1} s",
+                        "avatar: [{n}/{total}, {:.0} s] {} {} #{}: {}, legible ink {:.3}, viewpoint {:.3}, chamfer \
+                         {:.2} mm, I2 {:.4}, {:.1} s",
                         t0.elapsed().as_secs_f64(),
                         job.shape,
                         job.condition.label(),
                         job.trial,
                         row.outcome,
+                        row.legible_ink_fraction,
                         row.viewpoint_quality,
-                        row.visible_ink_fraction,
-                        row.hu[0],
+                        row.accuracy.chamfer_mean_mm,
+                        row.hu[1],
                         row.completion_time_s
                     );
                     if shutdown::requested() && row.outcome != "completed" {
@@ -831,24 +899,7 @@ fn human(a: HumanArgs) -> Result<(), String> {
         order.iter().map(|c| c.label()).collect::<Vec<_>>().join(", ")
     );
     shutdown::install();
-    let reference = |s: &str| -> Result<[f64; 7], String> {
-        let png = me.join("configs").join(format!("reference-{s}.png"));
-        let o = Command::new(sibling("tablet-io"))
-            .args([
-                "--reference-png",
-                &png.display().to_string(),
-                "--source",
-                s,
-                "--config",
-                &config.display().to_string(),
-            ])
-            .output()
-            .map_err(|e| format!("tablet-io --reference-png: {e}"))?;
-        if !o.status.success() {
-            return Err(format!("tablet-io --reference-png: {}", String::from_utf8_lossy(&o.stderr).trim()));
-        }
-        hu_of(&png)
-    };
+    let reference = |s: &str| Reference::new(&me.join("configs").join(format!("reference-{s}.png")), s, &config);
     // One drawing on the page: `avatar console live`, the page at the session's URL.
     let draw = |name: &str, camera: &str, shape: &str, config: &Path, ask: bool| -> Result<(bool, String), String> {
         let dir = me.join("runs").join(name);
@@ -892,7 +943,7 @@ fn human(a: HumanArgs) -> Result<(), String> {
             let (ok, why) = draw(&job.name(), c.camera(), shape, cfg_path, last)?;
             let dir = me.join("runs").join(job.name());
             let rel = format!("participants/{}/runs/{}", a.participant, job.name());
-            let mut row = trial_row(&job, &dir, &rel, &reference(shape)?, ok, &why);
+            let mut row = trial_row(&job, &dir, &rel, &reference(shape)?, None, ok, &why);
             row.participant = a.participant.clone();
             rows.push(row);
             if last && let Ok(text) = std::fs::read_to_string(dir.join("questionnaire.json")) {

@@ -46,8 +46,9 @@ struct Options {
     /// operator drawing SHAPE, watching the camera's view; `avatar study sim`).
     #[arg(long, value_name = "SRC", default_value = "line")]
     source: SourceSpec,
-    /// Write the reference drawing of --source (a shape, or a simulated operator's shape) as a
-    /// PNG the simulator's canvas size, inked with the pen's width, and exit (no shared memory).
+    /// Write the reference drawing of --source as a PNG the simulator's canvas size, inked with
+    /// the pen's width, and exit (no shared memory): a shape's ideal path, or the path a simulated
+    /// operator's trial aims at (operator:SHAPE:SEED: the shape scaled and moved by the trial).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["check", "mode", "duration_s", "out"])]
     reference_png: Option<PathBuf>,
     /// A simulated operator (--source operator:SHAPE:SEED) steers the camera with keys (`te`;
@@ -83,13 +84,21 @@ fn run() -> Result<(), String> {
         return Ok(());
     }
     if let Some(path) = &opts.reference_png {
-        let shape = match &opts.source {
-            SourceSpec::Shape(s) | SourceSpec::Operator(s, _) => *s,
-            other => return Err(format!("--reference-png needs a shape as --source, not {other:?}")),
+        let (image, what) = match &opts.source {
+            SourceSpec::Shape(s) => {
+                let layout = tablet_io::shapes::ShapeSource::from_config(*s, &cfg).map_err(|e| e.to_string())?;
+                (tablet_io::reference::reference_image(&layout, &cfg), s.as_str().to_string())
+            }
+            SourceSpec::Operator(s, seed) => {
+                let op = tablet_io::operator::OperatorSource::new(*s, *seed, false, &cfg).map_err(|e| e.to_string())?;
+                (tablet_io::reference::intended_image(&op, &cfg), format!("operator {}:{seed}'s path", s.as_str()))
+            }
+            other => {
+                return Err(format!("--reference-png needs a shape or operator:SHAPE:SEED as --source, not {other:?}"));
+            }
         };
-        let layout = tablet_io::shapes::ShapeSource::from_config(shape, &cfg).map_err(|e| e.to_string())?;
-        tablet_io::reference::write_png(&tablet_io::reference::reference_image(&layout, &cfg), path)?;
-        println!("reference {}: {}", shape.as_str(), path.display());
+        tablet_io::reference::write_png(&image, path)?;
+        println!("reference {what}: {}", path.display());
         return Ok(());
     }
     let mode = opts.common.mode.unwrap_or(cfg.run.mode);

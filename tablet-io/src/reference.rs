@@ -1,12 +1,14 @@
 //! The reference drawing of a shape: its ideal path inked as the simulator inks the sheet (a disc
 //! of the pen's width at every point, on a canvas of `sim.canvas_pixel_m` pixels the paper's
 //! size), so that the study's shape distance compares the robot's drawing with the reference
-//! framed the same way (`tablet-io --reference-png FILE --source SHAPE`).
+//! framed the same way (`tablet-io --reference-png FILE --source SHAPE`); and a simulated
+//! operator's trial's own path (`--source operator:SHAPE:SEED`), the one its hand aims at.
 
 use std::path::Path;
 
 use avatar_core::config::Config;
 
+use crate::operator::OperatorSource;
 use crate::shapes::ShapeSource;
 
 /// A grayscale image, row-major: 0 ink, 255 paper.
@@ -19,15 +21,27 @@ pub struct Gray {
 
 /// `shape`'s ideal path on the paper of `cfg`, inked with the pen's width.
 pub fn reference_image(shape: &ShapeSource, cfg: &Config) -> Gray {
+    path_image(shape.path_length_m(), |s| shape.path_point_m(s), cfg)
+}
+
+/// The path a simulated operator's trial aims at (the shape, scaled and moved by the trial's
+/// draw of `[operator]`), inked with the pen's width: what its drawing is measured against.
+pub fn intended_image(op: &OperatorSource, cfg: &Config) -> Gray {
+    path_image(op.path_length_m(), |s| op.reference_point_m(s), cfg)
+}
+
+/// A path of `length_m` (its point at arc length `s`, paper m) on the paper of `cfg`, inked with
+/// the pen's width.
+fn path_image(length_m: f64, point: impl Fn(f64) -> [f64; 2], cfg: &Config) -> Gray {
     let px = cfg.sim.canvas_pixel_m;
     let [w_m, h_m] = cfg.scene.paper.size_m;
     let (width, height) = ((w_m / px).round() as usize, (h_m / px).round() as usize);
     let mut pixels = vec![255u8; width * height];
     let r = cfg.scene.pen.width_m / 2.0 / px;
     // A point every quarter pixel along the path: the discs overlap into an unbroken line.
-    let n = (shape.path_length_m() / px * 4.0).ceil().max(1.0) as usize;
+    let n = (length_m / px * 4.0).ceil().max(1.0) as usize;
     for i in 0..=n {
-        let p = shape.path_point_m(shape.path_length_m() * i as f64 / n as f64);
+        let p = point(length_m * i as f64 / n as f64);
         let (cx, cy) = (p[0] / px, p[1] / px);
         let (c0, c1) = ((cx - r).floor().max(0.0) as usize, ((cx + r).ceil().max(0.0) as usize).min(width));
         let (r0, r1) = ((cy - r).floor().max(0.0) as usize, ((cy + r).ceil().max(0.0) as usize).min(height));

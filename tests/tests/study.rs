@@ -39,13 +39,22 @@ fn a_study_runs_every_condition_repeats_exactly_and_reports() {
     };
     for row in &r {
         assert_eq!(row[5], "completed", "{csv}");
-        assert!(Path::new(&a.join(&row[18])).join("strokes.png").is_file());
+        assert!(Path::new(&a.join(&row[col("run")])).join("strokes.png").is_file());
     }
     // The camera conditions differ as they should: the planner sees more than the stationary pose,
     // the best fixed pose at least as much as the configured one, and keys cost the operator time.
     assert!(get("au", "viewpoint_quality") > get("st", "viewpoint_quality"), "{csv}");
     assert!(get("au", "visible_ink_fraction") > get("st", "visible_ink_fraction"), "{csv}");
-    assert!(get("st-best", "viewpoint_quality") >= get("st", "viewpoint_quality") - 0.01, "{csv}");
+    // What the picture showed: the planner's view legible where the stationary pose's is not (the
+    // line: 0.96 against 0.20 at seed 11), and the best fixed pose, searched under the readable
+    // objective, at least as legible as the configured one.
+    assert!(get("au", "legible_ink_fraction") > get("st", "legible_ink_fraction"), "{csv}");
+    assert!(get("st-best", "legible_ink_fraction") >= get("st", "legible_ink_fraction") - 0.01, "{csv}");
+    // The accuracy against the trial's own path, in millimetres, for every condition.
+    for c in ["st", "st-best", "te", "au"] {
+        let (mean, covered) = (get(c, "chamfer_mean_mm"), get(c, "reference_within_1mm"));
+        assert!(mean.is_finite() && mean >= 0.0 && mean < 50.0 && (0.0..=1.0).contains(&covered), "{c}: {csv}");
+    }
     assert!(get("te", "keys") > 0.0 && get("te", "steering_s") > 0.0, "{csv}");
     assert!(get("te", "completion_time_s") > get("au", "completion_time_s"), "{csv}");
     assert_eq!(get("au", "keys"), 0.0);

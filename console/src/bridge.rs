@@ -333,6 +333,12 @@ impl Bridge {
             pen: std::mem::take(&mut self.pen_rows),
             quality: self.last_view.map(|v| round4(v.quality)),
             visible_ink: self.last_camera.map(|c| round4(c.visible_ink_fraction)),
+            view: self.last_camera.map(|c| crate::protocol::ViewNow {
+                px_per_mm_ink: round4(c.px_per_mm_ink),
+                px_per_mm_tip: round4(c.px_per_mm_tip),
+                legible_ink: round4(c.legible_ink_fraction),
+                sheet_share: round4(c.sheet_share),
+            }),
             pen_to_target_ms: Percentiles {
                 p50: round3(self.pen_to_target.percentile_us(0.5) * 1e-3),
                 p99: round3(self.pen_to_target.percentile_us(0.99) * 1e-3),

@@ -50,14 +50,31 @@ pub struct StateMessage<'a> {
     pub wrench: Vec<serde_json::Value>,
     /// tablet-io's targets: `[x, y, pressure, buttons, pen down, source]`.
     pub pen: Vec<serde_json::Value>,
+    /// The planner's viewpoint quality (the seed's measure) and the share of the ink the newest
+    /// frame shows: never shown alone, but beside `view`.
     pub quality: Option<f64>,
     pub visible_ink: Option<f64>,
+    /// What the newest frame shows a person (`camera/report`): `None` before the first.
+    pub view: Option<ViewNow>,
     pub pen_to_target_ms: Percentiles,
     /// Where in the person's drawing the arm is, page ms: the time of the sample its goal
     /// follows (rt-control's retimer; `None` outside teleoperation). The page shows how far behind
     /// the pen the arm draws.
     pub followed_ms: Option<f64>,
     pub finished: bool,
+}
+
+/// What the newest camera frame shows a person (`camera::measure`).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ViewNow {
+    /// The resolution on the paper over the visible ink and at the pen tip, px/mm (0 when there
+    /// is none to see).
+    pub px_per_mm_ink: f64,
+    pub px_per_mm_tip: f64,
+    /// The share of the inked canvas shown unhidden at `camera.legible_px_per_mm` or better.
+    pub legible_ink: f64,
+    /// The sheet's share of the frame.
+    pub sheet_share: f64,
 }
 
 /// What a state message starts with.
@@ -197,6 +214,7 @@ mod tests {
             pen: vec![],
             quality: None,
             visible_ink: Some(0.5),
+            view: Some(ViewNow { px_per_mm_ink: 1.5, px_per_mm_tip: 1.25, legible_ink: 0.75, sheet_share: 0.25 }),
             pen_to_target_ms: Percentiles { p50: 1.0, p99: 2.0, count: 3 },
             followed_ms: None,
             finished: false,

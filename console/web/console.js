@@ -314,10 +314,18 @@ function onStatus(m) {
   if (m.followed !== null && m.followed !== undefined) parts.push(`the arm draws ${((pageNow() - m.followed) / 1000).toFixed(1)} s behind the pen`);
   if (lat && lat.count) parts.push(`pen to robot p50 ${lat.p50.toFixed(1)} ms, p99 ${lat.p99.toFixed(1)} ms`);
   $('latency').textContent = parts.join('; ');
-  if (m.quality !== null && m.quality !== undefined) {
-    $('video-info').textContent = `viewpoint quality ${m.quality.toFixed(2)}` +
-      (m.visible_ink !== null && m.visible_ink !== undefined ? `, ink visible ${(100 * m.visible_ink).toFixed(0)} %` : '');
+  // What the picture shows the person first (how large the drawing appears and how much of it is
+  // legible), the planner's viewpoint quality beside it, never alone.
+  avatar.view = m.view || null;
+  const info = [];
+  if (m.view) {
+    const v = m.view;
+    info.push(v.px_per_mm_ink > 0 ? `the drawing at ${v.px_per_mm_ink.toFixed(1)} px/mm, ${(100 * v.legible_ink).toFixed(0)} % of it legible`
+      : `the pen tip at ${v.px_per_mm_tip.toFixed(1)} px/mm`);
+    info.push(`the sheet ${(100 * v.sheet_share).toFixed(0)} % of the frame`);
   }
+  if (m.quality !== null && m.quality !== undefined) info.push(`viewpoint quality ${m.quality.toFixed(2)}`);
+  if (info.length) $('video-info').textContent = info.join(' · ');
 }
 
 // ---- The drawing input -------------------------------------------------------------------------

@@ -10,7 +10,7 @@
 //                    {t: 'size', id, w, h, dpr}                   a canvas's size in device pixels
 //                    {t: 'reference', url}                        the reference shape under the pad
 //                    the text of a state message                  as the console sent it
-//   painter -> page  {t: 'status', phase, lat, quality, visible_ink, followed, states, plotUpdates}
+//   painter -> page  {t: 'status', phase, lat, quality, visible_ink, view, followed, states, plotUpdates}
 //                    {t: 'measured', plot: [ms], errors: [text]}
 //
 // Times are milliseconds since the Unix epoch (performance.timeOrigin + performance.now(), the
@@ -251,7 +251,7 @@ function drawPad() {
 // ---- The robot's state -------------------------------------------------------------------------
 
 let newestRow = null, states = 0, plotUpdates = 0, plotLatencies = [], errors = [];
-let status = { phase: null, lat: null, quality: null, visible_ink: null, followed: null }, statusSentAt = 0;
+let status = { phase: null, lat: null, quality: null, visible_ink: null, view: null, followed: null }, statusSentAt = 0;
 
 function onState(text) {
   let m;
@@ -276,7 +276,7 @@ function onState(text) {
     pad.dirty = true;
   }
   const changed = m.phase !== status.phase;
-  status = { phase: m.phase, lat: m.pen_to_target_ms, quality: m.quality, visible_ink: m.visible_ink, followed: m.followed_ms };
+  status = { phase: m.phase, lat: m.pen_to_target_ms, quality: m.quality, visible_ink: m.visible_ink, view: m.view, followed: m.followed_ms };
   if (changed || performance.now() - statusSentAt >= STATUS_MS) sendStatus();
 }
 

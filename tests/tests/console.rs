@@ -142,6 +142,16 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
     );
     let seen = b.eval(&tab, "avatar.penSent");
     assert!(seen.as_u64().unwrap() >= events, "the page sent {seen} pen samples for {events} events");
+    // Beside the video, what the picture shows the person: the drawing's resolution and its
+    // legible share, live from the camera's frames.
+    let view = b.eval(&tab, "avatar.view");
+    let info = b.eval(&tab, "document.getElementById('video-info').textContent");
+    let info = info.as_str().unwrap_or_default().to_string();
+    assert!(view["px_per_mm_ink"].as_f64().is_some_and(|v| v > 0.0), "the page's view: {view}");
+    assert!(
+        info.contains("px/mm") && info.contains("legible") && info.contains("of the frame"),
+        "beside the video: {info}"
+    );
     b.screenshot(&tab, &dir.join("console.png"));
     eprintln!("the page: {}", dir.join("console.png").display());
 
@@ -173,6 +183,11 @@ fn a_pen_circle_drawn_on_the_page_is_drawn_by_the_robot_and_a_lost_page_lifts_th
     let m: Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert!(status.success(), "{stdout}\n{stderr}\nmetrics: {m}");
     assert_eq!(m["outcome"]["status"], "completed", "{m}");
+    // The page showed the frames' own numbers: the stationary camera's resolution at the ink, as
+    // the run's measures have it.
+    let run_px = m["view"]["px_per_mm_ink"]["mean"].as_f64().unwrap();
+    let page_px = view["px_per_mm_ink"].as_f64().unwrap();
+    assert!((page_px - run_px).abs() <= 0.25 * run_px, "the page showed {page_px} px/mm, the run's frames {run_px}");
     assert_eq!(m["arms_stopped"], serde_json::json!([]), "an arm was stopped: {m}");
     // The drawing targets `avatar draw` holds (tests/tests/draw.rs), in realtime.
     let f = |k: &str| m[k].as_f64().unwrap_or_else(|| panic!("metrics.json lacks {k}: {m}"));

@@ -45,6 +45,9 @@ pub const TRANSLATION_SHARE: f64 = 0.9;
 /// Panda joint acceleration limits, rad/s^2 (REFERENCE.md section 2; a URDF has none).
 pub const PANDA_DDQ_MAX: [f64; DOF] = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0];
 
+/// Panda joint jerk limits, rad/s^3 (REFERENCE.md section 2).
+pub const PANDA_DDDQ_MAX: [f64; DOF] = [7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0];
+
 /// Bounds of the shaped pen goal. Speeds are norms over the coordinates they name (see the
 /// module doc for how they split over the axes).
 #[derive(Debug, Clone, Copy, PartialEq)]

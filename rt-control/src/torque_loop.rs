@@ -17,7 +17,7 @@
 //! state and the pen targets and sends what it returns. `step` allocates nothing (the calibration
 //! points are preallocated; the plane fit runs once, between two ticks of the calibration phase).
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3};
 use robot_model::{FrameId, Friction, Model};
 pub use shm_types::Phase;
 
@@ -28,9 +28,9 @@ use crate::guard::{GuardConfig, PenTargetIn, Rejection, TargetGuard, TargetStatu
 use crate::joint_inverse_dynamics::JointInverseDynamics;
 use crate::limits::TorqueLimiter;
 use crate::retiming::{MAX_RATE, Retimer};
-use crate::shaping::{PANDA_DDQ_MAX, PenShaper, ShapedGoal, ShapingLimits};
+use crate::shaping::{PANDA_DDDQ_MAX, PANDA_DDQ_MAX, PenShaper, ShapedGoal, ShapingLimits};
 use crate::trajectory::MinJerk;
-use crate::{DOF, Vec7};
+use crate::{DOF, Vec6, Vec7};
 
 /// Height above the paper below which a descending pen-down goal switches to force control, m.
 pub const TOUCH_HEIGHT_M: f64 = 0.001;
@@ -157,6 +157,14 @@ pub struct LoopOutput {
     pub teleoperation_since: Option<u64>,
 }
 
+/// Steps of the path parameter at which a move's joint path is found
+/// ([`TorqueLoop::start_move`]): 16 over a move of at most the sheet's diagonal (0.5 m), so a step
+/// of at most 3 cm, along which the Jacobian barely turns.
+const MOVE_PATH_STEPS: usize = 16;
+/// The damping of that differential IK, on metres and radians: far under the pen Jacobian's
+/// least singular value over the sheet, so it only guards the solve.
+const MOVE_IK_DAMPING: f64 = 1e-3;
+
 #[derive(Debug, Clone, Copy)]
 struct Move {
     traj: MinJerk,
@@ -193,6 +201,8 @@ pub struct TorqueLoop {
     teleoperation_since: Option<u64>,
     started: bool,
     shaper: PenShaper,
+    /// The drawing arm's joint velocity limits (the model's), rad/s.
+    dq_max: [f64; DOF],
     /// The operator's path, followed at the pace the bounds allow, `lookahead_ticks` behind at
     /// the least.
     retimer: Retimer,
@@ -252,6 +262,7 @@ impl TorqueLoop {
         let ctl = DrawingController::new(model, flange, cfg.drawing)?;
         Ok(Self {
             shaper: PenShaper::new(cfg.shaping, cfg.dt, dq_max, PANDA_DDQ_MAX),
+            dq_max,
             retimer: Retimer::new(cfg.dt, lookahead, cfg.target_period_ticks),
             lookahead_ticks: lookahead,
             waiting_to_press: false,
@@ -338,10 +349,55 @@ impl TorqueLoop {
         Isometry3::from_parts(Translation3::from(p), self.r_br_pen)
     }
 
-    fn start_move(&mut self, tick: u64, from: Isometry3<f64>, to: Isometry3<f64>, hold_ticks: u64) {
+    /// A minimum-jerk move of the pen from `from` (its pose at the measured joints `q`) to `to`,
+    /// held `hold_ticks` at the end: as fast as the Cartesian move limits allow, then stretched so
+    /// that its joint path keeps the drawing's joint bounds (`joint_velocity_fraction` of each
+    /// joint's velocity limit, `joint_acceleration_fraction` of its acceleration limit) and the
+    /// Panda's jerk limits ([`MinJerk::within_joint_limits`]). The handshake's and the
+    /// calibration's moves are planned here, as the drawing is by the shaper.
+    fn start_move(&mut self, tick: u64, q: &[f64; DOF], from: Isometry3<f64>, to: Isometry3<f64>, hold_ticks: u64) {
         let v = self.cfg.move_speed_m_s;
         let traj = MinJerk::with_limits(from, to, v, 4.0 * v, 2.0, 8.0, 0.2);
+        let (dq_ds, d2q_ds2) = self.joint_path_bounds(&traj, q);
+        let l = &self.cfg.shaping;
+        let v_max = core::array::from_fn(|i| l.joint_velocity_fraction * self.dq_max[i]);
+        let a_max = core::array::from_fn(|i| l.joint_acceleration_fraction * PANDA_DDQ_MAX[i]);
+        let traj = traj.within_joint_limits(&dq_ds, &d2q_ds2, &v_max, &a_max, &PANDA_DDDQ_MAX);
         self.motion = Some(Move { traj, start_tick: tick, hold_ticks });
+    }
+
+    /// The largest `|dq/ds|` and `|d2q/ds2|` of each joint along `traj`'s path (`s` from 0 to 1)
+    /// from joints `q`: the path followed by damped least squares on the pen Jacobian
+    /// ([`MOVE_PATH_STEPS`] steps, two Gauss-Newton iterations each), the derivatives by finite
+    /// differences of that joint path. The least-norm joint motion: the impedance law's null
+    /// space adds its pull towards `q_null` on top, which the joint bounds' margin
+    /// (`joint_velocity_fraction`) covers as it does in the drawing. Allocates nothing.
+    fn joint_path_bounds(&mut self, traj: &MinJerk, q: &[f64; DOF]) -> ([f64; DOF], [f64; DOF]) {
+        let ds = 1.0 / MOVE_PATH_STEPS as f64;
+        let mut q = Vec7::from(*q);
+        let (mut q_prev, mut dq_prev) = (q, None::<Vec7>);
+        let (mut d1, mut d2) = ([0.0f64; DOF], [0.0f64; DOF]);
+        for k in 1..=MOVE_PATH_STEPS {
+            let target = traj.pose_at(k as f64 * ds);
+            for _ in 0..2 {
+                let (pose, j) = self.ctl.pen_kinematics(&q.into());
+                let dp = target.translation.vector - pose.translation.vector;
+                let dr = (target.rotation * pose.rotation.inverse()).scaled_axis();
+                let e = Vec6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+                let jjt = j * j.transpose() + Matrix6::identity() * (MOVE_IK_DAMPING * MOVE_IK_DAMPING);
+                let Some(ch) = jjt.cholesky() else { break };
+                q += j.transpose() * ch.solve(&e);
+            }
+            let dq = (q - q_prev) / ds;
+            for i in 0..DOF {
+                d1[i] = d1[i].max(dq[i].abs());
+                if let Some(p) = dq_prev {
+                    d2[i] = d2[i].max(((dq[i] - p[i]) / ds).abs());
+                }
+            }
+            (q_prev, dq_prev) = (q, Some(dq));
+        }
+        (d1, d2)
     }
 
     /// The goal of the running move and whether it (and its hold) is over.
@@ -426,7 +482,7 @@ impl TorqueLoop {
                     // Wait for a fresh target, then move to it with the pen up.
                     if let (TargetStatus::Fresh, Some(last)) = (self.guard.status(tick), self.guard.last_good()) {
                         let to = if last.pen_down { self.lifted(&last.pose) } else { last.pose };
-                        self.start_move(tick, pen_now, to, 100);
+                        self.start_move(tick, &input.drawing.q, pen_now, to, 100);
                     } else {
                         self.goal = PenGoal::at_rest(self.goal.pose, false, 0.0);
                     }
@@ -553,7 +609,7 @@ impl TorqueLoop {
             CalStage::Above => {
                 if self.motion.is_none() {
                     let to = self.pose_on_paper(x, y, h);
-                    self.start_move(tick, *pen_now, to, 50);
+                    self.start_move(tick, &arm.q, *pen_now, to, 50);
                 }
                 if self.follow_move(tick, false, 0.0) {
                     self.cal_stage = CalStage::Press { since: tick };
@@ -578,7 +634,7 @@ impl TorqueLoop {
                     self.cal_points.push(self.cal_sum / self.cal_samples.max(1) as f64);
                     self.cal_stage = CalStage::Lift;
                     let up = self.pose_on_paper(x, y, h);
-                    self.start_move(tick, *pen_now, up, 0);
+                    self.start_move(tick, &arm.q, *pen_now, up, 0);
                 }
             }
             CalStage::Lift => {

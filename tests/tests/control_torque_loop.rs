@@ -164,7 +164,14 @@ impl Rig {
             enabled: [1, 1],
             ..Default::default()
         }));
-        assert_eq!(self.sim.arms()[DRAWING_ARM].mode(), RobotMode::Move);
+        let arm = &self.sim.arms()[DRAWING_ARM];
+        assert_eq!(
+            arm.mode(),
+            RobotMode::Move,
+            "the drawing arm stopped at tick {}: {:?}",
+            self.tick,
+            arm.stop_reason()
+        );
         self.tick += 1;
         out
     }
@@ -264,4 +271,116 @@ fn a_stream_that_stops_mid_stroke_lifts_the_pen_within_150_ms_and_holds() {
     assert_eq!(rig.tl.phase(), Phase::PenUpHold);
     assert!(lift_ms <= 150.0, "the pen lifted after {lift_ms} ms");
     assert!(drift < 0.5e-3, "the arm drifted {drift} m while holding");
+}
+
+/// The pen target tablet-io makes of a hovering sample at pad `(x, y)` with the pen at
+/// `altitude` and `azimuth` (rad) over `paper`.
+fn tablet_hover(
+    map: &tablet_io::transform::SpaceMap,
+    paper: &Isometry3<f64>,
+    x: f64,
+    y: f64,
+    altitude: f64,
+    azimuth: f64,
+) -> PenTargetIn {
+    let sample = shm_types::TabletSample {
+        x,
+        y,
+        altitude_rad: altitude,
+        azimuth_rad: azimuth,
+        buttons: shm_types::buttons::IN_RANGE,
+        ..Default::default()
+    };
+    PenTargetIn {
+        t_br_pen: to_row_major(&(paper * map.t_paper_pen(&sample, false))),
+        force_n: 0.0,
+        pen_down: false,
+        sample_ns: 0,
+        hold: false,
+    }
+}
+
+#[test]
+fn a_first_hover_anywhere_over_the_pad_hands_shake_within_the_joint_limits() {
+    // Tried as an operator would: teleoperation starts, and the first the tablet reports is the
+    // pen hovering somewhere over the pad. The handshake's move to it was minimum-jerk in
+    // Cartesian space with no joint bound: with the pen out of range for a second (tablet-io's
+    // target waits upright over the middle) and then hovering tilted at the pad's centre, the
+    // hover came as a jump, then as a restart, and its handshake asked joint 7 for 2.616 rad/s
+    // (limit 2.61): the arm stopped. Every hover of a 5 x 5 grid over the pad, corners and centre
+    // included, as tablet-io maps it (upright, and tilted as the committed recordings hold the
+    // pen), first and after that wait, must hand shake with no reflex of either arm and every
+    // joint inside the drawing's joint bound (`joint_velocity_fraction` of its limit) but for the
+    // impedance loop's tracking.
+    let cfg = Config::load(&Config::default_path()).unwrap();
+    let map = tablet_io::transform::SpaceMap::from_config(&cfg);
+    let model = Model::from_urdf(&cfg.robot.urdf).unwrap();
+    let dq_max: Vec<f64> = model.joint_limits().map(|l| l.velocity).collect();
+    let fraction = LoopConfig::from_config(&cfg).shaping.joint_velocity_fraction;
+    let grid = [0.0, 0.25, 0.5, 0.75, 1.0];
+    let upright = std::f64::consts::FRAC_PI_2;
+    // (x, y, altitude, azimuth, after the wait over the middle)
+    let cases: Vec<(f64, f64, f64, f64, bool)> = grid
+        .iter()
+        .flat_map(|&x| grid.iter().map(move |&y| (x, y)))
+        .flat_map(|(x, y)| [(x, y, upright, 0.0, false), (x, y, 1.3, 0.5, false), (x, y, 1.3, 0.5, true)])
+        .collect();
+    let results: Vec<(f64, usize, (f64, f64, f64, f64, bool))> = std::thread::scope(|s| {
+        let handles: Vec<_> = cases
+            .chunks(cases.len().div_ceil(2))
+            .map(|chunk| {
+                let (map, dq_max) = (&map, &dq_max);
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|&case| {
+                            let (x, y, altitude, azimuth, after_wait) = case;
+                            let mut rig = Rig::new();
+                            while rig.tl.phase() == Phase::Calibration {
+                                rig.step(None);
+                            }
+                            let calibrated_at = rig.tick;
+                            let paper = *rig.tl.t_br_paper();
+                            let hover = tablet_hover(map, &paper, x, y, altitude, azimuth);
+                            let wait = tablet_hover(map, &paper, 0.5, 0.5, upright, 0.0);
+                            let (mut peak, mut joint) = (0.0f64, 0);
+                            let (mut waited, mut hovered) = (if after_wait { 0 } else { 1000 }, 0);
+                            while hovered < 1500 {
+                                let target = if waited < 1000 { wait } else { hover };
+                                let out = rig.step(Some(target));
+                                if out.phase == Phase::Teleoperation {
+                                    if waited < 1000 { waited += 1 } else { hovered += 1 }
+                                }
+                                for arm in [DRAWING_ARM, CAMERA_ARM] {
+                                    let a = &rig.sim.arms()[arm];
+                                    assert_eq!(
+                                        a.mode(),
+                                        RobotMode::Move,
+                                        "arm {arm} stopped, {case:?}: {:?}",
+                                        a.stop_reason()
+                                    );
+                                    let dq = rig.sim.robot_state().arms[arm].dq;
+                                    for i in 0..7 {
+                                        if dq[i].abs() / dq_max[i] > peak {
+                                            (peak, joint) = (dq[i].abs() / dq_max[i], i + 1);
+                                        }
+                                    }
+                                }
+                                assert!(rig.tick < calibrated_at + 30_000, "no teleoperation, {case:?}");
+                            }
+                            (peak, joint, case)
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    let &(peak, joint, case) = results.iter().max_by(|a, b| a.0.total_cmp(&b.0)).unwrap();
+    eprintln!(
+        "{} first hovers: the fastest joint at {:.1} % of its limit (joint {joint}, {case:?})",
+        results.len(),
+        peak * 100.0
+    );
+    assert!(peak <= fraction + 0.05, "joint {joint} at {:.1} % of its limit, {case:?}", peak * 100.0);
 }

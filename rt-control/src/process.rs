@@ -587,11 +587,15 @@ impl Task for Controller {
         for e in &robot_errors {
             eprintln!("rt-control: {e}");
         }
-        if ended == Ended::Shutdown {
+        {
             // End the control session as libfranka does when a motion finishes: answer the next
             // state with both arms disabled, so that the robot brakes and goes idle instead of
             // counting the commands that stop coming as lost (and, after 20, stopping the arms
-            // with a communication_constraints_violation the run did not have).
+            // with a communication_constraints_violation the run did not have). However the loop
+            // ended: when the drawing arm stopped on a reflex, the camera arm, still in its
+            // session, was left without commands and stopped too; one arm's reflex must not cost
+            // the other its commands. (A silent robot side answers nothing within the wait, and
+            // nothing is sent.)
             let expected = self.expected_tick;
             let next = self.states.wait_for_unless(
                 Duration::from_millis(100),

@@ -103,10 +103,15 @@ pub fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
 pub struct CycleAllocations {
     before: Option<u64>,
     open_transport: u64,
+    open_sends: u64,
     /// Allocations in the cycles counted, outside the transport's sends.
     pub allocations: u64,
     /// Allocations inside the transport's sends.
     pub transport: u64,
+    /// The transport's sends made in the cycles counted (each [`CycleAllocations::transport`]
+    /// call): what `transport` is held against, as the process itself counted them, whatever the
+    /// load made it skip.
+    pub sends: u64,
     /// Cycles counted.
     pub cycles: u64,
 }
@@ -126,6 +131,7 @@ impl CycleAllocations {
         let r = send();
         if self.before.is_some() {
             self.open_transport += ALLOCATIONS.load(Ordering::SeqCst) - before;
+            self.open_sends += 1;
         }
         r
     }
@@ -137,7 +143,8 @@ impl CycleAllocations {
             let total = ALLOCATIONS.load(Ordering::SeqCst) - before;
             self.allocations += total - self.open_transport;
             self.transport += self.open_transport;
-            self.open_transport = 0;
+            self.sends += self.open_sends;
+            (self.open_transport, self.open_sends) = (0, 0);
             self.cycles += 1;
         }
     }

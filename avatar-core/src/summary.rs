@@ -155,6 +155,9 @@ pub struct SimSummary {
     pub tick_allocations: u64,
     /// Those inside the sends (iceoryx2 0.10: one per sample, `avatar_core::alloc_count`).
     pub transport_allocations: u64,
+    /// The sends those are in, as the process counted them (0 in a summary from before).
+    #[serde(default)]
+    pub transport_sends: u64,
     pub ticks_counted: u64,
 }
 
@@ -198,6 +201,9 @@ pub struct RtControlSummary {
     pub cycle_allocations: u64,
     /// Those inside the sends (iceoryx2 0.10: one per sample, `avatar_core::alloc_count`).
     pub transport_allocations: u64,
+    /// The sends those are in, as the process counted them (0 in a summary from before).
+    #[serde(default)]
+    pub transport_sends: u64,
     pub cycles_counted: u64,
 }
 
@@ -233,6 +239,9 @@ pub struct PlannerSummary {
     pub cycle_allocations: u64,
     /// Those inside the sends (iceoryx2 0.10: one per sample, `avatar_core::alloc_count`).
     pub transport_allocations: u64,
+    /// The sends those are in, as the process counted them (0 in a summary from before).
+    #[serde(default)]
+    pub transport_sends: u64,
     pub cycles_counted: u64,
 }
 
@@ -289,6 +298,9 @@ pub struct CameraSummary {
     /// sends.
     pub cycle_allocations: u64,
     pub transport_allocations: u64,
+    /// The sends those are in, as the process counted them (0 in a summary from before).
+    #[serde(default)]
+    pub transport_sends: u64,
     pub cycles_counted: u64,
 }
 
@@ -357,6 +369,9 @@ pub struct TabletIoSummary {
     pub cycle_allocations: u64,
     /// Those inside the sends (iceoryx2 0.10: one per sample, `avatar_core::alloc_count`).
     pub transport_allocations: u64,
+    /// The sends those are in, as the process counted them (0 in a summary from before).
+    #[serde(default)]
+    pub transport_sends: u64,
     pub cycles_counted: u64,
 }
 
@@ -431,6 +446,7 @@ mod tests {
             }),
             cycle_allocations: 0,
             transport_allocations: 300,
+            transport_sends: 300,
             cycles_counted: 1400,
         };
         let path = s.write(&dir).unwrap();

@@ -541,6 +541,7 @@ impl Task for CameraProcess {
             invalid_messages: self.invalid,
             cycle_allocations: allocations.allocations,
             transport_allocations: allocations.transport,
+            transport_sends: allocations.sends,
             cycles_counted: allocations.cycles,
         })
     }

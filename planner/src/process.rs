@@ -674,6 +674,7 @@ impl Task for PlannerProcess {
             drawn_marks: self.drawn_marks,
             cycle_allocations: allocations.allocations,
             transport_allocations: allocations.transport,
+            transport_sends: allocations.sends,
             cycles_counted: allocations.cycles,
         })
     }

@@ -642,6 +642,7 @@ impl Task for Controller {
             robot_errors,
             cycle_allocations: allocations.allocations,
             transport_allocations: allocations.transport,
+            transport_sends: allocations.sends,
             cycles_counted: allocations.cycles,
         })
     }

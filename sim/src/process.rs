@@ -428,6 +428,7 @@ impl Task for Sim {
             caught_up_ticks: self.caught_up_ticks,
             tick_allocations: allocations.allocations,
             transport_allocations: allocations.transport,
+            transport_sends: allocations.sends,
             ticks_counted: allocations.cycles,
         })
     }

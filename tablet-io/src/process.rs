@@ -505,6 +505,7 @@ impl Task for Tablet {
             },
             cycle_allocations: allocations.allocations,
             transport_allocations: allocations.transport,
+            transport_sends: allocations.sends,
             cycles_counted: allocations.cycles,
         })
     }

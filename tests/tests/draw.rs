@@ -371,19 +371,17 @@ fn the_real_time_loops_allocated_nothing(out: &std::path::Path) {
     // tablet-io steps on every state in lockstep and publishes on every fifth.
     assert!(tablet.cycles_counted > 20_000, "{tablet:?}");
     assert_eq!(tablet.cycle_allocations, 0, "tablet-io's cycle allocated: {tablet:?}");
-    // Sends a cycle: two each for the simulator (state and truth; and the ink every camera frame,
-    // the whole canvas every 990 ticks), rt-control (feedback and command) and the planner (target
-    // and report), one in five for tablet-io; one allocation per send, and a few hundred more when
-    // a peer connects.
-    let k = sim.ticks_counted;
-    for (name, cycles, sends, allocs) in [
-        ("sim", k, 2 * k + k / 33 + k / shm_types::services::CANVAS_EVERY_TICKS, sim.transport_allocations),
-        ("rt-control", rt.cycles_counted, 2 * rt.cycles_counted, rt.transport_allocations),
-        ("planner", planner.cycles_counted, 2 * planner.cycles_counted, planner.transport_allocations),
-        ("tablet-io", tablet.cycles_counted, tablet.cycles_counted / 5, tablet.transport_allocations),
+    // One allocation in each send the process made (iceoryx2 0.10's sample), as the process
+    // counted its sends: a loaded machine that made it skip some changes both alike. A few
+    // hundred more when a peer connects.
+    for (name, sends, allocs) in [
+        ("sim", sim.transport_sends, sim.transport_allocations),
+        ("rt-control", rt.transport_sends, rt.transport_allocations),
+        ("planner", planner.transport_sends, planner.transport_allocations),
+        ("tablet-io", tablet.transport_sends, tablet.transport_allocations),
     ] {
-        // (The cycle that ends the run may stop before its sends.)
-        assert!(allocs + 2 >= sends && allocs < sends + 1000, "{name}: {cycles} cycles, {allocs} allocations in sends");
+        assert!(sends > 0, "{name} counted no sends");
+        assert!(allocs >= sends && allocs < sends + 1000, "{name}: {sends} sends, {allocs} allocations in them");
     }
 }
 

@@ -4,7 +4,7 @@
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use robot_model::ik::PandaIk;
@@ -146,7 +146,6 @@ fn bad_camera_arguments_are_refused_by_name_before_anything_starts() {
         (&["--camera", "te", "--keys", "/nonexistent/keys.txt"], "no such file"),
     ];
     for (args, expect) in cases {
-        let t0 = Instant::now();
         let o = Command::new(bin("avatar"))
             .args(["draw", "line", "--config", cfg.to_str().unwrap(), "--out", dir.join("run").to_str().unwrap()])
             .args(args)
@@ -155,8 +154,10 @@ fn bad_camera_arguments_are_refused_by_name_before_anything_starts() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(expect), "{args:?}: {err}");
+        // Refused before it started: no process ran, and nothing was written.
         assert!(!String::from_utf8_lossy(&o.stdout).contains("[sim]"), "{args:?} started the stack");
-        assert!(t0.elapsed() < Duration::from_secs(10));
+        let run = dir.join("run");
+        assert!(std::fs::read_dir(&run).map_or(true, |mut d| d.next().is_none()), "{args:?} wrote into {run:?}");
     }
     // A key script with a time going back: refused naming the line, before anything runs.
     let o = Command::new(bin("avatar"))

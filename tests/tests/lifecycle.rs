@@ -245,13 +245,12 @@ fn a_full_disk_names_the_file_stops_in_order_and_keeps_the_metrics() {
     let dir = scratch("lifecycle-full");
     let cfg = config(&dir, &[]);
     // Room for the start, not for the whole log of a drawing (about 23 MB for this circle).
-    let fs = match Tmpfs::mount(&dir.join("full"), "8m") {
-        Ok(fs) => fs,
-        Err(e) => {
-            eprintln!("SKIPPED a_full_disk_names_the_file_stops_in_order_and_keeps_the_metrics: {e}");
-            return;
-        }
-    };
+    // The suite runs as root (as `.ci/run` and the README's test command do, on the machine
+    // tools/setup.sh prepared): a mount that fails here is a failure, not a pass that checked
+    // nothing.
+    let fs = Tmpfs::mount(&dir.join("full"), "8m").unwrap_or_else(|e| {
+        panic!("a full disk needs a small tmpfs, and mounting one failed (run the suite as root): {e}")
+    });
     let out = fs.0.join("run");
     let draw = Draw::start(&["circle", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()], &dir);
     let (status, stdout, err) = draw.finish(Duration::from_secs(300));

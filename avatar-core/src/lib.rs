@@ -11,6 +11,7 @@ pub mod config;
 pub mod event_log;
 pub mod histogram;
 pub mod lifecycle;
+pub mod quantile;
 pub mod record_batch;
 pub mod rng;
 pub mod row_major;

@@ -12,9 +12,8 @@ use camera::fixture::DrawingScene;
 use camera::video::{Video, VideoConfig};
 use camera::{Image, Intrinsics, Scene};
 
-fn percentiles(mut ms: Vec<f64>) -> (f64, f64, f64) {
-    ms.sort_by(f64::total_cmp);
-    let pct = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
+fn percentiles(ms: Vec<f64>) -> (f64, f64, f64) {
+    let pct = |p: f64| avatar_core::quantile::quantile(&ms, p);
     (pct(0.5), pct(0.99), pct(1.0))
 }
 

@@ -34,7 +34,6 @@
 //! ```
 
 mod box_plot;
-mod boxstats;
 mod colour;
 mod image_grid;
 mod latency;

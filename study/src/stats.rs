@@ -56,6 +56,8 @@
 
 use std::fmt;
 
+use avatar_core::quantile::quantile_sorted;
+
 /// Sum of `x` with Neumaier's compensated summation: error of the order of one rounding of the
 /// result, whatever the order and magnitudes of the terms (barring overflow).
 fn sum(x: impl IntoIterator<Item = f64>) -> f64 {
@@ -126,35 +128,14 @@ pub fn median(x: &[f64]) -> f64 {
     if m.is_infinite() && a.is_finite() && b.is_finite() { a / 2.0 + b / 2.0 } else { m }
 }
 
-/// Quantile of sorted, NaN-free, non-empty data by NumPy's `'linear'` method (type 7), with
-/// NumPy's exact arithmetic: virtual index `h = (n − 1) q`, `j = ⌊h⌋`, `g = h − j`, result
-/// `s[j] + (s[j+1] − s[j]) g`, written `s[j+1] − (s[j+1] − s[j]) (1 − g)` when `g >= 0.5`.
-fn quantile_sorted(s: &[f64], q: f64) -> f64 {
-    let n = s.len();
-    let h = (n - 1) as f64 * q;
-    if h >= (n - 1) as f64 {
-        return s[n - 1];
-    }
-    let j = h.floor();
-    let g = h - j;
-    let (a, b) = (s[j as usize], s[j as usize + 1]);
-    let diff = b - a;
-    if g >= 0.5 { b - diff * (1.0 - g) } else { a + diff * g }
-}
-
 /// The `q` quantile of `x` (`0 <= q <= 1`), by linear interpolation between the order statistics
 /// as `np.quantile(x, q)` does by default (Hyndman and Fan's type 7): with the data sorted,
 /// `s[0] <= ... <= s[n-1]`, the value at fractional index `(n − 1) q`.
 ///
-/// NaN if `x` is empty, contains NaN, or `q` is not in `[0, 1]`.
+/// NaN if `x` is empty, contains NaN, or `q` is not in `[0, 1]`. The stack's one quantile,
+/// `avatar_core::quantile`, which this module's fixtures check.
 pub fn quantile(x: &[f64], q: f64) -> f64 {
-    if !(0.0..=1.0).contains(&q) {
-        return f64::NAN;
-    }
-    match sorted(x) {
-        Some(s) => quantile_sorted(&s, q),
-        None => f64::NAN,
-    }
+    avatar_core::quantile::quantile(x, q)
 }
 
 /// Tukey's box-plot summary of a sample, as Matplotlib computes it by default

@@ -85,13 +85,13 @@ pub(crate) fn reason_name(a: &ArmState) -> &'static str {
 }
 
 /// Mean, 10th percentile and minimum of `v` (`null` for an empty list).
-fn mean_p10_min(mut v: Vec<f64>) -> Value {
+fn mean_p10_min(v: Vec<f64>) -> Value {
     if v.is_empty() {
         return Value::Null;
     }
     let mean = v.iter().sum::<f64>() / v.len() as f64;
-    let p10 = percentile(&mut v, 0.1);
-    json!({"mean": mean, "p10": p10, "min": v[0], "frames": v.len()})
+    let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+    json!({"mean": mean, "p10": percentile(&v, 0.1), "min": min, "frames": v.len()})
 }
 
 /// What the drawing's frames showed a person (`camera::measure`, issue 25): the sheet's share of
@@ -133,26 +133,23 @@ fn image_measures(frames: &[&CameraReport], viewpoints: &[&ViewpointReport], fra
 
 /// The median relative error, the 90th percentile of its size and the share within 10 % (`null`s
 /// for none).
-fn prediction_errors(mut errors: Vec<f64>) -> Value {
+fn prediction_errors(errors: Vec<f64>) -> Value {
     if errors.is_empty() {
         return json!({"median": null, "abs_p90": null, "within_10_percent": null});
     }
-    let mut abs: Vec<f64> = errors.iter().map(|e| e.abs()).collect();
+    let abs: Vec<f64> = errors.iter().map(|e| e.abs()).collect();
     let within = abs.iter().filter(|e| **e <= 0.1).count() as f64 / abs.len() as f64;
     json!({
-        "median": percentile(&mut errors, 0.5),
-        "abs_p90": percentile(&mut abs, 0.9),
+        "median": percentile(&errors, 0.5),
+        "abs_p90": percentile(&abs, 0.9),
         "within_10_percent": within,
     })
 }
 
-/// `p`-th percentile (0..=1) of `v` by nearest rank; 0 for an empty list.
-fn percentile(v: &mut [f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+/// The `p` quantile (0..=1) of `v` (`avatar_core::quantile`, NumPy's default); 0 for an empty
+/// list.
+fn percentile(v: &[f64], p: f64) -> f64 {
+    if v.is_empty() { 0.0 } else { avatar_core::quantile::quantile(v, p) }
 }
 
 pub fn metrics(
@@ -275,9 +272,9 @@ pub fn metrics(
     let view_min = view.iter().copied().reduce(f64::min);
     let seen = image_measures(&drawing_frames, &frames, cfg.planner.frame_ticks);
     let camera_summary: Option<CameraSummary> = summary(out);
-    let mut step_ms: Vec<f64> = t.viewpoints.iter().map(|v| v.step_ns as f64 * 1e-6).collect();
+    let step_ms: Vec<f64> = t.viewpoints.iter().map(|v| v.step_ns as f64 * 1e-6).collect();
     let step_max = step_ms.iter().copied().fold(0.0, f64::max);
-    let (step_p50, step_p99) = (percentile(&mut step_ms, 0.5), percentile(&mut step_ms, 0.99));
+    let (step_p50, step_p99) = (percentile(&step_ms, 0.5), percentile(&step_ms, 0.99));
     let planner: Option<PlannerSummary> = summary(out);
     let last_vp = t.viewpoints.last();
     // An arm the robot stopped (a reflex, a fault) by the end of the run, with what stopped it.
@@ -506,12 +503,12 @@ fn lag_behind_operator(t: &Track, t0: u64, t1: u64, followed: &[u64]) -> ([f64; 
         held.push(t.operator[j].1);
     }
     let at = |k: u64| held.get(k.checked_sub(k_first)? as usize).copied();
-    let mut dist: Vec<f64> = goals.iter().filter_map(|g| at(g.0).map(|p| (p - g.1).norm())).collect();
-    let mut behind: Vec<f64> =
+    let dist: Vec<f64> = goals.iter().filter_map(|g| at(g.0).map(|p| (p - g.1).norm())).collect();
+    let behind: Vec<f64> =
         goals.iter().filter_map(|g| followed.get((g.0 - t0) as usize).map(|f| g.0.saturating_sub(*f) as f64)).collect();
     let behind_max = behind.iter().copied().fold(0.0, f64::max);
-    let time = [percentile(&mut behind, 0.5), percentile(&mut behind, 0.99), behind_max];
+    let time = [percentile(&behind, 0.5), percentile(&behind, 0.99), behind_max];
     let max = dist.iter().copied().fold(0.0, f64::max);
-    let (p50, p99) = (percentile(&mut dist, 0.5), percentile(&mut dist, 0.99));
+    let (p50, p99) = (percentile(&dist, 0.5), percentile(&dist, 0.99));
     (time, [p50, p99, max])
 }

@@ -4,10 +4,25 @@ mod key;
 mod layout;
 
 use self::layout::{Frame, LABEL_GAP, Layout, Row, TICK_LENGTH};
-use super::boxstats::{BoxStats, Cleaned, clean};
 use super::colour::{Rgb, condition_colour};
 use super::svg::{ASCENT, Anchor, CENTRE_BASELINE, FRAME, GRID, INK, MUTED, Num, SvgWriter, TextStyle};
 use super::ticks::Axis;
+use crate::stats::{BoxStats, box_stats, mean};
+
+/// The finite values of a series, sorted ascending, and how many non-finite ones (NaN, ±∞) were
+/// dropped.
+#[derive(Debug, Clone, PartialEq)]
+struct Cleaned {
+    sorted: Vec<f64>,
+    dropped: usize,
+}
+
+/// Drops the non-finite values of `values` and sorts the rest.
+fn clean(values: &[f64]) -> Cleaned {
+    let mut sorted: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    sorted.sort_by(f64::total_cmp);
+    Cleaned { dropped: values.len() - sorted.len(), sorted }
+}
 
 /// The values of one condition in one panel: one box.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -127,7 +142,9 @@ impl<'a> PreparedBox<'a> {
             label: &series.label,
             label_lines: condition_lines(&series.label),
             colour: condition_colour(&series.label),
-            stats: BoxStats::from_sorted(&data.sorted),
+            // The study's Tukey statistics (`stats::box_stats`, checked against Matplotlib's
+            // `boxplot_stats`).
+            stats: box_stats(&data.sorted),
             data,
         }
     }
@@ -286,7 +303,7 @@ fn draw_box(
     let outlier_style = format!("fill=\"#ffffff\" stroke=\"{colour}\" stroke-width=\"1.2\"");
     let point_style = format!("fill=\"{colour}\" stroke=\"#ffffff\" stroke-width=\"0.5\"");
     for (i, &value) in series.data.sorted.iter().enumerate() {
-        let outlier = stats.is_outlier(value);
+        let outlier = value < stats.whisker_low || value > stats.whisker_high;
         if show_points {
             let x = cx + jitter(i) * 1.6 * half;
             let (radius, style) = if outlier { (OUTLIER_RADIUS, &outlier_style) } else { (POINT_RADIUS, &point_style) };
@@ -297,7 +314,12 @@ fn draw_box(
     }
 
     w.line((cx - half, y(stats.median)), (cx + half, y(stats.median)), INK, MEDIAN_STROKE);
-    w.diamond(cx, y(stats.mean), MEAN_RADIUS, &format!("fill=\"#ffffff\" stroke=\"{INK}\" stroke-width=\"1.2\""));
+    w.diamond(
+        cx,
+        y(mean(&series.data.sorted)),
+        MEAN_RADIUS,
+        &format!("fill=\"#ffffff\" stroke=\"{INK}\" stroke-width=\"1.2\""),
+    );
 }
 
 /// Sideways offset of the `i`-th run, in `[-0.5, 0.5)`: the golden-ratio sequence spreads any number of runs
@@ -310,6 +332,13 @@ fn jitter(i: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn non_finite_values_are_dropped_and_counted() {
+        let c = clean(&[3.0, f64::NAN, 1.0, f64::INFINITY, 2.0, f64::NEG_INFINITY]);
+        assert_eq!(c.sorted, [1.0, 2.0, 3.0]);
+        assert_eq!(c.dropped, 3);
+    }
 
     #[test]
     fn long_condition_labels_break_at_the_best_space() {

@@ -159,6 +159,46 @@ fn a_killed_supervisor_takes_its_children_with_it_and_the_next_draw_replaces_its
 }
 
 #[test]
+fn a_supervisor_killed_in_any_phase_leaves_no_child_running_a_second_later() {
+    // Issue 8's second, in every phase, not only the drawing's: as the first child is ready (the
+    // others still starting), in the calibration, the handshake, the drawing, and at the end
+    // (the source over, the pen lifting). A child counts as gone once it has exited: its zombie
+    // waits for this machine's init to reap it (this host's reaps orphans about every 2 s), and
+    // holds nothing but its process-table entry.
+    let dir = scratch("lifecycle-kill-phases");
+    let cfg = config(&dir, &[]);
+    let cfg_s = cfg.to_str().unwrap();
+    let phases = [
+        ("start", "sim ready"),
+        ("calibration", "phase calibration"),
+        ("handshake", "phase handshake"),
+        ("drawing", "phase teleoperation"),
+        ("end", "the source ended"),
+    ];
+    let mut gone_after = vec![];
+    for (phase, marker) in phases {
+        let out = dir.join(format!("run-{phase}"));
+        let draw =
+            Draw::start(&["line", "--mode", "lockstep", "--config", cfg_s, "--out", out.to_str().unwrap()], &dir);
+        draw.wait_for(marker);
+        let children = children_of(draw.child.id());
+        assert!(!children.is_empty(), "{phase}: no children");
+        unsafe { libc::kill(draw.child.id() as libc::pid_t, libc::SIGKILL) };
+        let t0 = Instant::now();
+        while children.iter().any(alive) && t0.elapsed() < Duration::from_secs(1) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let left: Vec<String> =
+            children.iter().filter(|p| alive(p)).map(|p| format!("{p:?}: {:?}", stat(p.pid))).collect();
+        assert!(left.is_empty(), "{phase}: still running 1 s after the supervisor was killed: {left:?}");
+        gone_after.push((phase, children.len(), t0.elapsed().as_secs_f64()));
+        // Everything that shares avatar's output is gone: it ends.
+        let _ = draw.finish(Duration::from_secs(10));
+    }
+    eprintln!("supervisor killed: (phase, children, gone after s) {gone_after:?}");
+}
+
+#[test]
 fn two_draws_started_at_once_get_their_own_folders_and_complete_metrics() {
     let dir = scratch("lifecycle-two");
     let cfg = config(&dir, &[]);

@@ -315,7 +315,12 @@ impl CameraProcess {
         let rgb = &self.img.rgb;
         let image_out = &mut self.image_out;
         let header = ImageHeader { tick, t_w_cam: t_w_cam_rm, width: w as u32, height: h as u32, ..Default::default() };
-        let _ = cycle.send(|| image_out.send(header, rgb));
+        // 2.7 MB a 720p frame: copied into shared memory only while someone subscribes (no
+        // process of the stack does; the topic is an interface for one that would, such as a
+        // vision node). A subscriber that connects gets the next frame.
+        if image_out.subscriber_count() > 0 {
+            let _ = cycle.send(|| image_out.send(header, rgb));
+        }
         let (mut bytes, mut keyframe) = (0usize, false);
         let mut asked = false;
         while self.keyframe_requests.try_next().is_some() {

@@ -245,7 +245,7 @@ impl Ipc {
             .create()
             .map_err(|e| IpcError { service: full.clone(), reason: format!("publisher: {e:?}") })?;
         let notifier = notifier(&event, &full)?;
-        Ok(BlobWriter { publisher, notifier, max_len, seq: 0 })
+        Ok(BlobWriter { publisher, notifier, pubsub, max_len, seq: 0 })
     }
 
     /// Opens a blob topic for reading.
@@ -301,6 +301,7 @@ fn wait(listener: &Listener<ipc::Service>, timeout: Duration) {
 pub struct BlobWriter<H: Debug + ZeroCopySend + Copy + Default + 'static> {
     publisher: Publisher<ipc::Service, [u8], H>,
     notifier: Notifier<ipc::Service>,
+    pubsub: PubSubFactory<ipc::Service, [u8], H>,
     max_len: usize,
     seq: u64,
 }
@@ -309,6 +310,12 @@ impl<H: Debug + ZeroCopySend + Copy + Default + Stamped + 'static> BlobWriter<H>
     /// The longest blob it sends.
     pub fn max_len(&self) -> usize {
         self.max_len
+    }
+
+    /// Subscribers currently connected to the topic (from the service's dynamic config): a
+    /// writer of a large blob nobody reads can skip it.
+    pub fn subscriber_count(&self) -> usize {
+        self.pubsub.dynamic_config().number_of_subscribers()
     }
 
     /// Sends `header` (stamped) and a blob of `len` bytes that `fill` writes straight into the

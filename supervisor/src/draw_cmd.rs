@@ -55,6 +55,45 @@ pub(crate) fn pose(m: &[f64; 16]) -> Isometry3<f64> {
     avatar_core::row_major::from_row_major(m).unwrap_or_else(|_| Isometry3::identity())
 }
 
+/// A point of the pen tip at a tick (m; the frame is the holder's to say).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct TimedPoint {
+    pub(crate) tick: u64,
+    pub(crate) p: Vector3<f64>,
+}
+
+/// One `sim/truth` sample, as the metrics use it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Truth {
+    pub(crate) tick: u64,
+    pub(crate) in_contact: bool,
+    pub(crate) inking: bool,
+    /// The pen's normal force, N.
+    pub(crate) normal_force_n: f64,
+    /// The pen tip in the world, m.
+    pub(crate) tip_w: Vector3<f64>,
+}
+
+/// One teleoperation target: at the operator's tick, the tip in `bR`, m.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct OperatorTarget {
+    pub(crate) tick: u64,
+    pub(crate) tip_br: Vector3<f64>,
+    pub(crate) pen_down: bool,
+}
+
+/// The shaped goal rt-control followed at a robot tick (its feedback).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct FollowedGoal {
+    pub(crate) tick: u64,
+    /// The goal's tip in `bR`, m.
+    pub(crate) tip_br: Vector3<f64>,
+    /// A pen-down goal (a desired normal force).
+    pub(crate) pressing: bool,
+    /// The operator's tick it follows (0 where rt-control reported none).
+    pub(crate) operator_tick: u64,
+}
+
 /// What the recorder keeps for the metrics.
 #[derive(Default)]
 pub(crate) struct Track {
@@ -76,8 +115,8 @@ pub(crate) struct Track {
     pub(crate) drew: bool,
     pub(crate) last_pen_down_tick: u64,
     pub(crate) out_of_range_since: Option<u64>,
-    /// Every SimTruth: (tick, in contact, inking, normal force N, tip in the world).
-    pub(crate) truths: Vec<(u64, bool, bool, f64, Vector3<f64>)>,
+    /// Every SimTruth.
+    pub(crate) truths: Vec<Truth>,
     /// Desired normal force of each tick's command (from the feedback), indexed by tick.
     pub(crate) force_d: Vec<f64>,
     /// Whether each tick's pen target (held between targets) was pen down, indexed by tick.
@@ -96,12 +135,11 @@ pub(crate) struct Track {
     pub(crate) camera_frames: Vec<CameraReport>,
     /// H.264 access units logged.
     pub(crate) video_frames: u64,
-    /// Every teleoperation target: (tick, tip position in bR, pen down); the pen-down ones are the
-    /// commanded path the drawing is measured against.
-    pub(crate) operator: Vec<(u64, Vector3<f64>, bool)>,
-    /// The shaped goal rt-control followed each tick: (tick, tip position in bR, pressing, the
-    /// operator's tick it follows).
-    pub(crate) goals: Vec<(u64, Vector3<f64>, bool, u64)>,
+    /// Every teleoperation target; the pen-down ones are the commanded path the drawing is
+    /// measured against.
+    pub(crate) operator: Vec<OperatorTarget>,
+    /// The shaped goal rt-control followed each tick.
+    pub(crate) goals: Vec<FollowedGoal>,
 }
 
 /// After a pen-up target the tip needs a moment to leave the paper; ink within this many ticks
@@ -248,7 +286,12 @@ impl Recorder {
                 _ => f.followed_tick,
             };
             if t.teleop_start_tick.is_some() {
-                t.goals.push((f.tick, Vector3::from(f.p_br_pen_d), f.force_d_n > 0.0, followed));
+                t.goals.push(FollowedGoal {
+                    tick: f.tick,
+                    tip_br: Vector3::from(f.p_br_pen_d),
+                    pressing: f.force_d_n > 0.0,
+                    operator_tick: followed,
+                });
             }
             // Done once rt-control's clock has reached the operator's end (it follows the path
             // at the pace the arm allows, up to seconds behind), or it has lifted and holds.
@@ -287,7 +330,11 @@ impl Recorder {
             if p.tick < t0 {
                 continue;
             }
-            t.operator.push((op_tick, Vector3::new(p.t_br_pen[3], p.t_br_pen[7], p.t_br_pen[11]), down));
+            t.operator.push(OperatorTarget {
+                tick: op_tick,
+                tip_br: Vector3::new(p.t_br_pen[3], p.t_br_pen[7], p.t_br_pen[11]),
+                pen_down: down,
+            });
             if down {
                 t.drew = true;
                 t.last_pen_down_tick = p.tick;
@@ -330,7 +377,13 @@ impl Recorder {
             self.foxglove.truth(&mut self.log, &s)?;
             t.note_tick(2, s.tick, 1);
             n += 1;
-            t.truths.push((s.tick, s.in_contact == 1, s.inking == 1, s.normal_force_n, Vector3::from(s.p_w_pen)));
+            t.truths.push(Truth {
+                tick: s.tick,
+                in_contact: s.in_contact == 1,
+                inking: s.inking == 1,
+                normal_force_n: s.normal_force_n,
+                tip_w: Vector3::from(s.p_w_pen),
+            });
         }
         Ok(n)
     }

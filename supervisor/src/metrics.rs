@@ -10,15 +10,15 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use serde_json::{Value, json};
 use shm_types::{ArmState, CameraReport, DRAWING_ARM, RobotMode, RobotState, StopReason, ViewpointReport};
 
-use crate::draw_cmd::{PEN_UP_GRACE_TICKS, Track, pose};
+use crate::draw_cmd::{FollowedGoal, PEN_UP_GRACE_TICKS, TimedPoint, Track, Truth, pose};
 
 /// Distance from each inked point to the commanded pen-down path (a polyline of the targets,
 /// searched within a quarter second around the ink's time, both in the operator's time),
 /// projected onto the paper plane. Consecutive targets more than `max_gap` ticks apart belong to
 /// different strokes.
 fn tracking_errors(
-    commanded: &[(u64, Vector3<f64>)],
-    inked: &[(u64, Vector3<f64>)],
+    commanded: &[TimedPoint],
+    inked: &[TimedPoint],
     t_w_br: &Isometry3<f64>,
     t_br_paper: &Isometry3<f64>,
     max_gap: u64,
@@ -27,19 +27,21 @@ fn tracking_errors(
         let q = t_br_paper.inverse_transform_point(&Point3::from(*p_br));
         nalgebra::Vector2::new(q.x, q.y)
     };
-    let path: Vec<(u64, nalgebra::Vector2<f64>)> = commanded.iter().map(|(k, p)| (*k, to_plane(p))).collect();
+    // The path's ticks and its points on the paper plane.
+    let ticks: Vec<u64> = commanded.iter().map(|c| c.tick).collect();
+    let path: Vec<nalgebra::Vector2<f64>> = commanded.iter().map(|c| to_plane(&c.p)).collect();
     let mut out = Vec::with_capacity(inked.len());
     let mut lo = 0usize;
-    for (k, p_w) in inked {
-        let p = to_plane(&t_w_br.inverse_transform_point(&Point3::from(*p_w)).coords);
-        while lo < path.len() && path[lo].0 + 250 < *k {
+    for &TimedPoint { tick: k, p: p_w } in inked {
+        let p = to_plane(&t_w_br.inverse_transform_point(&Point3::from(p_w)).coords);
+        while lo < path.len() && ticks[lo] + 250 < k {
             lo += 1;
         }
         let mut best = f64::INFINITY;
         let mut i = lo.saturating_sub(1);
-        while i + 1 < path.len() && path[i].0 <= k + 250 {
-            let (a, b) = (path[i].1, path[i + 1].1);
-            if path[i + 1].0.saturating_sub(path[i].0) <= max_gap {
+        while i + 1 < path.len() && ticks[i] <= k + 250 {
+            let (a, b) = (path[i], path[i + 1]);
+            if ticks[i + 1].saturating_sub(ticks[i]) <= max_gap {
                 let ab = b - a;
                 let s =
                     if ab.norm_squared() > 0.0 { ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
@@ -178,8 +180,9 @@ pub fn metrics(
     // Everything by tick, within [teleoperation start, end of drawing): the same log gives the
     // same metrics, however the recorder's polling interleaved the topics.
     let (t0, t1) = (t.teleop_start_tick.unwrap_or(u64::MAX), t.done_tick.unwrap_or(u64::MAX));
-    let window = t.truths.iter().filter(|s| s.0 >= t0 && s.0 < t1);
-    let inked: Vec<(u64, Vector3<f64>)> = window.clone().filter(|s| s.2).map(|s| (s.0, s.4)).collect();
+    let window = t.truths.iter().filter(|s| s.tick >= t0 && s.tick < t1);
+    let inked: Vec<TimedPoint> =
+        window.clone().filter(|s| s.inking).map(|s| TimedPoint { tick: s.tick, p: s.tip_w }).collect();
     // The state of tick k follows the command of tick k - 1.
     let at = |v: &Vec<f64>, k: u64| v.get(k.saturating_sub(1) as usize).copied().unwrap_or(0.0);
     let rt: Option<RtControlSummary> = summary(out);
@@ -193,14 +196,13 @@ pub fn metrics(
         k.checked_sub(t0).and_then(|i| followed.get(i as usize).copied()).unwrap_or_else(|| k.saturating_sub(lookahead))
     };
     let down_at = |k: u64| t.target_down.get(followed_at(k) as usize).copied().unwrap_or(false);
-    let in_operator_time = |v: &[(u64, Vector3<f64>)]| -> Vec<(u64, Vector3<f64>)> {
-        v.iter().map(|(k, p)| (followed_at(*k), *p)).collect()
+    let in_operator_time = |v: &[TimedPoint]| -> Vec<TimedPoint> {
+        v.iter().map(|x| TimedPoint { tick: followed_at(x.tick), p: x.p }).collect()
     };
     let (mut force_err2, mut force_n, mut contact_ticks) = (0.0, 0u64, 0u64);
     let (mut ink_while_up, mut lift_max, mut lifting_since, mut last_down_tick) = (0u64, 0u64, None::<u64>, 0u64);
     let mut prev_down = false;
-    for s in window {
-        let (k, contact, inking, force) = (s.0, s.1, s.2, s.3);
+    for &Truth { tick: k, in_contact: contact, inking, normal_force_n: force, .. } in window {
         let down = down_at(k);
         if down {
             last_down_tick = k;
@@ -226,7 +228,8 @@ pub fn metrics(
         }
     }
     // The commanded path: the operator's pen-down targets.
-    let commanded: Vec<(u64, Vector3<f64>)> = t.operator.iter().filter(|o| o.2).map(|o| (o.0, o.1)).collect();
+    let commanded: Vec<TimedPoint> =
+        t.operator.iter().filter(|o| o.pen_down).map(|o| TimedPoint { tick: o.tick, p: o.tip_br }).collect();
     let inked_op = in_operator_time(&inked);
     // Targets come every 5 ms: 20 ms without one is a new stroke. A live pen's targets are at its
     // samples' times, which pause while the pen rests or its reports stall (a stroke ends there
@@ -235,10 +238,16 @@ pub fn metrics(
     let errs = tracking_errors(&commanded, &inked_op, &t_w_br, &t_br_paper, stroke_gap);
     // The shaped goal while pressing, against the operator's path (what the limits did not let the
     // arm follow), and the ink against the shaped goal's path (the controller's own error).
-    let pressing: Vec<(u64, Vector3<f64>)> =
-        t.goals.iter().filter(|g| g.2 && g.0 >= t0 && g.0 < t1).map(|g| (g.0, g.1)).collect();
-    let pressing_w: Vec<(u64, Vector3<f64>)> =
-        pressing.iter().map(|(k, p)| (*k, t_w_br.transform_point(&Point3::from(*p)).coords)).collect();
+    let pressing: Vec<TimedPoint> = t
+        .goals
+        .iter()
+        .filter(|g| g.pressing && g.tick >= t0 && g.tick < t1)
+        .map(|g| TimedPoint { tick: g.tick, p: g.tip_br })
+        .collect();
+    let pressing_w: Vec<TimedPoint> = pressing
+        .iter()
+        .map(|x| TimedPoint { tick: x.tick, p: t_w_br.transform_point(&Point3::from(x.p)).coords })
+        .collect();
     let (shaped_rms, shaped_max) =
         stats(&tracking_errors(&commanded, &in_operator_time(&pressing_w), &t_w_br, &t_br_paper, stroke_gap));
     let (ctl_rms, ctl_max) = stats(&tracking_errors(&in_operator_time(&pressing), &inked_op, &t_w_br, &t_br_paper, 20));
@@ -335,11 +344,11 @@ pub fn metrics(
         "tracking_max_mm": max * 1e3,
         "tracking_samples": errs.len(),
         "ink_coverage": coverage,
-        "lag_ms": lag.0[0] * dt * 1e3,
-        "lag_ms_p99": lag.0[1] * dt * 1e3,
-        "lag_ms_max": lag.0[2] * dt * 1e3,
+        "lag_ms": lag.behind_ticks.p50 * dt * 1e3,
+        "lag_ms_p99": lag.behind_ticks.p99 * dt * 1e3,
+        "lag_ms_max": lag.behind_ticks.max * dt * 1e3,
         "lookahead_ms": lookahead as f64 * dt * 1e3,
-        "lag_distance_mm": {"p50": lag.1[0] * 1e3, "p99": lag.1[1] * 1e3, "max": lag.1[2] * 1e3},
+        "lag_distance_mm": {"p50": lag.distance_m.p50 * 1e3, "p99": lag.distance_m.p99 * 1e3, "max": lag.distance_m.max * 1e3},
         "shaped_path_deviation_mm": {"rms": shaped_rms * 1e3, "max": shaped_max * 1e3},
         "controller_tracking_mm": {"rms": ctl_rms * 1e3, "max": ctl_max * 1e3},
         "force_rms_n": if force_n > 0 { (force_err2 / force_n as f64).sqrt() } else { 0.0 },
@@ -370,7 +379,7 @@ pub fn metrics(
 /// calibration's touches are left out. Whether it was written.
 fn write_strokes(
     cfg: &Config,
-    inked: &[(u64, Vector3<f64>)],
+    inked: &[TimedPoint],
     t_w_paper_true: &Isometry3<f64>,
     ink_png: &Path,
     out_png: &Path,
@@ -381,8 +390,8 @@ fn write_strokes(
     let mut keep = vec![false; buf.len()];
     let t_paper_w = t_w_paper_true.inverse();
     let mut last = (i64::MIN, i64::MIN);
-    for (_, p_w) in inked {
-        let p = t_paper_w.transform_point(&Point3::from(*p_w));
+    for &TimedPoint { p: p_w, .. } in inked {
+        let p = t_paper_w.transform_point(&Point3::from(p_w));
         let (c, row) = ((p.x / px).floor() as i64, (p.y / px).floor() as i64);
         if (c, row) == last {
             continue;
@@ -420,7 +429,7 @@ fn write_strokes(
 /// (`ink.png`, pixel (col, row) at the true paper's (x, y)); `None` without a canvas or a path.
 fn ink_coverage(
     cfg: &Config,
-    commanded: &[(u64, Vector3<f64>)],
+    commanded: &[TimedPoint],
     t_w_br: &Isometry3<f64>,
     t_w_paper_true: &Isometry3<f64>,
     ink_png: &Path,
@@ -449,7 +458,7 @@ fn ink_coverage(
     let on_paper = |p: &Vector3<f64>| t_paper_br.transform_point(&Point3::from(*p)).coords;
     let (mut covered, mut total) = (0u64, 0u64);
     for pair in commanded.windows(2) {
-        let ((k0, a), (k1, b)) = (pair[0], pair[1]);
+        let (TimedPoint { tick: k0, p: a }, TimedPoint { tick: k1, p: b }) = (pair[0], pair[1]);
         if k1 - k0 > 20 {
             continue;
         }
@@ -468,9 +477,9 @@ fn ink_coverage(
 /// t0`), from the feedback; `k - lookahead` where it reported none.
 fn followed_ticks(t: &Track, t0: u64, lookahead: u64) -> Vec<u64> {
     let mut out: Vec<u64> = Vec::new();
-    for g in t.goals.iter().filter(|g| g.0 >= t0) {
-        let i = (g.0 - t0) as usize;
-        let f = if g.3 > 0 { g.3 } else { g.0.saturating_sub(lookahead) };
+    for g in t.goals.iter().filter(|g| g.tick >= t0) {
+        let i = (g.tick - t0) as usize;
+        let f = if g.operator_tick > 0 { g.operator_tick } else { g.tick.saturating_sub(lookahead) };
         let last = out.last().copied().unwrap_or(f);
         if out.len() < i {
             out.resize(i, last);
@@ -482,33 +491,54 @@ fn followed_ticks(t: &Track, t0: u64, lookahead: u64) -> Vec<u64> {
     out
 }
 
-/// How far the shaped goal lags behind the operator, over teleoperation ticks `[t0, t1)`: the
-/// time behind the operator's clock (`followed`, from [`followed_ticks`]) in ticks (p50, p99,
-/// max), and the distance between the goal and the operator's latest target at the same tick
-/// (p50, p99, max, m).
-fn lag_behind_operator(t: &Track, t0: u64, t1: u64, followed: &[u64]) -> ([f64; 3], [f64; 3]) {
-    let goals: Vec<&(u64, Vector3<f64>, bool, u64)> = t.goals.iter().filter(|g| g.0 >= t0 && g.0 < t1).collect();
+/// The median, 99th percentile and largest of some values.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Spread {
+    p50: f64,
+    p99: f64,
+    max: f64,
+}
+
+impl Spread {
+    /// Of `v` (all 0 for none).
+    fn of(v: &[f64]) -> Self {
+        Spread { p50: percentile(v, 0.5), p99: percentile(v, 0.99), max: v.iter().copied().fold(0.0, f64::max) }
+    }
+}
+
+/// How far the shaped goal lagged behind the operator.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Lag {
+    /// Behind the operator's clock, ticks.
+    behind_ticks: Spread,
+    /// Between the goal and the operator's latest target at the same tick, m.
+    distance_m: Spread,
+}
+
+/// How far the shaped goal lags behind the operator over teleoperation ticks `[t0, t1)`: the
+/// time behind the operator's clock (`followed`, from [`followed_ticks`]), and the distance
+/// between the goal and the operator's latest target at the same tick.
+fn lag_behind_operator(t: &Track, t0: u64, t1: u64, followed: &[u64]) -> Lag {
+    let goals: Vec<&FollowedGoal> = t.goals.iter().filter(|g| g.tick >= t0 && g.tick < t1).collect();
     if goals.is_empty() || t.operator.is_empty() {
-        return ([0.0; 3], [0.0; 3]);
+        return Lag::default();
     }
     // The operator's target held at each tick from the first one on.
-    let k_first = t.operator[0].0;
-    let k_last = goals.last().map_or(k_first, |g| g.0);
+    let k_first = t.operator[0].tick;
+    let k_last = goals.last().map_or(k_first, |g| g.tick);
     let mut held = Vec::with_capacity((k_last.saturating_sub(k_first) + 1) as usize);
     let mut j = 0;
     for k in k_first..=k_last {
-        while j + 1 < t.operator.len() && t.operator[j + 1].0 <= k {
+        while j + 1 < t.operator.len() && t.operator[j + 1].tick <= k {
             j += 1;
         }
-        held.push(t.operator[j].1);
+        held.push(t.operator[j].tip_br);
     }
     let at = |k: u64| held.get(k.checked_sub(k_first)? as usize).copied();
-    let dist: Vec<f64> = goals.iter().filter_map(|g| at(g.0).map(|p| (p - g.1).norm())).collect();
-    let behind: Vec<f64> =
-        goals.iter().filter_map(|g| followed.get((g.0 - t0) as usize).map(|f| g.0.saturating_sub(*f) as f64)).collect();
-    let behind_max = behind.iter().copied().fold(0.0, f64::max);
-    let time = [percentile(&behind, 0.5), percentile(&behind, 0.99), behind_max];
-    let max = dist.iter().copied().fold(0.0, f64::max);
-    let (p50, p99) = (percentile(&dist, 0.5), percentile(&dist, 0.99));
-    (time, [p50, p99, max])
+    let dist: Vec<f64> = goals.iter().filter_map(|g| at(g.tick).map(|p| (p - g.tip_br).norm())).collect();
+    let behind: Vec<f64> = goals
+        .iter()
+        .filter_map(|g| followed.get((g.tick - t0) as usize).map(|f| g.tick.saturating_sub(*f) as f64))
+        .collect();
+    Lag { behind_ticks: Spread::of(&behind), distance_m: Spread::of(&dist) }
 }

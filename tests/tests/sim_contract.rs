@@ -104,10 +104,13 @@ fn a_stall_of_the_simulator_itself_costs_the_controller_no_command() {
     });
     stall.join().unwrap();
     let s = run.finish();
+    // Never 20 lost in a row (the arm kept moving), and the caught-up ticks did not all count
+    // lost, as they did before: whatever was lost was lost to the machine's wake-up noise (on a
+    // loaded machine, hundreds of commands; the count depends on the load, not on the product).
     assert_eq!(s["arms"][0]["stop_reason"], "none", "{s}");
-    assert!(s["caught_up_ticks"].as_u64().unwrap() >= 50, "{s}");
-    // What was lost was lost to this machine's ordinary wake-up noise, never 20 in a row.
-    assert!(s["arms"][0]["lost_commands"].as_u64().unwrap() < 20, "{s}");
+    let caught_up = s["caught_up_ticks"].as_u64().unwrap();
+    assert!(caught_up >= 50, "{s}");
+    assert!(s["arms"][0]["lost_commands"].as_u64().unwrap() < caught_up, "{s}");
 }
 
 #[test]

@@ -104,13 +104,17 @@ fn a_stall_of_the_simulator_itself_costs_the_controller_no_command() {
     });
     stall.join().unwrap();
     let s = run.finish();
-    // Never 20 lost in a row (the arm kept moving), and the caught-up ticks did not all count
-    // lost, as they did before: whatever was lost was lost to the machine's wake-up noise (on a
-    // loaded machine, hundreds of commands; the count depends on the load, not on the product).
+    // The stall's 60 caught-up ticks back to back did not count lost: counted, they were 20 in a
+    // row and stopped the arm (communication_constraints_violation). What else was lost was lost
+    // to the machine's wake-up noise, whose count depends on the load, not on the product (a few
+    // here when quiet; 248 and 260 under stress-ng on both cores, with none 20 in a row), so it is
+    // printed, not bounded.
     assert_eq!(s["arms"][0]["stop_reason"], "none", "{s}");
-    let caught_up = s["caught_up_ticks"].as_u64().unwrap();
-    assert!(caught_up >= 50, "{s}");
-    assert!(s["arms"][0]["lost_commands"].as_u64().unwrap() < caught_up, "{s}");
+    assert!(s["caught_up_ticks"].as_u64().unwrap() >= 50, "{s}");
+    eprintln!(
+        "sim stalled 60 ms: {} ticks caught up, {} commands lost",
+        s["caught_up_ticks"], s["arms"][0]["lost_commands"]
+    );
 }
 
 #[test]

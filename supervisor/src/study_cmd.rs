@@ -283,13 +283,16 @@ impl Reference {
 
     /// The Hu distances against this reference (matchShapes(reference, drawing): I3 is relative
     /// to the reference's invariants; I1 and I2 are symmetric) and the accuracy in millimetres
-    /// against `intended` (the path the drawer aimed at), of the drawing in `strokes` (NaN for a
-    /// missing drawing or one on another canvas).
-    fn measure(&self, intended: &Reference, strokes: &Path) -> ([f64; 3], study::accuracy::Accuracy) {
+    /// against `intended` (the path the drawer aimed at; none when it is unknown), of the drawing
+    /// in `strokes` (NaN for a missing drawing or one on another canvas).
+    fn measure(&self, intended: Option<&Reference>, strokes: &Path) -> ([f64; 3], study::accuracy::Accuracy) {
+        let framed = |w: usize, h: usize, r: &Reference| (w, h) == (r.width, r.height);
         match ink_of(strokes) {
-            Ok((ink, w, h)) if (w, h) == (self.width, self.height) && (w, h) == (intended.width, intended.height) => (
+            Ok((ink, w, h)) if framed(w, h, self) && intended.is_none_or(|i| framed(w, h, i)) => (
                 study::hu::shape_distances(&self.hu, &hu_of(&ink, w, h)),
-                study::accuracy::accuracy(&ink, &intended.ink, w, h, self.pixel_mm),
+                intended.map_or(study::accuracy::Accuracy::NONE, |i| {
+                    study::accuracy::accuracy(&ink, &i.ink, w, h, self.pixel_mm)
+                }),
             ),
             _ => ([f64::NAN; 3], study::accuracy::Accuracy::NONE),
         }
@@ -314,8 +317,9 @@ fn thumbnail(path: &Path, factor: usize) -> Option<(Vec<u8>, u32, u32)> {
 }
 
 /// A trial's row from its finished run folder.
-/// `reference`: the shape's (for the Hu distances); `intended`: the path the drawer aimed at, when
-/// not the shape itself (a simulated operator's trial, scaled and moved), for the accuracy.
+/// `reference`: the shape's (for the Hu distances); `intended`: the path the drawer aimed at, for
+/// the accuracy (the shape itself for a participant; a simulated operator's trial's own path,
+/// scaled and moved; none when it could not be made).
 fn trial_row(
     job: &Job,
     dir: &Path,
@@ -337,7 +341,7 @@ fn trial_row(
     } else {
         metrics["outcome"]["status"].as_str().map_or_else(|| format!("failed: {last}"), |s| s.to_string())
     };
-    let (hu, accuracy) = reference.measure(intended.unwrap_or(reference), &dir.join("strokes.png"));
+    let (hu, accuracy) = reference.measure(intended, &dir.join("strokes.png"));
     let view = |k: &str| metrics["view"][k]["mean"].as_f64().unwrap_or(f64::NAN);
     Trial {
         participant: "sim".into(),
@@ -388,7 +392,7 @@ fn run_trial(job: &Job, lay: &Layout, resolution: [u32; 2], reference: &Referenc
     let dir = lay.run_dir(job);
     let rel = format!("runs/{}", job.name());
     let failed = |why: String| {
-        let mut t = trial_row(job, &dir, &rel, reference, None, false, &why);
+        let mut t = trial_row(job, &dir, &rel, reference, Some(reference), false, &why);
         t.outcome = format!("failed: {why}");
         t
     };
@@ -437,9 +441,7 @@ fn run_trial(job: &Job, lay: &Layout, resolution: [u32; 2], reference: &Referenc
                 // shape instead, which would count the operator's own size and place).
                 Err(e) => {
                     eprintln!("avatar: {}: no accuracy: {e}", job.name());
-                    let mut t = trial_row(job, &dir, &rel, reference, None, ok, &last);
-                    t.accuracy = study::accuracy::Accuracy::NONE;
-                    t
+                    trial_row(job, &dir, &rel, reference, None, ok, &last)
                 }
             }
         }
@@ -943,7 +945,8 @@ fn human(a: HumanArgs) -> Result<(), String> {
             let (ok, why) = draw(&job.name(), c.camera(), shape, cfg_path, last)?;
             let dir = me.join("runs").join(job.name());
             let rel = format!("participants/{}/runs/{}", a.participant, job.name());
-            let mut row = trial_row(&job, &dir, &rel, &reference(shape)?, None, ok, &why);
+            let shape_reference = reference(shape)?;
+            let mut row = trial_row(&job, &dir, &rel, &shape_reference, Some(&shape_reference), ok, &why);
             row.participant = a.participant.clone();
             rows.push(row);
             if last && let Ok(text) = std::fs::read_to_string(dir.join("questionnaire.json")) {
